@@ -1,0 +1,5 @@
+import sys
+
+from pgexplore.cli import main
+
+sys.exit(main())

@@ -1,0 +1,152 @@
+"""The ``pgexplore`` command line: a thin shell over the library.
+
+Every input error (file, spec, parameter, option) ends as one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from pgexplore import __version__
+from pgexplore.errors import PgexploreError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Policy gradient and exploration on finite MDPs (thesis companion tool).")
+
+MDPArg = Annotated[str, typer.Argument(metavar="SPEC_OR_FILE",
+                                       help="Built-in spec (e.g. crossroads:depth=20) or .json/.npz")]
+GammaOpt = Annotated[float | None, typer.Option("--gamma", help="Discount in [0, 1).")]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"pgexplore {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version.")] = False,
+) -> None:
+    """Policy gradient and exploration on finite MDPs."""
+
+
+@app.command("list")
+def list_mdps() -> None:
+    """List the built-in MDPs and their parameters."""
+    from pgexplore.envs.registry import REGISTRY, params_of, summary_of
+
+    table = Table(title="Built-in MDPs (spec: NAME:key=value,...)")
+    table.add_column("name", style="bold")
+    table.add_column("parameters (default)")
+    table.add_column("what it is")
+    for name in REGISTRY:
+        params = ", ".join(f"{p.name}: {p.type_name} = {_fmt_default(p.default)}"
+                           for p in params_of(name))
+        table.add_row(name, params, summary_of(name))
+    Console(width=160).print(table)
+
+
+def _fmt_default(x: object) -> str:
+    if isinstance(x, tuple):
+        return "/".join(str(v) for v in x)
+    return str(x).lower() if isinstance(x, bool) or x is None else str(x)
+
+
+def _finite(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+@app.command()
+def solve(
+    mdp: MDPArg,
+    gamma: GammaOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+) -> None:
+    """Solve an MDP exactly: V*, optimal actions, visitation and coefficients."""
+    from pgexplore.exact import (
+        exploitation_coefficient,
+        mismatch_coefficient,
+        optimal_actions,
+        optimal_policy_uniform,
+        solve,
+        state_visitation,
+    )
+    from pgexplore.mdp.io import load_mdp
+
+    m = load_mdp(mdp)
+    g = m.resolve_gamma(gamma)
+    sol = solve(m, g)
+    acts = optimal_actions(sol.Q)
+    pi_star = optimal_policy_uniform(sol.Q)
+    d_star = state_visitation(m, pi_star, g, "start")
+    mismatch = mismatch_coefficient(m, pi_star, g, rho="start", mu="uniform")
+    exploit = exploitation_coefficient(m, g, mu="start")
+    if as_json:
+        out = {
+            "mdp": m.name, "gamma": g, "states": list(m.state_names),
+            "actions": list(m.action_names), "V_star": sol.V.tolist(),
+            "Q_star": sol.Q.tolist(), "optimal_actions": acts, "d_star": d_star.tolist(),
+            "mismatch_coefficient_uniform": _finite(mismatch),
+            "exploitation_coefficient": exploit,
+        }
+        sys.stdout.write(json.dumps(out) + "\n")
+        return
+    table = Table(title=f"{m.name}: V* (normalized, (1.11)), gamma = {g:g}")
+    table.add_column("state")
+    table.add_column("V*", justify="right")
+    table.add_column("V*/(1-gamma)", justify="right")
+    table.add_column("optimal actions")
+    table.add_column("d*(s) from start", justify="right")
+    for s, name in enumerate(m.state_names):
+        label = name + (" (terminal)" if m.terminal[s] else "")
+        table.add_row(label, f"{sol.V[s]:.6g}", f"{sol.V[s] / (1 - g):.6g}",
+                      ", ".join(m.action_names[a] for a in acts[s]), f"{d_star[s]:.4g}")
+    console = Console()
+    console.print(table)
+    console.print(f"V*(start) = {float(m.start @ sol.V):.6g}   "
+                  f"mismatch coefficient (3.6), rho = start, mu uniform: {mismatch:.6g}   "
+                  f"exploitation coefficient (Def 3.11): {exploit:.6g}")
+
+
+@app.command()
+def graph(
+    mdp: MDPArg,
+    output: Annotated[Path, typer.Option("-o", "--output", help="FILE.dot, .svg, .png or .pdf")],
+) -> None:
+    """Export the transition graph (Definition 1.10) as DOT or render it with Graphviz."""
+    from pgexplore.mdp.graph import write_graph
+    from pgexplore.mdp.io import load_mdp
+
+    path = write_graph(load_mdp(mdp), output)
+    typer.echo(f"wrote {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the app; input errors become one stderr line and exit code 2 (usage errors too)."""
+    try:
+        app(args=argv, prog_name="pgexplore")
+    except PgexploreError as exc:
+        typer.echo(f"pgexplore: error: {exc}", err=True)
+        return 2
+    except SystemExit as exc:  # click's standalone mode: 0, or 2 for usage errors
+        return exc.code if isinstance(exc.code, int) else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

@@ -1,0 +1,165 @@
+"""Built-in MDPs by name, and spec strings ``NAME`` or ``NAME:key=value,key=value``.
+
+Parameter types come from each factory's annotations: int, float, bool (true/false/1/0/yes/no),
+str, ``int | None`` (``none``), and tuples written with ``/`` between items
+(``multipath:lengths=2/4/8``).
+"""
+
+from __future__ import annotations
+
+import inspect
+import types
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pgexplore.envs.combination_lock import combination_lock
+from pgexplore.envs.crossroads import crossroads
+from pgexplore.envs.gridworld import gridworld
+from pgexplore.envs.multipath import multipath
+from pgexplore.envs.nonconcave import nonconcave
+from pgexplore.envs.random_mdp import random_mdp
+from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
+from pgexplore.envs.toy_text import cliffwalking, frozenlake, taxi
+from pgexplore.errors import InvalidArgumentError, SpecError
+from pgexplore.mdp.finite import FiniteMDP
+
+REGISTRY: dict[str, Callable[..., FiniteMDP]] = {
+    "recycling": recycling_robot,
+    "recycling-levels": recycling_robot_levels,
+    "gridworld": gridworld,
+    "nonconcave": nonconcave,
+    "crossroads": crossroads,
+    "multipath": multipath,
+    "combination-lock": combination_lock,
+    "random": random_mdp,
+    "frozenlake": frozenlake,
+    "cliffwalking": cliffwalking,
+    "taxi": taxi,
+}
+
+
+@dataclass(frozen=True)
+class Param:
+    """One factory parameter: its name, annotation, default and the text shown by ``list``."""
+
+    name: str
+    annotation: object
+    default: object
+
+    @property
+    def type_name(self) -> str:
+        return _type_name(self.annotation)
+
+
+def params_of(name: str) -> list[Param]:
+    """The parameters of a built-in MDP, in signature order."""
+    factory = _factory(name)
+    hints = typing.get_type_hints(factory)
+    return [Param(p.name, hints[p.name], p.default)
+            for p in inspect.signature(factory).parameters.values()]
+
+
+def summary_of(name: str) -> str:
+    """The first line of a built-in MDP's docstring."""
+    return (inspect.getdoc(_factory(name)) or "").splitlines()[0]
+
+
+def _factory(name: str) -> Callable[..., FiniteMDP]:
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise SpecError(f"unknown MDP {name!r}; built-in: {', '.join(REGISTRY)}") from None
+
+
+def _type_name(ann: object) -> str:
+    origin = typing.get_origin(ann)
+    if origin in (types.UnionType, typing.Union):
+        return " | ".join(_type_name(a) for a in typing.get_args(ann))
+    if origin is tuple:
+        return f"{_type_name(typing.get_args(ann)[0])}/..."
+    return "none" if ann is type(None) else getattr(ann, "__name__", str(ann))
+
+
+def _convert(key: str, text: str, ann: object) -> object:
+    origin = typing.get_origin(ann)
+    if origin in (types.UnionType, typing.Union):
+        args = typing.get_args(ann)
+        if type(None) in args and text.lower() in ("none", "null"):
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(key, text, arg)
+            except SpecError as exc:
+                errors.append(str(exc))
+        raise SpecError(errors[0])
+    if origin is tuple:
+        item = typing.get_args(ann)[0]
+        return tuple(_convert(key, part, item) for part in text.split("/"))
+    if ann is bool:
+        low = text.lower()
+        if low in ("true", "1", "yes", "on"):
+            return True
+        if low in ("false", "0", "no", "off"):
+            return False
+        raise SpecError(f"parameter {key} = {text!r} is not a boolean (true or false)")
+    if ann is int:
+        try:
+            return int(text)
+        except ValueError:
+            raise SpecError(f"parameter {key} = {text!r} is not an integer") from None
+    if ann is float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise SpecError(f"parameter {key} = {text!r} is not a number") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise SpecError(f"parameter {key} = {text!r} must be finite")
+        return value
+    return text
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, object]]:
+    """Split ``NAME:key=value,...`` into the MDP name and typed parameters."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise SpecError(f"an MDP spec must be a non-empty string, got {spec!r}")
+    name, _, rest = spec.strip().partition(":")
+    name = name.strip().lower()
+    params = {p.name: p for p in params_of(name)}
+    values: dict[str, object] = {}
+    if rest.strip():
+        for item in rest.split(","):
+            key, eq, text = item.partition("=")
+            key = key.strip()
+            if not eq or not key:
+                raise SpecError(f"spec item {item!r} in {spec!r} is not key=value")
+            if key not in params:
+                raise SpecError(
+                    f"unknown parameter {key!r} for MDP {name!r}; known: {', '.join(params)}"
+                )
+            if key in values:
+                raise SpecError(f"parameter {key!r} is given twice in {spec!r}")
+            values[key] = _convert(key, text.strip(), params[key].annotation)
+    return name, values
+
+
+def make(name: str, **params: object) -> FiniteMDP:
+    """Build a built-in MDP by name; bad parameter values raise naming the parameter."""
+    factory = _factory(name)
+    known = {p.name for p in params_of(name)}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise SpecError(f"unknown parameter {unknown[0]!r} for MDP {name!r}; known: {', '.join(known)}")
+    try:
+        return factory(**params)
+    except InvalidArgumentError as exc:
+        raise SpecError(f"{name}: {exc}") from None
+
+
+def from_spec(spec: str) -> FiniteMDP:
+    """Build the MDP a spec string names, e.g. ``crossroads:depth=20``."""
+    name, params = parse_spec(spec)
+    return make(name, **params)

@@ -1,0 +1,25 @@
+"""Errors raised at the library's boundary.
+
+Every error a user can cause derives from :class:`PgexploreError` (a ``ValueError``), so the
+CLI can turn it into a one-line message and exit code 2 without a traceback.
+"""
+
+
+class PgexploreError(ValueError):
+    """Base class of every input error pgexplore raises on purpose."""
+
+
+class InvalidMDPError(PgexploreError):
+    """An MDP's arrays or metadata are malformed; the message names the offending entry."""
+
+
+class SpecError(PgexploreError):
+    """A spec string (``NAME:key=value,...``) names an unknown MDP, key or a bad value."""
+
+
+class MDPFileError(PgexploreError):
+    """An MDP file is unreadable, truncated or does not follow the documented format."""
+
+
+class InvalidArgumentError(PgexploreError):
+    """A function or CLI argument (gamma, a policy, a distribution) is out of its domain."""

@@ -1,0 +1,76 @@
+"""Exact quantities of a known finite MDP, in NumPy/SciPy float64 (thesis chapters 1, 3, 4)."""
+
+from pgexplore.exact.coefficients import (
+    ExplorativePolicy,
+    error,
+    exploitation_coefficient,
+    max_visitation,
+    mismatch_coefficient,
+    optimal_explorative_policy,
+    regret,
+)
+from pgexplore.exact.evaluation import (
+    PolicyValues,
+    as_distribution,
+    evaluate_policy,
+    policy_matrix,
+    policy_value,
+    truncated_value,
+)
+from pgexplore.exact.gradients import (
+    entropy,
+    entropy_gradient,
+    log_barrier,
+    log_barrier_gradient,
+    log_softmax,
+    objective,
+    objective_gradient,
+    softmax,
+    value_gradient_direct,
+    value_gradient_softmax,
+)
+from pgexplore.exact.optimality import (
+    OptimalSolution,
+    optimal_actions,
+    optimal_policy_uniform,
+    policy_iteration,
+    solve,
+    solve_lp,
+    value_iteration,
+)
+from pgexplore.exact.visitation import state_action_visitation, state_visitation
+
+__all__ = [
+    "ExplorativePolicy",
+    "OptimalSolution",
+    "PolicyValues",
+    "as_distribution",
+    "entropy",
+    "entropy_gradient",
+    "error",
+    "evaluate_policy",
+    "exploitation_coefficient",
+    "log_barrier",
+    "log_barrier_gradient",
+    "log_softmax",
+    "max_visitation",
+    "mismatch_coefficient",
+    "objective",
+    "objective_gradient",
+    "optimal_actions",
+    "optimal_explorative_policy",
+    "optimal_policy_uniform",
+    "policy_iteration",
+    "policy_matrix",
+    "policy_value",
+    "regret",
+    "softmax",
+    "solve",
+    "solve_lp",
+    "state_action_visitation",
+    "state_visitation",
+    "truncated_value",
+    "value_gradient_direct",
+    "value_gradient_softmax",
+    "value_iteration",
+]

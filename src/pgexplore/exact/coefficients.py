@@ -1,0 +1,154 @@
+"""Error, regret and the exploration coefficients of thesis chapter 3.
+
+err (1.29), regret (1.30)/(5.2), distribution mismatch coefficient (3.6), exploitation
+coefficient (Def 3.11) and the optimal explorative policy pi^E with d-tilde (Def 3.14).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import linprog
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.exact.evaluation import as_distribution, policy_value, truncated_value
+from pgexplore.exact.optimality import solve
+from pgexplore.exact.visitation import state_visitation
+from pgexplore.mdp.finite import FiniteMDP
+
+
+def error(mdp: FiniteMDP, pi: object, gamma: float | None = None, rho: object = None) -> float:
+    """err_rho(pi) = V*(rho) - V^pi(rho), (1.29)."""
+    g = mdp.resolve_gamma(gamma)
+    x = as_distribution(mdp, rho)
+    return float(x @ solve(mdp, g).V) - policy_value(mdp, pi, g, x)
+
+
+def regret(
+    mdp: FiniteMDP,
+    policies: Sequence[object],
+    gamma: float | None = None,
+    rho: object = None,
+    horizons: Sequence[int] | None = None,
+) -> float:
+    """regret(K) = sum_{k<K} (V*(rho) - V^{pi_k}(rho)), (1.30).
+
+    With ``horizons`` (one H^k per policy) the truncated value (5.1) replaces V^{pi_k}, as in
+    (5.2), which is what an algorithm whose episodes stop after H^k steps can measure.
+    """
+    g = mdp.resolve_gamma(gamma)
+    x = as_distribution(mdp, rho)
+    v_star = float(x @ solve(mdp, g).V)
+    if horizons is not None and len(horizons) != len(policies):
+        raise InvalidArgumentError(
+            f"got {len(horizons)} horizons for {len(policies)} policies; they must match"
+        )
+    total = 0.0
+    for k, pi in enumerate(policies):
+        v = policy_value(mdp, pi, g, x) if horizons is None else truncated_value(
+            mdp, pi, horizons[k], g, x
+        )
+        total += v_star - v
+    return total
+
+
+def mismatch_coefficient(
+    mdp: FiniteMDP, pi: object, gamma: float | None = None, rho: object = None, mu: object = "uniform"
+) -> float:
+    """|| d^pi_rho / mu ||_inf, (3.6); inf when mu misses a state that d^pi_rho visits."""
+    d = state_visitation(mdp, pi, gamma, rho)
+    m = as_distribution(mdp, mu, "mu")
+    visited = d > 0
+    if np.any(visited & (m == 0)):
+        return float("inf")
+    return float(np.max(d[visited] / m[visited])) if visited.any() else 0.0
+
+
+def _with_reward(mdp: FiniteMDP, r: np.ndarray) -> FiniteMDP:
+    # Terminal rows are already absorbing; building without the terminal set keeps a reward
+    # placed on a terminal state (visiting it is what we maximize here).
+    return FiniteMDP(P=mdp.P, r=r, start=mdp.start, gamma=mdp.gamma, terminal=(),
+                     state_names=mdp.state_names, action_names=mdp.action_names)
+
+
+def max_visitation(mdp: FiniteMDP, gamma: float | None = None, mu: object = None) -> np.ndarray:
+    """max_pi d^pi_mu(s) for every state s, shape (S,).
+
+    For each s this is the optimal normalized value from mu of the MDP with reward 1{s' = s}
+    (Lemma 4.1: V = sum d r), solved exactly by policy iteration.
+    """
+    g = mdp.resolve_gamma(gamma)
+    m = as_distribution(mdp, mu, "mu")
+    S, A = mdp.n_states, mdp.n_actions
+    out = np.empty(S)
+    for s in range(S):
+        r = np.zeros((S, A))
+        r[s] = 1.0
+        out[s] = float(m @ solve(_with_reward(mdp, r), g).V)
+    return out
+
+
+def exploitation_coefficient(
+    mdp: FiniteMDP, gamma: float | None = None, mu: object = None
+) -> float:
+    """sum_s max_pi d^pi_mu(s), Definition 3.11 (mu defaults to the start distribution)."""
+    return float(max_visitation(mdp, gamma, mu).sum())
+
+
+def occupancy_constraints(
+    mdp: FiniteMDP, gamma: float, mu: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flow constraints of discounted occupancy measures d(s, a) >= 0 started from mu.
+
+    sum_a d(s', a) - gamma sum_{s,a} P(s'|s, a) d(s, a) = (1 - gamma) mu(s') for every s'.
+    Returns (A_eq of shape (S, S*A), b_eq of shape (S,)).
+    """
+    S, A = mdp.n_states, mdp.n_actions
+    A_eq = np.repeat(np.eye(S), A, axis=1) - gamma * mdp.P.reshape(S * A, S).T
+    return A_eq, (1.0 - gamma) * mu
+
+
+class ExplorativePolicy(NamedTuple):
+    """pi^E (S, A), d-tilde = min_s d^{pi^E}_mu(s), and d^{pi^E}_mu (S,) (Definition 3.14)."""
+
+    policy: np.ndarray
+    d_tilde: float
+    visitation: np.ndarray
+
+
+def optimal_explorative_policy(
+    mdp: FiniteMDP, gamma: float | None = None, mu: object = None, exclude_terminal: bool = False
+) -> ExplorativePolicy:
+    """pi^E in argmax_pi min_s d^pi_mu(s), Definition 3.14, by an LP over occupancy measures.
+
+    maximize t  s.t.  sum_a d(s, a) >= t for all s, d in the occupancy polytope of mu (HiGHS).
+    pi^E(a|s) = d(s, a) / sum_a d(s, a), uniform where d(s) = 0 (only when d-tilde = 0).
+    ``exclude_terminal`` takes the min over non-terminal states only (samplers never start an
+    episode in a terminal state). Note: on crossroads the max-min policy is not the thesis'
+    "always a0" of section 6.2.2: returning to s0 from s_H raises the deepest states' mass.
+    """
+    g = mdp.resolve_gamma(gamma)
+    m = as_distribution(mdp, mu, "mu")
+    S, A = mdp.n_states, mdp.n_actions
+    A_eq, b_eq = occupancy_constraints(mdp, g, m)
+    A_eq = np.hstack([A_eq, np.zeros((S, 1))])
+    rows = np.flatnonzero(~mdp.terminal) if exclude_terminal else np.arange(S)
+    if rows.size == 0:
+        raise InvalidArgumentError("every state is terminal: there is nothing to explore")
+    A_ub = np.hstack([-np.repeat(np.eye(S), A, axis=1)[rows], np.ones((rows.size, 1))])
+    c = np.zeros(S * A + 1)
+    c[-1] = -1.0
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(rows.size), A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(0, None)] * (S * A + 1), method="highs")
+    if res.status != 0:
+        raise InvalidArgumentError(f"the LP for the explorative policy failed: {res.message}")
+    d_sa = np.clip(res.x[:-1].reshape(S, A), 0.0, None)
+    d_s = d_sa.sum(axis=1)
+    pi = np.full((S, A), 1.0 / A)
+    pos = d_s > 0
+    pi[pos] = d_sa[pos] / d_s[pos, None]
+    visitation = state_visitation(mdp, pi, g, m)
+    return ExplorativePolicy(policy=pi, d_tilde=float(visitation[rows].min()),
+                             visitation=visitation)

@@ -1,0 +1,358 @@
+"""The finite MDP value (thesis Definition 1.2) and its validation.
+
+A :class:`FiniteMDP` holds dense float64 arrays ``P[s, a, s']`` (S x A x S) and ``r[s, a]``
+(S x A), a start distribution, an optional default discount, the terminal states and names.
+Terminal states are made absorbing with zero reward when the MDP is built (Remark after
+Definition 1.35); the original terminal set is kept in ``terminal`` so that samplers can end
+episodes there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pgexplore.errors import InvalidArgumentError, InvalidMDPError
+
+# Dense P needs S * A * S float64 entries; above this the MDP is refused before allocating.
+MAX_DENSE_BYTES = 4 * 2**30
+
+
+def row_sum_tolerance(n_states: int, dtype: np.dtype | type = np.float64) -> float:
+    """Tolerance for a probability row of ``n_states`` entries of ``dtype`` to sum to 1.
+
+    Summing n numbers in floating point can be off by about n * eps; the factor 16 leaves room
+    for rows that were themselves computed (divided, accumulated) before they reached us.
+    """
+    eps = float(np.finfo(np.dtype(dtype) if np.issubdtype(dtype, np.floating) else np.float64).eps)
+    return 16.0 * max(n_states, 1) * eps
+
+
+def check_dense_size(n_states: int, n_actions: int) -> None:
+    """Refuse sizes whose dense transition array would not fit, naming the bytes needed."""
+    need = n_states * n_actions * n_states * 8
+    if need > MAX_DENSE_BYTES:
+        raise InvalidMDPError(
+            f"an MDP with n_states={n_states} and n_actions={n_actions} needs a dense P of "
+            f"{need / 2**30:.1f} GiB, above the limit of {MAX_DENSE_BYTES / 2**30:.0f} GiB"
+        )
+
+
+def check_gamma(gamma: float, name: str = "gamma") -> float:
+    """Return ``gamma`` as a float after checking it lies in [0, 1)."""
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating, np.integer)):
+        raise InvalidArgumentError(f"{name} must be a number in [0, 1), got {gamma!r}")
+    g = float(gamma)
+    if not (0.0 <= g < 1.0):  # also catches NaN
+        raise InvalidArgumentError(f"{name} = {g!r} is outside [0, 1)")
+    return g
+
+
+def check_distribution(x: object, n: int, name: str) -> np.ndarray:
+    """Return ``x`` as a float64 probability vector of length ``n``, or raise naming ``name``."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"{name} must be a vector of numbers: {exc}") from None
+    if arr.shape != (n,):
+        raise InvalidArgumentError(f"{name} has shape {arr.shape}, expected ({n},)")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise InvalidArgumentError(f"{name}[{bad[0]}] = {arr[bad[0]]} is not finite")
+    neg = np.flatnonzero(arr < 0)
+    if neg.size:
+        raise InvalidArgumentError(f"{name}[{neg[0]}] = {arr[neg[0]]} is negative")
+    total = float(arr.sum())
+    tol = row_sum_tolerance(n, np.asarray(x).dtype if hasattr(x, "dtype") else np.float64)
+    if abs(total - 1.0) > tol:
+        raise InvalidArgumentError(
+            f"{name} sums to {total:.12g}, expected 1 (tolerance {tol:.1e})"
+        )
+    return arr / total
+
+
+def _as_float_array(x: object, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(x)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise InvalidMDPError(f"{name} is not a rectangular array of numbers: {exc}") from None
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ) or arr.dtype == np.bool_:
+        raise InvalidMDPError(f"{name} must hold numbers, got dtype {arr.dtype}")
+    return arr
+
+
+def _check_names(names: Sequence[str] | None, n: int, what: str, key: str) -> tuple[str, ...]:
+    if names is None:
+        prefix = "s" if what == "state" else "a"
+        return tuple(f"{prefix}{i}" for i in range(n))
+    names = tuple(names)
+    if len(names) != n:
+        raise InvalidMDPError(f"{key} has {len(names)} entries, expected {n} ({what}s)")
+    seen: dict[str, int] = {}
+    for i, nm in enumerate(names):
+        if not isinstance(nm, str) or not nm:
+            raise InvalidMDPError(f"{key}[{i}] = {nm!r} is not a non-empty string")
+        if nm in seen:
+            raise InvalidMDPError(f"{key} repeats {nm!r} ({what}s {seen[nm]} and {i})")
+        seen[nm] = i
+    return names
+
+
+@dataclass(frozen=True, eq=False)
+class FiniteMDP:
+    """A finite MDP M = (S, A, P, r) with start distribution (thesis Def 1.2, 1.34, 1.35).
+
+    Attributes:
+        P: (S, A, S) transition probabilities ``P[s, a, s'] = P(s'|s, a)``, float64.
+        r: (S, A) expected rewards ``r(s, a)`` in the user's units, float64.
+        start: (S,) start distribution (the s0 of an online model, or mu of a mu-reset model).
+        gamma: default discount factor in [0, 1), or None when the MDP does not fix one.
+        terminal: (S,) bool mask of the original terminal states (absorbing, zero reward).
+        state_names, action_names: unique names, ``s0..`` and ``a0..`` by default.
+
+    Build it with ``FiniteMDP(P, r, start=..., ...)``: the arrays are validated, upcast to
+    float64, rows renormalized to sum exactly to 1, terminal rows replaced by self-loops with
+    zero reward, and stored read-only. Errors name the offending entry.
+    """
+
+    P: np.ndarray
+    r: np.ndarray
+    start: np.ndarray | None = None
+    gamma: float | None = None
+    terminal: object = ()
+    state_names: Sequence[str] | None = None
+    action_names: Sequence[str] | None = None
+    name: str = "mdp"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        P = _as_float_array(self.P, "P")
+        if P.ndim != 3:
+            raise InvalidMDPError(f"P must have rank 3 (S x A x S), got shape {P.shape}")
+        S, A, S2 = P.shape
+        if S == 0:
+            raise InvalidMDPError("P has zero states")
+        if A == 0:
+            raise InvalidMDPError("P has zero actions")
+        if S2 != S:
+            raise InvalidMDPError(f"P has shape {P.shape}: its last axis must equal S = {S}")
+        check_dense_size(S, A)
+        r = _as_float_array(self.r, "r")
+        if r.shape != (S, A):
+            raise InvalidMDPError(f"r has shape {r.shape}, expected ({S}, {A})")
+        tol = row_sum_tolerance(S, P.dtype)
+        P = P.astype(np.float64)
+        r = r.astype(np.float64)
+
+        term = self._terminal_mask(self.terminal, S)
+        live = ~term
+        bad = np.argwhere(~np.isfinite(P) & live[:, None, None])
+        if bad.size:
+            s, a, s2 = bad[0]
+            raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is not finite")
+        bad = np.argwhere((P < 0) & live[:, None, None])
+        if bad.size:
+            s, a, s2 = bad[0]
+            raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is negative")
+        sums = P.sum(axis=2)
+        bad = np.argwhere((np.abs(sums - 1.0) > tol) & live[:, None])
+        if bad.size:
+            s, a = bad[0]
+            raise InvalidMDPError(
+                f"P[{s}, {a}, :] sums to {float(sums[s, a]):.12g}, expected 1 (tolerance {tol:.1e})"
+            )
+        bad = np.argwhere(~np.isfinite(r) & live[:, None])
+        if bad.size:
+            s, a = bad[0]
+            raise InvalidMDPError(f"r[{s}, {a}] = {r[s, a]} is not finite")
+
+        # Rows within tolerance are renormalized so that exact solvers see sums of exactly 1.
+        P[live] /= sums[live][..., None]
+        for s in np.flatnonzero(term):
+            P[s] = 0.0
+            P[s, :, s] = 1.0
+            r[s] = 0.0
+
+        if self.start is None:
+            start = np.zeros(S)
+            start[0] = 1.0
+        else:
+            try:
+                start = check_distribution(self.start, S, "start")
+            except InvalidArgumentError as exc:
+                raise InvalidMDPError(str(exc)) from None
+        gamma = None if self.gamma is None else self._gamma(self.gamma)
+        states = _check_names(self.state_names, S, "state", "states")
+        actions = _check_names(self.action_names, A, "action", "actions")
+        for arr in (P, r, start, term):
+            arr.setflags(write=False)
+        object.__setattr__(self, "P", P)
+        object.__setattr__(self, "r", r)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "terminal", term)
+        object.__setattr__(self, "state_names", states)
+        object.__setattr__(self, "action_names", actions)
+
+    @staticmethod
+    def _gamma(g: object) -> float:
+        try:
+            return check_gamma(g)  # type: ignore[arg-type]
+        except InvalidArgumentError as exc:
+            raise InvalidMDPError(str(exc)) from None
+
+    @staticmethod
+    def _terminal_mask(terminal: object, S: int) -> np.ndarray:
+        arr = np.asarray(terminal)
+        if arr.dtype == np.bool_ and arr.shape == (S,):
+            return arr.copy()
+        if arr.size == 0:
+            return np.zeros(S, dtype=bool)
+        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+            if arr.ndim == 1 and np.issubdtype(arr.dtype, np.floating) and np.all(
+                np.isfinite(arr) & (arr == np.round(arr))
+            ):
+                arr = arr.astype(np.int64)
+            else:
+                raise InvalidMDPError(
+                    f"terminal must be a list of state indices or an (S,) bool mask, got {terminal!r}"
+                )
+        mask = np.zeros(S, dtype=bool)
+        for s in arr.tolist():
+            if not 0 <= s < S:
+                raise InvalidMDPError(f"terminal state {s} is out of range [0, {S})")
+            mask[s] = True
+        return mask
+
+    # -- sizes and lookups -------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return self.P.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        return self.P.shape[1]
+
+    @property
+    def terminal_states(self) -> tuple[int, ...]:
+        return tuple(int(s) for s in np.flatnonzero(self.terminal))
+
+    def state_index(self, state: int | str) -> int:
+        """Index of a state given by index or by name."""
+        return _lookup(state, self.state_names, "state")
+
+    def action_index(self, action: int | str) -> int:
+        """Index of an action given by index or by name."""
+        return _lookup(action, self.action_names, "action")
+
+    def resolve_gamma(self, gamma: float | None) -> float:
+        """Return ``gamma`` if given, else the MDP's own; raise if neither exists."""
+        if gamma is not None:
+            return check_gamma(gamma)
+        if self.gamma is None:
+            raise InvalidArgumentError(
+                f"MDP {self.name!r} has no default gamma: pass one (e.g. --gamma 0.9)"
+            )
+        return self.gamma
+
+    def replace(self, **changes: object) -> FiniteMDP:
+        """Return a copy with some fields changed (validated again)."""
+        fields = dict(
+            P=self.P, r=self.r, start=self.start, gamma=self.gamma, terminal=self.terminal,
+            state_names=self.state_names, action_names=self.action_names, name=self.name,
+            meta=dict(self.meta),
+        )
+        fields.update(changes)
+        return FiniteMDP(**fields)  # type: ignore[arg-type]
+
+    def __repr__(self) -> str:
+        return (
+            f"FiniteMDP(name={self.name!r}, n_states={self.n_states}, "
+            f"n_actions={self.n_actions}, gamma={self.gamma}, "
+            f"terminal={list(self.terminal_states)})"
+        )
+
+
+def _lookup(key: int | str, names: tuple[str, ...], what: str) -> int:
+    if isinstance(key, str):
+        try:
+            return names.index(key)
+        except ValueError:
+            raise InvalidArgumentError(f"unknown {what} {key!r}; known: {', '.join(names)}") from None
+    if isinstance(key, (bool, np.bool_)) or not isinstance(key, (int, np.integer)):
+        raise InvalidArgumentError(f"{what} must be an index or a name, got {key!r}")
+    if not 0 <= int(key) < len(names):
+        raise InvalidArgumentError(f"{what} {key} is out of range [0, {len(names)})")
+    return int(key)
+
+
+def normalize_rewards(mdp: FiniteMDP) -> tuple[FiniteMDP, float, float]:
+    """Map rewards affinely onto [0, 1] (thesis Remark in 1.1.1): r' = (r - r_inf)/(r_sup - r_inf).
+
+    ``r_inf`` and ``r_sup`` are taken over every entry, absorbing states' zeros included, so that
+    every normalized value is the same affine image of the original one,
+    ``V'(s) = (V(s) - r_inf) / (r_sup - r_inf)`` for every policy (normalized values average the
+    reward, Lemma 4.1). Note: when ``r_inf < 0`` absorbing states then earn ``-r_inf/(r_sup -
+    r_inf)`` per step. A constant reward maps to 0. Returns (mdp', r_inf, r_sup).
+    """
+    lo, hi = float(mdp.r.min()), float(mdp.r.max())
+    scale = hi - lo
+    r = np.zeros_like(mdp.r) if scale == 0 else (mdp.r - lo) / scale
+    # Built without terminal states (their rows are already absorbing) so that the shifted
+    # absorbing reward survives; the terminal mask is then restored for the samplers.
+    out = FiniteMDP(
+        P=mdp.P, r=r, start=mdp.start, gamma=mdp.gamma, terminal=(),
+        state_names=mdp.state_names, action_names=mdp.action_names,
+        name=mdp.name, meta={**mdp.meta, "reward_affine": (lo, hi)},
+    )
+    object.__setattr__(out, "terminal", mdp.terminal)
+    return out, lo, hi
+
+
+def reachable_states(mdp: FiniteMDP, sources: np.ndarray | None = None) -> np.ndarray:
+    """Bool mask of the states visitable from the support of ``sources`` (thesis 5.2, Fact)."""
+    src = mdp.start if sources is None else np.asarray(sources, dtype=np.float64)
+    adj = mdp.P.max(axis=1) > 0  # (S, S): some action moves s to s' with positive probability
+    seen = src > 0
+    frontier = seen.copy()
+    while frontier.any():
+        nxt = adj[frontier].any(axis=0) & ~seen
+        seen |= nxt
+        frontier = nxt
+    return seen
+
+
+def restrict_to_reachable(mdp: FiniteMDP) -> tuple[FiniteMDP, np.ndarray]:
+    """Drop the states not visitable from the start distribution (Fact in thesis 5.2).
+
+    Returns ``(mdp', index)`` where ``index[i]`` is the original index of state i of mdp'.
+    Transitions out of visitable states never reach the dropped ones, so rows still sum to 1.
+    """
+    keep = reachable_states(mdp)
+    index = np.flatnonzero(keep)
+    P = mdp.P[np.ix_(index, np.arange(mdp.n_actions), index)]
+    out = FiniteMDP(
+        P=P, r=mdp.r[index], start=mdp.start[index], gamma=mdp.gamma,
+        terminal=mdp.terminal[index],
+        state_names=[mdp.state_names[i] for i in index], action_names=mdp.action_names,
+        name=mdp.name, meta={**mdp.meta, "original_states": index.tolist()},
+    )
+    return out, index
+
+
+def isclose_mdp(a: FiniteMDP, b: FiniteMDP, atol: float = 0.0) -> bool:
+    """True when two MDPs have the same arrays (within ``atol``), start and terminal set."""
+    return (
+        a.P.shape == b.P.shape
+        and np.allclose(a.P, b.P, rtol=0, atol=atol)
+        and np.allclose(a.r, b.r, rtol=0, atol=atol)
+        and np.allclose(a.start, b.start, rtol=0, atol=atol)
+        and bool(np.array_equal(a.terminal, b.terminal))
+        and (a.gamma == b.gamma or (a.gamma is not None and b.gamma is not None
+                                    and math.isclose(a.gamma, b.gamma)))
+    )

@@ -1,0 +1,73 @@
+"""The transition graph of Definition 1.10 as Graphviz DOT, rendered with Graphviz's ``dot``.
+
+State nodes are open circles (terminal states double circles), action nodes small filled
+circles, one per (s, a); an edge joins each state to its action nodes, and each action node
+to every s' with P(s'|s, a) > 0, labelled with the probability and the reward r(s, a).
+Terminal states' self-loops are left out, as in Figure 1.9.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.mdp.finite import FiniteMDP
+
+
+def _quote(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _num(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def to_dot(mdp: FiniteMDP, rankdir: str = "LR") -> str:
+    """Return the transition graph of ``mdp`` as a DOT document."""
+    lines = [f"digraph {_quote(mdp.name)} {{", f"  rankdir={rankdir};",
+             '  node [fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];']
+    for s, name in enumerate(mdp.state_names):
+        shape = "doublecircle" if mdp.terminal[s] else "circle"
+        lines.append(f"  s{s} [label={_quote(name)}, shape={shape}];")
+    for s in range(mdp.n_states):
+        if mdp.terminal[s]:
+            continue
+        for a, aname in enumerate(mdp.action_names):
+            node = f"s{s}_a{a}"
+            lines.append(f'  {node} [label="", xlabel={_quote(aname)}, shape=point, width=0.12];')
+            lines.append(f"  s{s} -> {node} [arrowhead=none];")
+            for s2 in np.flatnonzero(mdp.P[s, a] > 0):
+                label = f"p={_num(mdp.P[s, a, s2])}, r={_num(mdp.r[s, a])}"
+                lines.append(f"  {node} -> s{s2} [label={_quote(label)}];")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def write_graph(mdp: FiniteMDP, path: str | os.PathLike) -> Path:
+    """Write the graph to ``path``: ``.dot`` as text, ``.svg``/``.png``/``.pdf`` through dot."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in ("dot", "gv", "svg", "png", "pdf"):
+        raise InvalidArgumentError(f"cannot write a graph to {path}: use .dot, .svg, .png or .pdf")
+    dot_text = to_dot(mdp)
+    tmp = path.with_name(f".{path.name}.tmp")
+    if fmt in ("dot", "gv"):
+        tmp.write_text(dot_text, encoding="utf-8")
+    else:
+        exe = shutil.which("dot")
+        if exe is None:
+            raise InvalidArgumentError(
+                "rendering to ." + fmt + " needs Graphviz's 'dot' program (Debian: apt-get install "
+                "graphviz); writing a .dot file works without it"
+            )
+        proc = subprocess.run([exe, f"-T{fmt}", "-o", str(tmp)], input=dot_text.encode(),
+                              capture_output=True, timeout=300, check=False)
+        if proc.returncode != 0:
+            raise InvalidArgumentError(f"dot failed: {proc.stderr.decode(errors='replace')[:500]}")
+    os.replace(tmp, path)
+    return path
