@@ -90,3 +90,36 @@ def test_console_script_in_a_fresh_process():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "depth = 0" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_gradcheck_json_report(capsys):
+    code, out, _ = run(capsys, "gradcheck", "crossroads:depth=2", "--sampling", "uniform",
+                       "--episodes", "4000", "--lambda", "0.01", "--json")
+    assert code == 0
+    rep = json.loads(out)
+    for key in ("exact", "mean", "stderr", "bias_norm", "max_abs_z", "C1_observed",
+                "C2_observed", "second_moment", "episodes", "steps"):
+        assert key in rep
+    assert np.array(rep["exact"]).shape == (4, 4) and rep["episodes"] == 4000
+    assert rep["max_abs_z"] < 4.5  # REINFORCE is unbiased (level ~1e-4 per entry, 16 entries)
+    # exact: uniform theta, mu uniform: the log-barrier term vanishes at the uniform policy
+    from pgexplore.exact import objective_gradient
+
+    np.testing.assert_allclose(rep["exact"], objective_gradient(crossroads(depth=2), np.zeros((4, 4)),
+                                                                0.01, mu="uniform"), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--estimator", "ppo"], "unknown estimator 'ppo'"),
+        (["--sampling", "everywhere"], "--sampling 'everywhere'"),
+        (["--episodes", "1"], "--episodes 1"),
+        (["--beta", "1.5"], "--beta 1.5"),
+        (["--lambda", "-1"], "--lambda -1"),
+        (["--seed", "-3"], "--seed -3"),
+    ],
+)
+def test_gradcheck_bad_options_exit_2(capsys, argv, message):
+    code, _, err = run(capsys, "gradcheck", "crossroads:depth=2", *argv)
+    assert code == 2 and message in err

@@ -20,7 +20,13 @@ from pgexplore.exact import (
     value_gradient_softmax,
 )
 
-jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture(autouse=True)
+def _float64_jax():
+    """Autodiff checks run in float64, scoped so other tests keep JAX's float32 default."""
+    with jax.enable_x64(True):
+        yield
 
 
 def _jax_value(mdp, mu, gamma):

@@ -11,12 +11,13 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from pgexplore import __version__
-from pgexplore.errors import PgexploreError
+from pgexplore.errors import InvalidArgumentError, PgexploreError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Policy gradient and exploration on finite MDPs (thesis companion tool).")
@@ -129,6 +130,78 @@ def graph(
 
     path = write_graph(load_mdp(mdp), output)
     typer.echo(f"wrote {path}")
+
+
+def _require(cond: bool, message: str) -> None:
+    if not cond:
+        raise InvalidArgumentError(message)
+
+
+@app.command()
+def gradcheck(
+    mdp: MDPArg,
+    estimator: Annotated[str, typer.Option(help="reinforce | reinforce-baseline | actor-critic | "
+                                                "nstep | td-lambda")] = "reinforce",
+    theta_seed: Annotated[int | None, typer.Option(
+        help="Draw theta ~ N(0, 1) from this seed (default: all logits 0, uniform pi).")] = None,
+    sampling: Annotated[str, typer.Option(help="Reset distribution mu: start | uniform.")] = "start",
+    episodes: Annotated[int, typer.Option(help="Independent one-trajectory estimates.")] = 10_000,
+    horizon: Annotated[int | None, typer.Option(
+        help="Trajectory length H (default: gamma^H < 1e-6).")] = None,
+    beta: Annotated[float, typer.Option(help="Truncation beta of (4.10) in [0, 1].")] = 1.0,
+    lambda_: Annotated[float, typer.Option("--lambda", help="Log-barrier weight lambda of (4.1).")] = 0.0,
+    baseline: Annotated[str, typer.Option(help="reinforce-baseline: constant|running|critic.")] = "running",
+    n: Annotated[int, typer.Option(help="n of the nstep estimator.")] = 3,
+    td_lambda: Annotated[float, typer.Option(help="lambda of TD(lambda).")] = 0.9,
+    critic: Annotated[str, typer.Option(help="Critic start: exact (V^pi) | zero.")] = "exact",
+    literal: Annotated[bool, typer.Option(help="Drop the gamma^t weight: the thesis' printed, "
+                                               "biased form of (4.10)/(4.12).")] = False,
+    seed: Annotated[int, typer.Option(help="PRNG seed of the trajectories.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+) -> None:
+    """Measure an estimator against the exact grad L_lambda (Assumption 3.8's C1, C2, moments)."""
+    from pgexplore.estimators import EstimatorParams, EstimatorSpec
+    from pgexplore.estimators.diagnostics import gradcheck as run_gradcheck
+    from pgexplore.mdp.io import load_mdp
+
+    _require(sampling in ("start", "uniform"), f"--sampling {sampling!r} must be start or uniform")
+    _require(critic in ("exact", "zero"), f"--critic {critic!r} must be exact or zero")
+    _require(episodes >= 2, f"--episodes {episodes} must be at least 2")
+    _require(horizon is None or horizon >= 1, f"--horizon {horizon} must be at least 1")
+    _require(0.0 <= beta <= 1.0, f"--beta {beta} must lie in [0, 1]")
+    _require(math.isfinite(lambda_) and lambda_ >= 0, f"--lambda {lambda_} must be >= 0")
+    _require(0.0 <= td_lambda <= 1.0, f"--td-lambda {td_lambda} must lie in [0, 1]")
+    _require(seed >= 0, f"--seed {seed} must be a non-negative integer")
+    _require(theta_seed is None or theta_seed >= 0, f"--theta-seed {theta_seed} must be >= 0")
+    m = load_mdp(mdp)
+    spec = EstimatorSpec(name=estimator, baseline=baseline, n=n, discount_weight=not literal)
+    params = EstimatorParams(beta=beta, lambda_=lambda_, td_lambda=td_lambda)
+    theta = None
+    if theta_seed is not None:
+        theta = np.random.default_rng(theta_seed).normal(size=(m.n_states, m.n_actions))
+    rep = run_gradcheck(m, spec, params, theta=theta, sampling=sampling, episodes=episodes,
+                        horizon=horizon, seed=seed, critic=critic)
+    if as_json:
+        sys.stdout.write(json.dumps(rep) + "\n")
+        return
+    exact, mean, se = (np.asarray(rep[k]) for k in ("exact", "mean", "stderr"))
+    table = Table(title=f"{m.name}: {estimator} vs exact grad L_lambda ({episodes} episodes, "
+                        f"H = {rep['horizon']}, mu = {sampling})")
+    for col in ("state", "action", "exact", "mean", "stderr", "z"):
+        table.add_column(col, justify="right")
+    for s_ in range(m.n_states):
+        for a in range(m.n_actions):
+            z = (mean[s_, a] - exact[s_, a]) / se[s_, a] if se[s_, a] > 0 else 0.0
+            table.add_row(m.state_names[s_], m.action_names[a], f"{exact[s_, a]:.4g}",
+                          f"{mean[s_, a]:.4g}", f"{se[s_, a]:.2g}", f"{z:+.2f}")
+    console = Console()
+    console.print(table)
+    c2 = rep["C2_observed"]
+    console.print(f"bias norm {rep['bias_norm']:.3g}   max |z| {rep['max_abs_z']:.2f}   "
+                  f"C1 observed {rep['C1_observed']:.3g}   "
+                  f"C2 observed {'n/a' if c2 is None else f'{c2:.3g}'}   "
+                  f"second moment {rep['second_moment']:.3g}   "
+                  f"real-model calls {rep['episodes']}, steps {rep['steps']}")
 
 
 def main(argv: list[str] | None = None) -> int:

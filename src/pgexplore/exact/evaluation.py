@@ -39,6 +39,7 @@ def policy_matrix(mdp: FiniteMDP, pi: object) -> np.ndarray:
         out = np.zeros((S, A))
         out[np.arange(S), arr] = 1.0
         return out
+    in_dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else np.float64
     arr = np.asarray(pi, dtype=np.float64)
     if arr.shape != (S, A):
         raise InvalidArgumentError(f"policy has shape {arr.shape}, expected ({S}, {A})")
@@ -47,11 +48,13 @@ def policy_matrix(mdp: FiniteMDP, pi: object) -> np.ndarray:
         s, a = bad[0]
         raise InvalidArgumentError(f"policy pi[{s}, {a}] = {arr[s, a]} is not a probability")
     sums = arr.sum(axis=1)
-    tol = row_sum_tolerance(A)
-    bad = np.flatnonzero(np.abs(sums - 1.0) > max(tol, 1e-9))
+    tol = max(row_sum_tolerance(A, in_dtype), 1e-9)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > tol)
     if bad.size:
         s = bad[0]
-        raise InvalidArgumentError(f"policy row for state {s} sums to {sums[s]!r}, expected 1")
+        raise InvalidArgumentError(
+            f"policy row for state {s} sums to {float(sums[s]):.12g}, expected 1 (tolerance {tol:.1e})"
+        )
     return arr / sums[:, None]
 
 

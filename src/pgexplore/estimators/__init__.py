@@ -1,0 +1,29 @@
+"""Gradient estimators of section 4.3 and their diagnostics (Assumption 3.8)."""
+
+from pgexplore.estimators.estimators import (
+    BASELINES,
+    ESTIMATORS,
+    REGULARIZERS,
+    CriticState,
+    EstimatorParams,
+    EstimatorSpec,
+    estimate,
+    estimate_minibatch,
+    init_critic,
+    regularizer_gradient,
+    score_sum,
+)
+
+__all__ = [
+    "BASELINES",
+    "ESTIMATORS",
+    "REGULARIZERS",
+    "CriticState",
+    "EstimatorParams",
+    "EstimatorSpec",
+    "estimate",
+    "estimate_minibatch",
+    "init_critic",
+    "regularizer_gradient",
+    "score_sum",
+]

@@ -1,0 +1,211 @@
+"""Gradient estimators of grad L_lambda(theta) from one trajectory (thesis section 4.3).
+
+Each estimate is  sum_t w_t grad log pi_theta(a_t|s_t) + lambda grad R(theta),  with
+grad log pi(a|s) = e_{s,a} - pi(.|s) for the softmax (2.2.1) and R computed exactly. The weight
+w_t depends on the estimator:
+
+- ``reinforce`` (4.10): w_t = gamma^t Q-hat_t for t <= floor(beta H); beta = 0 is (4.9).
+- ``reinforce-baseline`` (4.12): w_t = gamma^t (Q-hat_t - b(s_t)), b constant, a running
+  per-state average of Q-hat, or a learned tabular critic V_w.
+- ``actor-critic`` (4.3.3): w_t = gamma^t ((1-gamma) r_t + gamma V_w(s_{t+1}) - V_w(s_t)).
+- ``nstep`` and ``td-lambda`` (4.3.4): the n-step target or the lambda-return minus V_w(s_t).
+
+The gamma^t factor is what makes these unbiased for the normalized objective:
+grad V(mu) = E[sum_t gamma^t Q(s_t, a_t) grad log pi(a_t|s_t)] (policy gradient theorem with
+(1.11)). The thesis prints (4.10), (4.12) without it; ``discount_weight=False`` gives that
+literal form, which is biased (it weights late steps as much as early ones). Q-hat and the
+critic are normalized (a (1 - gamma) factor), also in (4.12).
+
+An estimator is a pair of pure functions in the optax manner: ``init_critic(S)`` and
+``estimate(...) -> (gradient, new critic)``. The critic (or running baseline) is updated only
+after the gradient is computed, so the baseline never depends on the trajectory it scores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.estimators.returns import (
+    discounted_returns,
+    lambda_returns,
+    nstep_targets,
+    td_targets,
+)
+from pgexplore.policies import log_softmax_policy, softmax_policy
+from pgexplore.sampling.rollout import Trajectory
+
+ESTIMATORS = ("reinforce", "reinforce-baseline", "actor-critic", "nstep", "td-lambda")
+BASELINES = ("constant", "running", "critic")
+REGULARIZERS = ("log-barrier", "entropy", "none")
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """The static choices of an estimator (they fix the compiled program).
+
+    name: one of ESTIMATORS.  baseline: for reinforce-baseline, one of BASELINES.
+    n: the n of ``nstep``.  discount_weight: keep the gamma^t factor (unbiased; False is the
+    thesis' literal, biased form).  regularizer: the exact term added, one of REGULARIZERS.
+    """
+
+    name: str = "reinforce"
+    baseline: str = "running"
+    n: int = 3
+    discount_weight: bool = True
+    regularizer: str = "log-barrier"
+
+    def __post_init__(self) -> None:
+        if self.name not in ESTIMATORS:
+            raise InvalidArgumentError(f"unknown estimator {self.name!r}; known: {', '.join(ESTIMATORS)}")
+        if self.baseline not in BASELINES:
+            raise InvalidArgumentError(f"unknown baseline {self.baseline!r}; known: {', '.join(BASELINES)}")
+        if self.regularizer not in REGULARIZERS:
+            raise InvalidArgumentError(
+                f"unknown regularizer {self.regularizer!r}; known: {', '.join(REGULARIZERS)}"
+            )
+        if isinstance(self.n, bool) or not isinstance(self.n, int) or self.n < 1:
+            raise InvalidArgumentError(f"n = {self.n!r} must be an integer >= 1")
+
+    @property
+    def uses_critic(self) -> bool:
+        return self.name in ("actor-critic", "nstep", "td-lambda") or (
+            self.name == "reinforce-baseline" and self.baseline != "constant"
+        )
+
+
+class EstimatorParams(NamedTuple):
+    """The numbers of an estimator (traced: one compiled function serves a sweep).
+
+    beta: truncation of (4.10) in [0, 1].  lambda_: regularization weight of (4.1).
+    td_lambda: the lambda of TD(lambda).  critic_lr: the critic's step size.
+    baseline: the constant b of a constant baseline (normalized units).
+    """
+
+    beta: float = 1.0
+    lambda_: float = 0.0
+    td_lambda: float = 0.9
+    critic_lr: float = 0.1
+    baseline: float = 0.0
+
+
+class CriticState(NamedTuple):
+    """Tabular critic V_w (S,) and per-state visit counts (S,) (the running baseline's n)."""
+
+    V: jax.Array
+    counts: jax.Array
+
+
+def init_critic(n_states: int, V: jax.Array | None = None) -> CriticState:
+    """A critic at 0 (or at the given values, e.g. the exact V^pi for diagnostics)."""
+    v = jnp.zeros(n_states, jnp.float32) if V is None else jnp.asarray(V, jnp.float32)
+    return CriticState(v, jnp.zeros(n_states, jnp.float32))
+
+
+def score_sum(traj: Trajectory, pi: jax.Array, weights: jax.Array) -> jax.Array:
+    """sum_t weights_t (e_{s_t, a_t} - pi(.|s_t)), scattered into an (S, A) array."""
+    A = pi.shape[1]
+    rows = weights[:, None] * (jax.nn.one_hot(traj.actions, A, dtype=pi.dtype) - pi[traj.states])
+    return jnp.zeros_like(pi).at[traj.states].add(rows)
+
+
+def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
+    """grad R(theta): (1/S)(1/A - pi) for the log-barrier (3.1), or the entropy's (Def 3.4)."""
+    S, A = theta.shape
+    if kind == "none":
+        return jnp.zeros_like(theta)
+    pi = softmax_policy(theta)
+    if kind == "log-barrier":
+        return (1.0 / A - pi) / S
+    logp = log_softmax_policy(theta)
+    H = -(pi * logp).sum(axis=1, keepdims=True)
+    return -pi * (logp + H) / S
+
+
+def _targets_and_weights(
+    traj: Trajectory, critic: CriticState, terminal: jax.Array, gamma: jax.Array, horizon: int,
+    spec: EstimatorSpec, params: EstimatorParams,
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Per-step (weight w_t, critic target, mask of steps that enter the gradient)."""
+    H = traj.rewards.shape[0]
+    t = jnp.arange(H)
+    disc = gamma ** t.astype(gamma.dtype) if spec.discount_weight else jnp.ones(H, gamma.dtype)
+    V_s = critic.V[traj.states]
+    if spec.name in ("reinforce", "reinforce-baseline"):
+        target = discounted_returns(traj, gamma)
+        cutoff = jnp.floor(params.beta * horizon)
+        mask = traj.valid & (t <= cutoff)
+        if spec.name == "reinforce":
+            adv = target
+        elif spec.baseline == "constant":
+            adv = target - params.baseline
+        else:
+            adv = target - V_s
+    else:
+        if spec.name == "actor-critic":
+            target = td_targets(traj, critic.V, terminal, gamma)
+        elif spec.name == "nstep":
+            target = nstep_targets(traj, critic.V, terminal, gamma, spec.n)
+        else:
+            target = lambda_returns(traj, critic.V, terminal, gamma, params.td_lambda)
+        mask = traj.valid
+        adv = target - V_s
+    return jnp.where(mask, disc * adv, 0.0), target, mask
+
+
+def _update_critic(
+    critic: CriticState, states: jax.Array, targets: jax.Array, mask: jax.Array,
+    spec: EstimatorSpec, params: EstimatorParams,
+) -> CriticState:
+    if not spec.uses_critic:
+        return critic
+    m = mask.astype(critic.V.dtype)
+    n_new = jnp.zeros_like(critic.counts).at[states].add(m)
+    if spec.name == "reinforce-baseline" and spec.baseline == "running":
+        # Exact running mean of Q-hat per state, as if updated one visit at a time.
+        total = critic.V * critic.counts + jnp.zeros_like(critic.V).at[states].add(m * targets)
+        counts = critic.counts + n_new
+        V = jnp.where(counts > 0, total / jnp.maximum(counts, 1.0), critic.V)
+        return CriticState(V, counts)
+    delta = jnp.zeros_like(critic.V).at[states].add(m * (targets - critic.V[states]))
+    return CriticState(critic.V + params.critic_lr * delta, critic.counts + n_new)
+
+
+def estimate(
+    traj: Trajectory, theta: jax.Array, critic: CriticState, terminal: jax.Array,
+    gamma: jax.Array, horizon: int, spec: EstimatorSpec, params: EstimatorParams,
+) -> tuple[jax.Array, CriticState]:
+    """One-trajectory estimate of grad L_lambda(theta) (S, A), and the updated critic.
+
+    ``horizon`` is the trajectory length H^k the sampler used (static); ``terminal`` the (S,)
+    mask of terminal states (their value is 0).
+    """
+    pi = softmax_policy(theta)
+    w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
+    grad = score_sum(traj, pi, w) + params.lambda_ * regularizer_gradient(theta, spec.regularizer)
+    return grad, _update_critic(critic, traj.states, target, mask, spec, params)
+
+
+def estimate_minibatch(
+    trajs: Trajectory, theta: jax.Array, critic: CriticState, terminal: jax.Array,
+    gamma: jax.Array, horizon: int, spec: EstimatorSpec, params: EstimatorParams,
+) -> tuple[jax.Array, CriticState]:
+    """(4.13): the mean of the one-trajectory estimates over M trajectories (leading axis).
+
+    All M use the same critic; the critic then learns from all M trajectories at once.
+    """
+    pi = softmax_policy(theta)
+
+    def one(traj):
+        w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
+        return score_sum(traj, pi, w), target, mask
+
+    grads, targets, masks = jax.vmap(one)(trajs)
+    grad = grads.mean(axis=0) + params.lambda_ * regularizer_gradient(theta, spec.regularizer)
+    new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
+                         masks.reshape(-1), spec, params)
+    return grad, new

@@ -1,0 +1,35 @@
+"""Sampling models, Visit and batched rollouts in JAX (thesis 1.3, Algorithm 3)."""
+
+from pgexplore.sampling.models import (
+    Counters,
+    OnlineState,
+    ResetModel,
+    reset,
+    reset_model,
+    sample_episode,
+    sample_episode_from,
+    sample_online_episode,
+    visit,
+    visit_model,
+)
+from pgexplore.sampling.rollout import Trajectory, rollout, rollout_from_uniforms
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
+
+__all__ = [
+    "Counters",
+    "EnvTables",
+    "OnlineState",
+    "ResetModel",
+    "Trajectory",
+    "env_tables",
+    "exact_cdf",
+    "reset",
+    "reset_model",
+    "rollout",
+    "rollout_from_uniforms",
+    "sample_episode",
+    "sample_episode_from",
+    "sample_online_episode",
+    "visit",
+    "visit_model",
+]

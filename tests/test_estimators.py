@@ -1,0 +1,191 @@
+"""Gradient estimators of section 4.3 against the exact gradient (4.5) and identities.
+
+Statistical tests use fixed seeds. "Unbiased" means: every entry's z-score is below the
+Bonferroni threshold for a family-wise level of 1e-3 over the S x A entries.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+from tests.test_sampling import random_theta, terminating_mdp
+
+from pgexplore.envs import crossroads
+from pgexplore.estimators import (
+    EstimatorParams,
+    EstimatorSpec,
+    estimate,
+    estimate_minibatch,
+    init_critic,
+    regularizer_gradient,
+)
+from pgexplore.estimators.diagnostics import gradcheck
+from pgexplore.estimators.returns import (
+    discounted_returns,
+    lambda_returns,
+    nstep_targets,
+    td_targets,
+)
+from pgexplore.exact import entropy_gradient, log_barrier_gradient
+from pgexplore.policies import policy_cdf, softmax_policy
+from pgexplore.sampling import env_tables, rollout
+
+LEVEL = 1e-3
+
+
+def z_threshold(n_entries):
+    return stats.norm.ppf(1 - LEVEL / (2 * n_entries))
+
+
+UNBIASED = [
+    EstimatorSpec("reinforce"),
+    EstimatorSpec("reinforce-baseline", baseline="running"),
+    EstimatorSpec("reinforce-baseline", baseline="constant"),
+    EstimatorSpec("actor-critic"),
+    EstimatorSpec("nstep", n=3),
+    EstimatorSpec("td-lambda"),
+]
+
+
+@pytest.mark.parametrize("spec", UNBIASED, ids=lambda s: f"{s.name}-{s.baseline}")
+def test_estimators_are_unbiased_on_a_random_terminating_mdp(spec):
+    m = terminating_mdp(seed=5)
+    theta = np.asarray(random_theta(5, m.n_states, m.n_actions))
+    # horizon 120: P(no termination) = 0.75^120 < 1e-14, so truncation bias is negligible.
+    rep = gradcheck(m, spec, EstimatorParams(lambda_=0.02, baseline=0.3), theta=theta,
+                    sampling="start", episodes=20_000, horizon=120, seed=11)
+    assert rep["max_abs_z"] < z_threshold(m.n_states * m.n_actions), rep["max_abs_z"]
+    assert rep["C2_observed"] == pytest.approx(1.0, abs=0.1)
+
+
+@pytest.mark.parametrize("name", ["reinforce", "td-lambda"])
+def test_estimators_are_unbiased_on_crossroads_with_uniform_resets(name):
+    m = crossroads(depth=3)
+    rep = gradcheck(m, EstimatorSpec(name), EstimatorParams(lambda_=0.01), sampling="uniform",
+                    episodes=20_000, horizon=150, seed=3)
+    assert rep["max_abs_z"] < z_threshold(m.n_states * 4)
+
+
+def test_truncated_reinforce_stays_within_the_bias_bound_of_theorem_4_7():
+    m = crossroads(depth=3)  # gamma = 3/4, no termination before the goal
+    g = m.gamma
+    for beta, H in ((0.5, 8), (0.25, 12)):
+        rep = gradcheck(m, EstimatorSpec("reinforce"), EstimatorParams(beta=beta),
+                        sampling="uniform", episodes=20_000, horizon=H, seed=4)
+        bound = 2 / (1 - g) * (g ** np.floor(beta * H) + g ** ((1 - beta) * H))  # J2 + J3
+        slack = 4 * np.linalg.norm(rep["stderr"])
+        assert rep["bias_norm"] <= bound + slack
+
+
+def test_the_literal_form_without_gamma_t_is_biased():
+    m = terminating_mdp(seed=6, p_end=0.1)  # long episodes make the missing gamma^t visible
+    theta = np.asarray(random_theta(6, m.n_states, m.n_actions))
+    kwargs = dict(theta=theta, sampling="start", episodes=20_000, horizon=200, seed=6)
+    literal = gradcheck(m, EstimatorSpec("reinforce", discount_weight=False), EstimatorParams(),
+                        **kwargs)
+    weighted = gradcheck(m, EstimatorSpec("reinforce"), EstimatorParams(), **kwargs)
+    threshold = z_threshold(m.n_states * m.n_actions)
+    assert literal["max_abs_z"] > threshold  # rejected at family-wise level 1e-3
+    assert weighted["max_abs_z"] < threshold  # same trajectories, with gamma^t: not rejected
+    assert literal["bias_norm"] > 5 * weighted["bias_norm"]
+
+
+def _trajs(m, n, H, seed=0):
+    env = env_tables(m)
+    cdf = policy_cdf(softmax_policy(random_theta(seed, m.n_states, m.n_actions)))
+    keys = jax.random.split(jax.random.key(seed), n)
+    return env, jax.vmap(lambda k: rollout(k, env, cdf, 0, H))(keys)
+
+
+def _one(trajs, i):
+    return jax.tree.map(lambda x: x[i], trajs)
+
+
+def test_minibatch_is_the_mean_of_single_estimates_4_13():
+    m = terminating_mdp(7)
+    env, trajs = _trajs(m, 8, 40)
+    theta = random_theta(7, m.n_states, m.n_actions)
+    spec, params = EstimatorSpec("reinforce"), EstimatorParams(lambda_=0.1)
+    critic = init_critic(m.n_states)
+    g_mb, _ = estimate_minibatch(trajs, theta, critic, env.terminal, env.gamma, 40, spec, params)
+    singles = [estimate(_one(trajs, i), theta, critic, env.terminal, env.gamma, 40, spec, params)[0]
+               for i in range(8)]
+    np.testing.assert_allclose(g_mb, np.mean(singles, axis=0), atol=1e-6)
+
+
+def test_running_baseline_is_the_per_state_mean_of_q_hat():
+    m = terminating_mdp(8)
+    env, trajs = _trajs(m, 6, 30, seed=8)
+    spec = EstimatorSpec("reinforce-baseline", baseline="running")
+    critic = init_critic(m.n_states)
+    sums, counts = np.zeros(m.n_states), np.zeros(m.n_states)
+    theta = random_theta(8, m.n_states, m.n_actions)
+    for i in range(6):
+        traj = _one(trajs, i)
+        _, critic = estimate(traj, theta, critic, env.terminal, env.gamma, 30, spec, EstimatorParams())
+        q = np.asarray(discounted_returns(traj, env.gamma))
+        for t in range(int(traj.length)):
+            s = int(traj.states[t])
+            sums[s] += q[t]
+            counts[s] += 1
+    seen = counts > 0
+    np.testing.assert_allclose(np.asarray(critic.V)[seen], sums[seen] / counts[seen], rtol=1e-5)
+
+
+def test_critic_update_is_the_tabular_batch_rule():
+    m = terminating_mdp(9)
+    env, trajs = _trajs(m, 1, 30, seed=9)
+    traj = _one(trajs, 0)
+    V0 = jnp.asarray(np.random.default_rng(0).uniform(size=m.n_states), jnp.float32)
+    V0 = V0.at[m.n_states - 1].set(0.0)
+    critic = init_critic(m.n_states, V0)
+    params = EstimatorParams(critic_lr=0.3)
+    _, new = estimate(traj, random_theta(9, m.n_states, m.n_actions), critic, env.terminal,
+                      env.gamma, 30, EstimatorSpec("actor-critic"), params)
+    V, expected = np.asarray(V0, np.float64), np.asarray(V0, np.float64).copy()
+    r = np.asarray(traj.rewards)
+    states = [*np.asarray(traj.states)[: int(traj.length)], int(traj.last_state)]
+    for t in range(int(traj.length)):
+        s, s2 = states[t], states[t + 1]
+        v2 = 0.0 if m.terminal[s2] else V[s2]
+        expected[s] += 0.3 * ((1 - 0.9) * r[t] + 0.9 * v2 - V[s])
+    np.testing.assert_allclose(np.asarray(new.V), expected, atol=1e-5)
+
+
+def test_return_identities():
+    m = terminating_mdp(10)
+    env, trajs = _trajs(m, 20, 200, seed=10)  # all terminate: 0.75^200 ~ 1e-25
+    V = jnp.asarray(np.random.default_rng(1).uniform(size=m.n_states), jnp.float32)
+    V = V.at[m.n_states - 1].set(0.0)
+    for i in range(20):
+        traj = _one(trajs, i)
+        assert bool(traj.terminated)
+        mask = np.asarray(traj.valid)
+        mc = np.asarray(discounted_returns(traj, env.gamma))[mask]
+        lam1 = np.asarray(lambda_returns(traj, V, env.terminal, env.gamma, 1.0))[mask]
+        lam0 = np.asarray(lambda_returns(traj, V, env.terminal, env.gamma, 0.0))[mask]
+        td = np.asarray(td_targets(traj, V, env.terminal, env.gamma))[mask]
+        n1 = np.asarray(nstep_targets(traj, V, env.terminal, env.gamma, 1))[mask]
+        nbig = np.asarray(nstep_targets(traj, V, env.terminal, env.gamma, 200))[mask]
+        np.testing.assert_allclose(lam1, mc, atol=1e-6)   # TD(1) = Monte Carlo
+        np.testing.assert_allclose(lam0, td, atol=1e-6)   # TD(0) = one-step TD
+        np.testing.assert_allclose(n1, td, atol=1e-6)
+        np.testing.assert_allclose(nbig, mc, atol=1e-6)
+
+
+def test_regularizer_gradients_match_the_exact_module():
+    theta = np.random.default_rng(3).normal(size=(5, 4)) * 3
+    th = jnp.asarray(theta, jnp.float32)
+    np.testing.assert_allclose(regularizer_gradient(th, "log-barrier"), log_barrier_gradient(theta),
+                               atol=1e-6)
+    np.testing.assert_allclose(regularizer_gradient(th, "entropy"), entropy_gradient(theta), atol=1e-6)
+
+
+def test_bad_estimator_names_are_refused():
+    from pgexplore.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match="unknown estimator 'ppo'"):
+        EstimatorSpec("ppo")
+    with pytest.raises(InvalidArgumentError, match="n = 0"):
+        EstimatorSpec("nstep", n=0)
