@@ -21,7 +21,6 @@ from pgexplore.exact import (
 )
 
 
-
 @pytest.fixture(autouse=True)
 def _float64_jax():
     """Autodiff checks run in float64, scoped so other tests keep JAX's float32 default."""

@@ -1,0 +1,187 @@
+"""The run configuration: one frozen dataclass that is also the TOML file and the CLI.
+
+Every field can be given on the command line (``--name``) or in a TOML file (``name = ...``;
+``lambda`` for ``lambda_``). Unknown keys, wrong types and conflicting options are errors
+that name the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import types
+import typing
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
+
+ALGORITHMS = ("pg", "phased", "explore")
+SAMPLINGS = ("start", "uniform", "generative")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What ``pgexplore run`` runs. Sizes: runs, episodes (the budget in calls to the real
+    sampling model, exploration included). See ``pgexplore.algorithms.schedules`` for the
+    presets; every default below is stated there or in the thesis section it cites."""
+
+    mdp: str = "crossroads:depth=10"
+    algorithm: str = "pg"                 # pg (Alg 1) | phased (Alg 2) | explore (Alg 5)
+    sampling: str = "start"               # start (s0-reset) | uniform (coverage) | generative
+    rho: str = "start"                    # error distribution: start | uniform
+    estimator: str = "reinforce"          # section 4.3
+    baseline: str = "running"             # reinforce-baseline: constant | running | critic
+    nstep: int = 3
+    td_lambda: float = 0.9
+    critic_lr: float = 0.1
+    beta: float = 1.0                     # truncation of (4.10)
+    gamma: float | None = None            # default: the MDP's own
+    runs: int = 10
+    episodes: int = 1000
+    seed: int = 0
+    preset: str = "practical"             # theory | practical
+    step_size: float | None = None        # C_alpha (or alpha with constant_step)
+    constant_step: bool = False
+    horizon: int | None = None            # constant H overrides the preset
+    lambda_: float | None = None          # given lambda overrides the formula
+    epsilon_pp: float | None = None       # default 1/(2|A|) (Corollary 5.4)
+    t0: int = 1                           # Algorithm 2's T_0
+    explore_steps: int = 10               # Algorithm 5's N (section 6.2.3 uses N = 10)
+    explore_fraction: float = 0.5         # share of the budget spent exploring (6.2.2)
+    estimate_episodes: int = 50           # D_n: Visit episodes to estimate d^{pi~^n}
+    explore_threshold: float | None = None  # beta of beta_n = beta/(n+1); default 1/|S|
+    ensemble_size: int = 32               # iterates kept per step of pi^{n+1}
+    explore_step_size: float | None = None  # C_alpha of the inner problems (dense reward 1{K})
+    final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
+    visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
+    final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
+    checkpoint_every: int = 1000          # episodes between checkpoints (and jit chunk size)
+    record_every: int = 1                 # keep every k-th episode in curves.parquet
+
+    def __post_init__(self) -> None:
+        def one_of(key, value, allowed):
+            if value not in allowed:
+                raise InvalidArgumentError(f"{key} = {value!r} must be one of {', '.join(allowed)}")
+
+        def positive_int(key, value, low=1):
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise InvalidArgumentError(f"{key} = {value!r} must be an integer >= {low}")
+
+        def number(key, value, lo=None, hi=None, lo_open=False, hi_open=False, optional=False):
+            if value is None and optional:
+                return
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InvalidArgumentError(f"{key} = {value!r} must be a finite number")
+            if lo is not None and (value <= lo if lo_open else value < lo):
+                raise InvalidArgumentError(f"{key} = {value!r} is out of range")
+            if hi is not None and (value >= hi if hi_open else value > hi):
+                raise InvalidArgumentError(f"{key} = {value!r} is out of range")
+
+        one_of("algorithm", self.algorithm, ALGORITHMS)
+        one_of("sampling", self.sampling, SAMPLINGS)
+        one_of("rho", self.rho, ("start", "uniform"))
+        one_of("estimator", self.estimator, ESTIMATORS)
+        one_of("baseline", self.baseline, BASELINES)
+        one_of("preset", self.preset, ("theory", "practical"))
+        one_of("final_algorithm", self.final_algorithm, ("pg", "phased"))
+        if not isinstance(self.mdp, str) or not self.mdp:
+            raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
+        for key in ("nstep", "runs", "episodes", "t0", "explore_steps", "estimate_episodes",
+                    "ensemble_size", "checkpoint_every", "record_every"):
+            positive_int(key, getattr(self, key))
+        positive_int("seed", self.seed, 0)
+        if self.horizon is not None:
+            positive_int("horizon", self.horizon)
+        number("gamma", self.gamma, 0, 1, hi_open=True, optional=True)
+        number("td_lambda", self.td_lambda, 0, 1)
+        number("critic_lr", self.critic_lr, 0)
+        number("beta", self.beta, 0, 1)
+        number("step_size", self.step_size, 0, lo_open=True, optional=True)
+        number("explore_step_size", self.explore_step_size, 0, lo_open=True, optional=True)
+        number("lambda", self.lambda_, 0, optional=True)
+        number("epsilon_pp", self.epsilon_pp, 0, 1, optional=True)
+        number("explore_fraction", self.explore_fraction, 0, 1, lo_open=True, hi_open=True)
+        number("explore_threshold", self.explore_threshold, 0, lo_open=True, optional=True)
+        number("visit_prob", self.visit_prob, 0, 1)
+        number("final_visit_prob", self.final_visit_prob, 0, 1)
+        if self.constant_step and self.step_size is None:
+            raise InvalidArgumentError("constant_step = true needs a step_size")
+        if self.algorithm == "explore" and self.sampling == "generative":
+            raise InvalidArgumentError("algorithm = explore simulates resets from the real reset "
+                                       "model: use sampling = start or uniform, not generative")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["lambda"] = d.pop("lambda_")
+        return {k: v for k, v in d.items() if v is not None}
+
+    def replace(self, **changes) -> RunConfig:
+        d = asdict(self)
+        d.update(changes)
+        return RunConfig(**d)
+
+
+def _field_types() -> dict[str, object]:
+    return typing.get_type_hints(RunConfig)
+
+
+def coerce(key: str, value: object) -> object:
+    """Check a TOML value's type against the field's annotation (ints for floats are fine)."""
+    ann = _field_types()[key]
+    args = typing.get_args(ann) if typing.get_origin(ann) in (types.UnionType, typing.Union) else (ann,)
+    for t in args:
+        if t is type(None) and value is None:
+            return None
+        if t is bool and isinstance(value, bool):
+            return value
+        if t is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if t is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if t is str and isinstance(value, str):
+            return value
+    names = " or ".join(getattr(t, "__name__", str(t)) for t in args if t is not type(None))
+    raise InvalidArgumentError(f"config key {key!r} must be {names}, got {value!r}")
+
+
+def config_from_mapping(data: dict, source: str = "config") -> dict:
+    """Validate a mapping of config keys (TOML names) and return RunConfig keyword arguments."""
+    known = {f.name for f in fields(RunConfig)}
+    out = {}
+    for key, value in data.items():
+        name = "lambda_" if key == "lambda" else key
+        if name not in known or key == "lambda_":
+            names = sorted(k if k != "lambda_" else "lambda" for k in known)
+            raise InvalidArgumentError(f"{source}: unknown key {key!r}; known: {', '.join(names)}")
+        out[name] = coerce(name, value)
+    return out
+
+
+def load_toml(path: str | Path) -> dict:
+    """Read a TOML config file into RunConfig keyword arguments (errors name the key)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidArgumentError(f"no such config file: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidArgumentError(f"cannot read {path}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidArgumentError(f"{path} is not valid TOML: {exc}") from None
+    return config_from_mapping(data, str(path))
+
+
+def to_toml(config: RunConfig) -> str:
+    """The resolved config as TOML (strings quoted, booleans lower case)."""
+    lines = []
+    for key, value in config.to_dict().items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, str):
+            text = '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        else:
+            text = repr(value)
+        lines.append(f"{key} = {text}")
+    return "\n".join(lines) + "\n"

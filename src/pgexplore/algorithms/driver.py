@@ -1,0 +1,207 @@
+"""Build and run an algorithm in memory: config -> (schedule, static, params) -> results.
+
+No files here: ``pgexplore.experiments.runner`` adds the results directory, checkpoints and
+resume on top of ``prepare`` and ``advance``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pgexplore.algorithms.config import RunConfig
+from pgexplore.algorithms.engine import (
+    EngineParams,
+    EngineStatic,
+    RunState,
+    doublings_for,
+    init_state,
+    run_chunk_jit,
+)
+from pgexplore.algorithms.schedules import (
+    Schedule,
+    StepRule,
+    explore_schedule,
+    explore_shape,
+    pg_schedule,
+    phased_schedule,
+)
+from pgexplore.estimators.estimators import EstimatorParams, EstimatorSpec
+from pgexplore.exact import (
+    as_distribution,
+    mismatch_coefficient,
+    optimal_actions,
+    optimal_policy_uniform,
+    policy_value,
+    solve,
+    state_visitation,
+)
+from pgexplore.exact.gradients import softmax
+from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.io import load_mdp
+from pgexplore.sampling.tables import env_tables, exact_cdf
+
+# Exact per-episode err/regret needs an S x S solve per episode; beyond this many states
+# the curves keep returns and counts only (final errors are still exact, on the host).
+TRACK_MAX_STATES = 512
+# Practical step constant of Algorithm 5's inner problems, whose reward 1{s in K^n} is dense.
+INNER_STEP_SIZE = 300.0
+
+
+@dataclass(frozen=True)
+class Program:
+    """Everything a run needs, resolved: the MDP, schedule, compiled-shape info and numbers."""
+
+    config: RunConfig
+    mdp: FiniteMDP
+    gamma: float
+    schedule: Schedule
+    static: EngineStatic
+    params: EngineParams
+    v_star: np.ndarray
+    rho: np.ndarray
+    mismatch: float
+
+
+def _mu(mdp: FiniteMDP, sampling: str) -> np.ndarray:
+    return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
+
+
+def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
+    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params."""
+    mdp = load_mdp(config.mdp) if mdp is None else mdp
+    g = mdp.resolve_gamma(config.gamma)
+    sol = solve(mdp, g)
+    rho = as_distribution(mdp, config.rho)
+    mu = _mu(mdp, config.sampling)
+    pi_star = optimal_policy_uniform(sol.Q)
+    mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
+    S, A = mdp.n_states, mdp.n_actions
+    rule = StepRule(preset=config.preset, gamma=g, n_states=S, mismatch=mismatch,
+                    step_size=config.step_size, constant_step=config.constant_step,
+                    horizon=config.horizon, lambda_=config.lambda_)
+    steps, ens = 0, 1
+    if config.algorithm == "pg":
+        schedule = pg_schedule(config.episodes, rule)
+    elif config.algorithm == "phased":
+        schedule = phased_schedule(config.episodes, rule, config.t0)
+    else:
+        shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
+                              config.estimate_episodes, config.ensemble_size)
+        # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant.
+        # Their lambda follows the rule with the original mismatch (0 without coverage) unless
+        # lambda is given.
+        inner = replace(rule, step_size=config.explore_step_size or INNER_STEP_SIZE,
+                        constant_step=False if config.explore_step_size is None else config.constant_step)
+        schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0)
+        steps, ens = shape.steps, int(schedule.slot.max()) + 1
+    spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep)
+    static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
+                          sampling="generative" if config.sampling == "generative" else "reset",
+                          explore=config.algorithm == "explore", steps=steps, ensemble_size=ens,
+                          track=S <= TRACK_MAX_STATES, doublings=doublings_for(g))
+    eps_pp = config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)
+    params = EngineParams(
+        env=env_tables(mdp, g), mu_cdf=jnp.asarray(exact_cdf(mu), jnp.float32),
+        rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(rho @ sol.V),
+        estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
+                                  critic_lr=config.critic_lr),
+        epsilon_pp=jnp.float32(eps_pp),
+        explore_beta=jnp.float32(config.explore_threshold if config.explore_threshold is not None
+                                 else 1.0 / S),
+        visit_prob=jnp.float32(config.visit_prob),
+        final_visit_prob=jnp.float32(config.final_visit_prob),
+        estimate_episodes=jnp.float32(config.estimate_episodes),
+    )
+    return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch)
+
+
+def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
+    """Run i's key is fold_in(key(seed), i): the same whatever the number of runs."""
+    root = jax.random.key(seed)
+    return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.asarray(np.asarray(runs), jnp.uint32))
+
+
+def initial_states(program: Program, runs: int) -> RunState:
+    one = init_state(program.static, program.params)
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), one)
+
+
+def chunk_rows(program: Program, start: int, size: int) -> tuple[dict, jax.Array]:
+    """Schedule rows [start, start + size), padded with inactive rows to ``size``."""
+    arrays = program.schedule.as_arrays()
+    n = program.schedule.episodes
+    stop = min(start + size, n)
+    pad = size - (stop - start)
+    rows = {k: np.concatenate([v[start:stop], np.repeat(v[-1:], pad)]) for k, v in arrays.items()}
+    rows["active"] = np.concatenate([np.ones(stop - start, bool), np.zeros(pad, bool)])
+    episodes = np.concatenate([np.arange(start, stop), np.full(pad, n - 1)]).astype(np.int32)
+    return {k: jnp.asarray(v) for k, v in rows.items()}, jnp.asarray(episodes)
+
+
+def advance(program: Program, states: RunState, keys: jax.Array, start: int, size: int):
+    """Run rows [start, start + size) for all runs; returns (states, records as NumPy (R, n))."""
+    rows, episodes = chunk_rows(program, start, size)
+    states, rec = run_chunk_jit(program.static, program.params, states, keys, rows, episodes)
+    n = min(size, program.schedule.episodes - start)
+    return states, {k: np.asarray(v)[:, :n] for k, v in rec._asdict().items()}
+
+
+def summarize(program: Program, states: RunState) -> dict:
+    """Host-side float64 results of finished runs: final errors, greedy optimality, mu^n."""
+    mdp, g = program.mdp, program.gamma
+    thetas = np.asarray(states.theta, np.float64)
+    sol = solve(mdp, g)
+    acts = optimal_actions(sol.Q)
+    d_star = state_visitation(mdp, optimal_policy_uniform(sol.Q), g, program.rho)
+    relevant = (d_star > 0) & ~mdp.terminal
+    v_star = float(program.rho @ sol.V)
+    final_error, greedy = [], []
+    for theta in thetas:
+        pi = softmax(theta)
+        final_error.append(v_star - policy_value(mdp, pi, g, program.rho))
+        best = theta.argmax(axis=1)
+        greedy.append(bool(all(best[s] in acts[s] for s in np.flatnonzero(relevant))))
+    out = {"final_error": final_error, "greedy_optimal": greedy,
+           "sampling_calls": np.asarray(states.counters.resets).tolist(),
+           "decision_epochs": np.asarray(states.counters.steps).tolist()}
+    if program.static.explore:
+        out["exploration"] = exploration_summary(program, states)
+    return out
+
+
+def exploration_summary(program: Program, states: RunState) -> dict:
+    """Per step n: estimated d^{pi~^n} (from the D_n Visit episodes), |K^n|, and the exact
+    visitation of pi~^n and of the simulated mu^n = (1-q) delta_s0 + q d^{pi~^n}."""
+    mdp, g = program.mdp, program.gamma
+    N = program.static.steps
+    q = float(program.config.visit_prob)
+    ens = np.asarray(states.ensemble, np.float64)  # (R, N + 1, E, S, A)
+    R = ens.shape[0]
+    exact = np.zeros((R, N, mdp.n_states))
+    for r in range(R):
+        per_step = np.array([np.mean([state_visitation(mdp, p / p.sum(1, keepdims=True), g, "start")
+                                      for p in ens[r, j]], axis=0) for j in range(N + 1)])
+        for n in range(N):
+            exact[r, n] = per_step[: n + 1].mean(axis=0)
+    start = np.asarray(mdp.start)
+    return {"dhat": np.asarray(states.dhat_hist).tolist(),
+            "K_size": np.asarray(states.k_hist).sum(axis=-1).tolist(),
+            "d_exact": exact.tolist(),
+            "mu_exact": ((1 - q) * start + q * exact).tolist()}
+
+
+def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunState, dict]:
+    """Run ``config`` start to finish in memory: (program, final states, curves (R, K))."""
+    program = prepare(config, mdp)
+    states = initial_states(program, config.runs)
+    keys = run_keys(config.seed, range(config.runs))
+    curves: dict[str, list] = {}
+    for start in range(0, program.schedule.episodes, config.checkpoint_every):
+        states, rec = advance(program, states, keys, start, config.checkpoint_every)
+        for k, v in rec.items():
+            curves.setdefault(k, []).append(v)
+    return program, states, {k: np.concatenate(v, axis=1) for k, v in curves.items()}

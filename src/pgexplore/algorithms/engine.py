@@ -1,0 +1,311 @@
+"""The episode loop shared by Algorithms 1, 2 and 5, as a pure JAX scan over a Schedule.
+
+One row of the schedule is one call to the real sampling model. ``run_chunk`` advances R
+independent runs (vmap) over a chunk of rows (lax.scan); the per-episode key is
+``fold_in(run_key, episode)``, so a run's numbers do not depend on R, on the chunking or on
+where a resumed run restarted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG
+from pgexplore.estimators.estimators import (
+    CriticState,
+    EstimatorParams,
+    EstimatorSpec,
+    estimate,
+    init_critic,
+)
+from pgexplore.policies import policy_cdf, sample_from_cdf, softmax_policy
+from pgexplore.sampling.models import Counters, visit
+from pgexplore.sampling.rollout import Trajectory, rollout
+from pgexplore.sampling.tables import EnvTables
+
+
+@dataclass(frozen=True)
+class EngineStatic:
+    """Sizes and choices that fix the compiled program.
+
+    sampling: "reset" (mu-reset, mu = start or uniform) or "generative" (reset to state
+    n mod S, round robin).  explore: Algorithm 5 (Visit-simulated resets).  steps: N.
+    ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
+    doublings: k of the exact value's series, sum_{t < 2^k} (gamma P_pi)^t (``doublings_for``).
+    """
+
+    n_states: int
+    n_actions: int
+    max_horizon: int
+    spec: EstimatorSpec
+    sampling: str = "reset"
+    explore: bool = False
+    steps: int = 0
+    ensemble_size: int = 1
+    track: bool = True
+    doublings: int = 12
+
+
+class EngineParams(NamedTuple):
+    """Numbers of a run (traced). rho: error distribution; v_star: V*(rho)."""
+
+    env: EnvTables
+    mu_cdf: jax.Array
+    rho: jax.Array
+    v_star: jax.Array
+    estimator: EstimatorParams
+    epsilon_pp: jax.Array
+    explore_beta: jax.Array
+    visit_prob: jax.Array
+    final_visit_prob: jax.Array
+    estimate_episodes: jax.Array
+
+
+class RunState(NamedTuple):
+    """Everything one run carries from episode to episode (checkpointed as is)."""
+
+    theta: jax.Array
+    critic: CriticState
+    counters: Counters
+    regret: jax.Array
+    reward: jax.Array
+    d_counts: jax.Array
+    ensemble: jax.Array      # (N + 1, E, S, A) policy tables; row 0 is pi^0 (uniform)
+    dhat_hist: jax.Array     # (max(N, 1), S) estimated d^{pi~^n}
+    k_hist: jax.Array        # (max(N, 1), S) poorly visited sets K^n
+
+
+class EpisodeRecord(NamedTuple):
+    """Per-episode outputs: return (normalized, under the reward used), length, calls and
+    steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29) and regret so far (5.2)/(5.12)."""
+
+    ret: jax.Array
+    length: jax.Array
+    calls: jax.Array
+    steps: jax.Array
+    value: jax.Array
+    error: jax.Array
+    regret: jax.Array
+
+
+def init_state(static: EngineStatic, params: EngineParams) -> RunState:
+    S, A, N, E = static.n_states, static.n_actions, static.steps, static.ensemble_size
+    return RunState(
+        theta=jnp.zeros((S, A), jnp.float32), critic=init_critic(S), counters=Counters.zero(),
+        regret=jnp.zeros((), jnp.float32), reward=params.env.r,
+        d_counts=jnp.zeros(S, jnp.float32),
+        ensemble=jnp.full((N + 1, E, S, A), 1.0 / A, jnp.float32),
+        dhat_hist=jnp.zeros((max(N, 1), S), jnp.float32),
+        k_hist=jnp.zeros((max(N, 1), S), bool),
+    )
+
+
+def safe_theta(theta: jax.Array, epsilon_pp: jax.Array) -> jax.Array:
+    """The logits closest to ``theta`` (mixing toward uniform) with pi(a|s) >= epsilon_pp.
+
+    pi' = (1 - eta) pi + eta / A per state with the smallest eta in [0, 1] that works
+    (Algorithm 2 line 9); theta = 0 (uniform) is returned unchanged.
+    """
+    A = theta.shape[1]
+    pi = softmax_policy(theta)
+    low = pi.min(axis=1, keepdims=True)
+    eta = jnp.clip((epsilon_pp - low) / jnp.maximum(1.0 / A - low, 1e-30), 0.0, 1.0)
+    mixed = (1.0 - eta) * pi + eta / A
+    out = jnp.log(mixed)
+    return out - out.mean(axis=1, keepdims=True)
+
+
+def truncate(traj: Trajectory, horizon: jax.Array) -> Trajectory:
+    """Cut a trajectory sampled with the maximum horizon to its scheduled H^k."""
+    H = traj.states.shape[0]
+    t = jnp.arange(H)
+    cut = traj.length > horizon
+    valid = traj.valid & (t < horizon)
+    ext = jnp.concatenate([traj.states, traj.last_state[None]])
+    last = jnp.where(cut, ext[jnp.minimum(horizon, H)], traj.last_state)
+    return Trajectory(traj.states, traj.actions, jnp.where(valid, traj.rewards, 0.0), valid, last,
+                      jnp.minimum(traj.length, horizon), traj.terminated & ~cut,
+                      traj.truncated | cut)
+
+
+def doublings_for(gamma: float, tol: float = 1e-9) -> int:
+    """Smallest k with gamma^(2^k) < tol: the series' remainder is then below tol."""
+    if gamma <= 0:
+        return 1
+    terms = np.log(tol) / np.log(gamma)
+    return int(np.clip(np.ceil(np.log2(max(terms, 1.0))) + 1, 1, 40))
+
+
+def exact_values(env: EnvTables, reward: jax.Array, pi: jax.Array, rho: jax.Array,
+                 horizon: jax.Array, max_horizon: int, doublings: int = 12
+                 ) -> tuple[jax.Array, jax.Array]:
+    """(V^pi(rho), truncated V (5.1) with H = horizon), float32.
+
+    V = sum_t (gamma P_pi)^t (1 - gamma) r_pi by ``doublings`` steps v <- v + M v, M <- M M.
+    Written with elementwise products and sums, which (unlike a batched LU solve or GEMM) give
+    the same bits whatever the batch size: run i's curves are identical for any number of runs.
+    """
+    P = jnp.diff(env.P_cdf, axis=-1, prepend=0.0)
+    P_pi = jnp.einsum("sa,sat->st", pi, P)
+    r_pi = (pi * reward).sum(axis=1)
+    g = env.gamma
+
+    def double(c, _):
+        v, M = c
+        # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size.
+        Mv = (M * v[None, :]).sum(axis=1)
+        MM = (M[:, :, None] * M[None, :, :]).sum(axis=1)
+        return (v + Mv, MM), None
+
+    (V, _), _ = jax.lax.scan(double, ((1.0 - g) * r_pi, g * P_pi), None, length=doublings)
+
+    def body(c, t):
+        x, total = c
+        total = total + jnp.where(t < horizon, g**t * (x @ r_pi), 0.0)
+        return (x @ P_pi, total), None
+
+    (_, total), _ = jax.lax.scan(body, (rho, jnp.zeros((), V.dtype)),
+                                 jnp.arange(max_horizon, dtype=V.dtype))
+    return rho @ V, (1.0 - g) * total
+
+
+def _discounted_return(traj: Trajectory, gamma: jax.Array) -> jax.Array:
+    t = jnp.arange(traj.rewards.shape[0], dtype=traj.rewards.dtype)
+    return (1.0 - gamma) * jnp.sum(gamma**t * traj.rewards)
+
+
+def _member_cdf(key: jax.Array, ens_cdf: jax.Array, n_valid: jax.Array) -> jax.Array:
+    """An ensemble member of pi~^n: a step uniformly among the first n_valid, then an
+    iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5 line 15)."""
+    k1, k2 = jax.random.split(key)
+    step = jax.random.randint(k1, (), 0, n_valid)
+    slot = jax.random.randint(k2, (), 0, ens_cdf.shape[1])
+    return ens_cdf[step, slot]
+
+
+def _start_state(key, static: EngineStatic, params: EngineParams, ens_cdf, n_valid, visit_prob,
+                 episode):
+    """One call to the (possibly simulated) reset: (s0, Visit steps charged)."""
+    k_mu, k_member, k_visit, k_mix = jax.random.split(key, 4)
+    s = sample_from_cdf(params.mu_cdf, jax.random.uniform(k_mu))
+    if static.sampling == "generative":
+        s = (episode % static.n_states).astype(jnp.int32)
+    if not static.explore:
+        return s, jnp.int32(0)
+    s_v, steps = visit(k_visit, params.env, _member_cdf(k_member, ens_cdf, n_valid), s)
+    use = jax.random.uniform(k_mix) < visit_prob
+    return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
+
+
+def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
+                 key: jax.Array, episode: jax.Array) -> tuple[RunState, EpisodeRecord]:
+    """One row of the schedule: one call to the real sampling model."""
+    S = static.n_states
+    env = params.env
+    n_valid = jnp.minimum(row["phase"], static.steps) + 1
+    ens_cdf = policy_cdf(state.ensemble)
+
+    # Algorithm 5 lines 6-7 and 18: a new exploration step or the final optimization.
+    def begin_step(st: RunState) -> RunState:
+        n = jnp.minimum(row["phase"], max(static.steps - 1, 0))
+        dhat = st.d_counts / jnp.maximum(params.estimate_episodes, 1.0)
+        K = (dhat <= params.explore_beta / (n + 1.0)) & ~env.terminal
+        return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S),
+                           reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
+                           d_counts=jnp.zeros_like(st.d_counts),
+                           dhat_hist=st.dhat_hist.at[n].set(dhat), k_hist=st.k_hist.at[n].set(K))
+
+    def begin_final(st: RunState) -> RunState:
+        return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S), reward=env.r)
+
+    if static.explore:
+        state = jax.lax.cond(row["step_start"], begin_step, lambda st: st, state)
+        state = jax.lax.cond(row["final_start"], begin_final, lambda st: st, state)
+    state = state._replace(theta=jnp.where(row["restart"], safe_theta(state.theta, params.epsilon_pp),
+                                           state.theta))
+    k_start, k_roll = jax.random.split(key)
+    pi = softmax_policy(state.theta)
+
+    def estimate_episode(st: RunState):
+        s0, steps = _start_state(k_start, static, params, ens_cdf, n_valid, 1.0, episode)
+        counters = Counters(st.counters.resets + 1, st.counters.steps + steps)
+        st = st._replace(d_counts=st.d_counts.at[s0].add(1.0), counters=counters)
+        return st, (jnp.float32(jnp.nan), jnp.int32(0))
+
+    def gradient_episode(st: RunState):
+        visit_prob = jnp.where(row["kind"] == KIND_INNER, params.visit_prob, params.final_visit_prob)
+        s0, vsteps = _start_state(k_start, static, params, ens_cdf, n_valid, visit_prob, episode)
+        task_env = env._replace(r=st.reward)
+        traj = truncate(rollout(k_roll, task_env, policy_cdf(pi), s0, static.max_horizon),
+                        row["horizon"])
+        est_params = params.estimator._replace(lambda_=row["lambda_"])
+        grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
+                                static.max_horizon, static.spec, est_params)
+        theta = st.theta + row["alpha"] * grad
+        ensemble = st.ensemble
+        if static.explore:
+            slot = jnp.maximum(row["slot"], 0)
+            step = jnp.minimum(row["phase"] + 1, static.steps)
+            stored = ensemble.at[step, slot].set(pi)
+            ensemble = jnp.where((row["kind"] == KIND_INNER) & (row["slot"] >= 0), stored, ensemble)
+        counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps + traj.length)
+        st = st._replace(theta=theta, critic=critic, counters=counters, ensemble=ensemble)
+        return st, (_discounted_return(traj, env.gamma), traj.length)
+
+    # The schedule is shared by all runs, so this branch is a real branch under vmap.
+    state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
+                                        gradient_episode, state)
+    return state, (ret, length), pi
+
+
+def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array,
+                    horizon: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(V^{pi_k}(rho), V*(rho) - truncated V (5.1)): the error's and the regret's terms."""
+    if not static.track:
+        nan = jnp.float32(jnp.nan)
+        return nan, nan
+    env = params.env
+    value, trunc = exact_values(env, env.r, pi, params.rho, horizon, static.max_horizon,
+                                static.doublings)
+    return value, params.v_star - trunc
+
+
+def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_keys: jax.Array,
+              rows: dict, episodes: jax.Array) -> tuple[RunState, EpisodeRecord]:
+    """Advance R runs (leading axis of ``states`` and ``run_keys``) over a chunk of rows.
+
+    ``rows`` holds the chunk's schedule arrays plus ``active`` (padding rows leave the state
+    untouched); ``episodes`` are the global episode indices of the rows. Sampling and updates
+    are vmapped over runs; the exact metrics go through ``lax.map`` (one run at a time), so
+    their float32 bits do not depend on how many runs share the batch.
+    """
+    step = jax.vmap(lambda st, key, row, n: episode_step(static, params, st, row, key, n),
+                    in_axes=(0, 0, None, None))
+
+    def body(sts, x):
+        row, n = x
+        keys = jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys)
+        new, (ret, length), pis = step(sts, keys, row, n)
+        value, regret_term = jax.lax.map(lambda pi: episode_metrics(static, params, pi,
+                                                                    row["horizon"]), pis)
+        if static.track:
+            new = new._replace(regret=new.regret + regret_term)
+        keep = row["active"]
+        new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new, sts)
+        rec = EpisodeRecord(ret, length, new.counters.resets, new.counters.steps, value,
+                            params.v_star - value, new.regret)
+        return new, rec
+
+    states, rec = jax.lax.scan(body, states, (rows, episodes))
+    return states, jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
+
+
+run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
+
+__all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeRecord", "RunState", "episode_metrics",
+           "episode_step", "init_state", "run_chunk", "run_chunk_jit", "safe_theta", "truncate"]

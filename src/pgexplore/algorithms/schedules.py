@@ -1,0 +1,234 @@
+"""Schedules of chapter 5 and the two presets, built host-side as one row per episode.
+
+Every algorithm is run as a scan over episodes; this module decides, for each episode n
+(one call to the real sampling model): its kind, step size, regularization, horizon and
+the restart / exploration-step events. The budget is exactly the number of rows.
+
+Presets:
+- ``theory``: Theorem 5.1 / Corollary 5.2 / Theorem 5.3 as stated. H^k = ceil(log_{1/gamma}(k+1))
+  (at least ``min_horizon``), alpha^k = C_alpha / (sqrt(k+3) log2(k+3)) with
+  C_alpha = 0.99 C_2 / (M_2 beta_lambda), C_2 = 1, M_2 = 2 (Theorem 4.7),
+  beta_lambda = 8/(1-gamma)^2 + 2 lambda/S; lambda = eps (1-gamma) / (2 ||d_rho^* / mu||_inf)
+  with eps = K^(-1/6) (Corollary 5.2), or eps_l = T_l^(-1/6) per phase (Theorem 5.3).
+  C_alpha is about 1e-4 on crossroads depth 20: it learns nothing in the thesis' budgets.
+- ``practical``: the same shapes with constants that learn in those budgets: a constant
+  horizon ceil(3/(1-gamma)), C_alpha = ``step_size`` (default 50), and lambda from the same
+  formula (0 when the mismatch coefficient is infinite, i.e. without coverage).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pgexplore.errors import InvalidArgumentError
+
+KIND_PG = 0        # a policy-gradient episode on the task's reward
+KIND_ESTIMATE = 1  # Algorithm 5 line 5: one Visit of pi~^n to estimate d^{pi~^n}
+KIND_INNER = 2     # Algorithm 5 lines 9-14: policy gradient on the exploration reward r^n
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Per-episode arrays (length = budget in calls to the real sampling model).
+
+    kind: KIND_*.  alpha, lambda_: step size and regularization.  horizon: H^n.
+    restart: set theta to the epsilon_pp-safe point before this episode (Alg 2 line 9,
+    Alg 5 lines 7 and 18).  phase: phase (Alg 2) or exploration step (Alg 5) index.
+    step_start: first inner episode of an exploration step (compute K^n, reset rewards).
+    slot: ensemble slot this inner iterate is stored in, or -1.  final_start: first episode
+    of Algorithm 5's final optimization.
+    """
+
+    kind: np.ndarray
+    alpha: np.ndarray
+    lambda_: np.ndarray
+    horizon: np.ndarray
+    restart: np.ndarray
+    phase: np.ndarray
+    step_start: np.ndarray
+    slot: np.ndarray
+    final_start: np.ndarray
+
+    @property
+    def episodes(self) -> int:
+        return int(self.kind.shape[0])
+
+    @property
+    def max_horizon(self) -> int:
+        return int(self.horizon.max())
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def theory_step_constant(gamma: float, lambda_: float, n_states: int) -> float:
+    """C_alpha = 0.99 C_2/(M_2 beta_lambda) with C_2 = 1, M_2 = 2 (Thm 4.7, 5.1)."""
+    beta_lambda = 8.0 / (1.0 - gamma) ** 2 + 2.0 * lambda_ / n_states
+    return 0.99 / (2.0 * beta_lambda)
+
+
+def decaying_steps(c_alpha: float, k: np.ndarray) -> np.ndarray:
+    """alpha^k = C_alpha / (sqrt(k + 3) log2(k + 3)) (Theorem 5.1)."""
+    return c_alpha / (np.sqrt(k + 3.0) * np.log2(k + 3.0))
+
+
+def log_horizons(gamma: float, k: np.ndarray, scale: float, min_horizon: int) -> np.ndarray:
+    """H^k = max(min_horizon, ceil(scale log_{1/gamma}(k + 1))) (Theorem 5.1; Thm 4.7's 2/min)."""
+    if gamma == 0:
+        return np.full(k.shape, max(1, min_horizon), dtype=np.int32)
+    h = np.ceil(scale * np.log(k + 1.0) / np.log(1.0 / gamma))
+    return np.maximum(h, min_horizon).astype(np.int32)
+
+
+def practical_horizon(gamma: float) -> int:
+    """ceil(3 / (1 - gamma)): the effective horizon, three times over (gamma^H ~ e^-3)."""
+    return max(1, math.ceil(3.0 / (1.0 - gamma)))
+
+
+def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
+    """lambda = epsilon (1 - gamma) / (2 ||d_rho^* / mu||_inf) (Thm 5.1); 0 if it is infinite."""
+    if not math.isfinite(mismatch) or mismatch <= 0:
+        return 0.0
+    return epsilon * (1.0 - gamma) / (2.0 * mismatch)
+
+
+@dataclass(frozen=True)
+class StepRule:
+    """How the per-episode numbers are chosen (resolved from a preset and overrides)."""
+
+    preset: str
+    gamma: float
+    n_states: int
+    mismatch: float
+    step_size: float | None = None     # C_alpha (decaying) or alpha (constant)
+    constant_step: bool = False
+    horizon: int | None = None         # constant H overrides the preset's
+    horizon_scale: float = 1.0
+    min_horizon: int = 1
+    lambda_: float | None = None       # given lambda overrides the formula
+
+    def __post_init__(self) -> None:
+        if self.preset not in ("theory", "practical"):
+            raise InvalidArgumentError(f"preset {self.preset!r} must be 'theory' or 'practical'")
+
+    def lam(self, epsilon: float) -> float:
+        return self.lambda_ if self.lambda_ is not None else regularization(
+            epsilon, self.gamma, self.mismatch)
+
+    def steps(self, k: np.ndarray, lam: float) -> np.ndarray:
+        if self.step_size is not None:
+            c = self.step_size
+        elif self.preset == "theory":
+            c = theory_step_constant(self.gamma, lam, self.n_states)
+        else:
+            c = 50.0
+        return np.full(k.shape, c) if self.constant_step else decaying_steps(c, k)
+
+    def horizons(self, k: np.ndarray) -> np.ndarray:
+        if self.horizon is not None:
+            return np.full(k.shape, self.horizon, dtype=np.int32)
+        if self.preset == "practical":
+            return np.full(k.shape, practical_horizon(self.gamma), dtype=np.int32)
+        return log_horizons(self.gamma, k, self.horizon_scale, self.min_horizon)
+
+
+def _rows(n: int, kind: int, alpha, lam, horizon, phase: int) -> dict[str, np.ndarray]:
+    z = np.zeros(n, dtype=bool)
+    return {"kind": np.full(n, kind, np.int32), "alpha": np.broadcast_to(alpha, (n,)).astype(np.float32),
+            "lambda_": np.broadcast_to(lam, (n,)).astype(np.float32),
+            "horizon": np.broadcast_to(horizon, (n,)).astype(np.int32),
+            "restart": z.copy(), "phase": np.full(n, phase, np.int32), "step_start": z.copy(),
+            "slot": np.full(n, -1, np.int32), "final_start": z.copy()}
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> Schedule:
+    return Schedule(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+
+
+def pg_schedule(episodes: int, rule: StepRule) -> Schedule:
+    """Algorithm 1 for ``episodes`` episodes; epsilon = K^(-1/6) (Corollary 5.2)."""
+    k = np.arange(episodes)
+    lam = rule.lam(episodes ** (-1.0 / 6.0))
+    part = _rows(episodes, KIND_PG, rule.steps(k, lam), lam, rule.horizons(k), 0)
+    part["restart"][0] = True
+    return _concat([part])
+
+
+def phase_lengths(episodes: int, t0: int) -> list[int]:
+    """T_l = 2^l T_0 until the budget is spent (the last phase is cut at the budget)."""
+    out, total, length = [], 0, t0
+    while total < episodes:
+        out.append(min(length, episodes - total))
+        total += out[-1]
+        length *= 2
+    return out
+
+
+def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> Schedule:
+    """Algorithm 2 with the doubling trick of Theorem 5.3: T_l = 2^l T_0, eps_l = T_l^(-1/6),
+    lambda^l = eps_l lambda-bar, alpha^{l,k} restarting at k = 0; restart at each phase."""
+    parts = []
+    for phase, T in enumerate(phase_lengths(episodes, t0)):
+        full_T = t0 * 2**phase
+        k = np.arange(T)
+        lam = rule.lam(full_T ** (-1.0 / 6.0))
+        part = _rows(T, KIND_PG, rule.steps(k, lam), lam, rule.horizons(k), phase)
+        part["restart"][0] = True
+        parts.append(part)
+    return _concat(parts)
+
+
+@dataclass(frozen=True)
+class ExploreShape:
+    """Episode counts of Algorithm 5: N steps of D estimate + K_n inner episodes, then K."""
+
+    steps: int
+    estimate_episodes: int
+    inner_episodes: int
+    final_episodes: int
+    ensemble_size: int
+
+
+def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_episodes: int,
+                  ensemble_size: int) -> ExploreShape:
+    """Split a budget: ``explore_fraction`` of it to the N exploration steps, the rest to the
+    final optimization (the thesis spends about 2000 of 4000 calls exploring, section 6.2.2)."""
+    explore = round(episodes * explore_fraction)
+    inner = explore // steps - estimate_episodes
+    if inner < 1:
+        raise InvalidArgumentError(
+            f"budget {episodes} with explore_fraction {explore_fraction} leaves no inner episodes "
+            f"for {steps} exploration steps of {estimate_episodes} estimate episodes each"
+        )
+    final = episodes - steps * (estimate_episodes + inner)
+    if final < 1:
+        raise InvalidArgumentError(f"budget {episodes} leaves no episodes for the final optimization")
+    return ExploreShape(steps, estimate_episodes, inner, final, min(ensemble_size, inner))
+
+
+def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
+                     final_algorithm: str = "pg", t0: int = 1) -> Schedule:
+    """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
+    iterates, thinned to ``ensemble_size``, form pi^{n+1}; then Algorithm 1 (or 2)."""
+    parts = []
+    K = shape.inner_episodes
+    keep = np.unique(np.linspace(0, K - 1, shape.ensemble_size).round().astype(int))
+    for n in range(shape.steps):
+        est = _rows(shape.estimate_episodes, KIND_ESTIMATE, 0.0, 0.0, 1, n)
+        k = np.arange(K)
+        lam = inner_rule.lam(K ** (-1.0 / 6.0))
+        inner = _rows(K, KIND_INNER, inner_rule.steps(k, lam), lam, inner_rule.horizons(k), n)
+        inner["restart"][0] = True
+        inner["step_start"][0] = True
+        inner["slot"][keep] = np.arange(keep.size)
+        parts += [est, inner]
+    final = (pg_schedule(shape.final_episodes, final_rule) if final_algorithm == "pg"
+             else phased_schedule(shape.final_episodes, final_rule, t0))
+    final_rows = final.as_arrays()
+    final_rows["final_start"][0] = True
+    final_rows["phase"] = final_rows["phase"] + shape.steps
+    parts.append(final_rows)
+    return _concat(parts)

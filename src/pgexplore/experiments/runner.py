@@ -1,0 +1,168 @@
+"""Resumable multi-run experiments written to a results directory.
+
+Layout of ``OUT``:
+  config.toml      the resolved RunConfig
+  manifest.json    version, library versions, device, status, episodes done, timings
+  checkpoint.npz   the runs' state and curves so far (every ``checkpoint_every`` episodes)
+  curves.parquet   long format (run, episode, metric, value) once finished
+  final.npz        final theta per run, counters, ensembles and exploration records
+  summary.json     per-run final error, regret, greedy optimality, calls and steps
+Every file is written atomically (temporary file, fsync, rename). ``resume`` continues from
+the last checkpoint and ends with exactly the numbers of an uninterrupted run, because each
+episode's randomness is fold_in(run key, episode) and chunks are cut at the same places.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from pgexplore import __version__
+from pgexplore.algorithms.config import RunConfig, to_toml
+from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys, summarize
+from pgexplore.algorithms.engine import RunState
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.store import (
+    DirectoryLock,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_npz,
+    curves_table,
+    write_parquet,
+)
+
+Progress = Callable[[int, int], None]
+
+
+def library_versions() -> dict[str, str]:
+    import gymnasium
+    import jaxlib
+    import pyarrow
+    import scipy
+
+    return {"pgexplore": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__,
+            "gymnasium": gymnasium.__version__, "pyarrow": pyarrow.__version__}
+
+
+def _device() -> str:
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', '')}".rstrip(":")
+
+
+def _config_from_toml(path: Path) -> dict:
+    import tomllib
+
+    data = tomllib.loads(path.read_text())
+    data["lambda_"] = data.pop("lambda", None)
+    names = {f.name for f in fields(RunConfig)}
+    return {k: v for k, v in data.items() if k in names}
+
+
+def _differences(old: dict, new: RunConfig) -> list[str]:
+    new_d = {f.name: getattr(new, f.name) for f in fields(RunConfig)}
+    out = []
+    for key, value in new_d.items():
+        if old.get(key) != value:
+            out.append(f"{key}: {old.get(key)!r} there, {value!r} now")
+    return out
+
+
+def _save_checkpoint(out: Path, states: RunState, curves: dict, done: int) -> None:
+    leaves = jax.tree.leaves(states)
+    arrays = {f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)}
+    arrays.update({f"curve_{k}": v for k, v in curves.items()})
+    arrays["episodes_done"] = np.asarray(done)
+    atomic_write_npz(out / "checkpoint.npz", arrays)
+
+
+def _load_checkpoint(out: Path, template: RunState) -> tuple[RunState, dict, int]:
+    with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
+        treedef = jax.tree.structure(template)
+        n = treedef.num_leaves
+        states = jax.tree.unflatten(treedef, [jax.numpy.asarray(z[f"state_{i}"]) for i in range(n)])
+        curves = {k[len("curve_"):]: z[k] for k in z.files if k.startswith("curve_")}
+        return states, curves, int(z["episodes_done"])
+
+
+def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
+                   progress: Progress | None = None) -> dict:
+    """Run ``config`` into directory ``out`` (resuming when asked) and return the summary."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"--out {out} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    with DirectoryLock(out):
+        manifest_path = out / "manifest.json"
+        if manifest_path.exists():
+            old = _config_from_toml(out / "config.toml") if (out / "config.toml").exists() else {}
+            diffs = _differences(old, config)
+            if not resume:
+                raise InvalidArgumentError(
+                    f"{out} already holds a run: pass --resume to continue it, or another --out")
+            if diffs:
+                raise InvalidArgumentError(f"{out} holds a run with a different config ("
+                                           + "; ".join(diffs[:3]) + ")")
+            if (out / "summary.json").exists():
+                return json.loads((out / "summary.json").read_text())
+        return _run(config, out, progress)
+
+
+def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
+    program = prepare(config)
+    total = program.schedule.episodes
+    states = initial_states(program, config.runs)
+    keys = run_keys(config.seed, range(config.runs))
+    curves: dict[str, np.ndarray] = {}
+    done = 0
+    if (out / "checkpoint.npz").exists():
+        states, curves, done = _load_checkpoint(out, states)
+    manifest = {"pgexplore": __version__, "versions": library_versions(), "device": _device(),
+                "machine": platform.machine(), "argv": sys.argv, "status": "running",
+                "episodes_total": total, "episodes_done": done, "seed": config.seed,
+                "runs": config.runs, "started": time.time()}
+    atomic_write_bytes(out / "config.toml", to_toml(config).encode())
+    atomic_write_json(out / "manifest.json", manifest)
+    t0 = time.time()
+    while done < total:
+        states, rec = advance(program, states, keys, done, config.checkpoint_every)
+        curves = {k: np.concatenate([curves[k], v], axis=1) if k in curves else v
+                  for k, v in rec.items()}
+        done = min(done + config.checkpoint_every, total)
+        _save_checkpoint(out, states, curves, done)
+        atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done})
+        if progress is not None:
+            progress(done, total)
+    summary = summarize(program, states)
+    summary.update({"runs": config.runs, "out": str(out),
+                    "regret": curves["regret"][:, -1].astype(float).tolist(),
+                    "v_star": float(program.rho @ program.v_star),
+                    "mismatch_coefficient": program.mismatch
+                    if np.isfinite(program.mismatch) else None})
+    write_parquet(out / "curves.parquet", curves_table(curves, config.record_every))
+    final = {"theta": np.asarray(states.theta), "resets": np.asarray(states.counters.resets),
+             "steps": np.asarray(states.counters.steps)}
+    if program.static.explore:
+        final.update({"ensemble": np.asarray(states.ensemble), "dhat": np.asarray(states.dhat_hist),
+                      "K": np.asarray(states.k_hist),
+                      "mu_exact": np.asarray(summary["exploration"]["mu_exact"])})
+    atomic_write_npz(out / "final.npz", final)
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
+                                              "status": "finished", "seconds": time.time() - t0})
+    return summary
+
+
+def read_curves(out: str | Path):
+    """The curves of a results directory as a pandas-free pyarrow Table (long format)."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(Path(out) / "curves.parquet")

@@ -1,0 +1,89 @@
+"""Atomic files, the results-directory lock, and Parquet curves in long format."""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pgexplore.errors import InvalidArgumentError
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write to a temporary file, fsync it, rename it over ``path``, fsync the directory."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write_json(path: Path, obj: object) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+
+
+def atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def curves_table(curves: dict[str, np.ndarray], every: int = 1) -> pa.Table:
+    """Long format: one row per (run, episode, metric) with columns run, episode, metric, value.
+
+    ``every`` keeps episodes 0, every, 2 every, ... and always the last one.
+    """
+    any_curve = next(iter(curves.values()))
+    R, K = any_curve.shape
+    keep = np.unique(np.concatenate([np.arange(0, K, every), [K - 1]])) if K else np.arange(0)
+    runs, eps, metrics, values = [], [], [], []
+    for name in sorted(curves):
+        v = np.asarray(curves[name], dtype=np.float64)[:, keep]
+        runs.append(np.repeat(np.arange(R, dtype=np.int32), keep.size))
+        eps.append(np.tile(keep.astype(np.int32), R))
+        metrics.append(np.full(R * keep.size, name, dtype=object))
+        values.append(v.reshape(-1))
+    return pa.table({"run": np.concatenate(runs), "episode": np.concatenate(eps),
+                     "metric": pa.array(np.concatenate(metrics).tolist()).dictionary_encode(),
+                     "value": np.concatenate(values)})
+
+
+def write_parquet(path: Path, table: pa.Table) -> None:
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+
+
+class DirectoryLock:
+    """An exclusive lock on a results directory, so two processes never write one."""
+
+    def __init__(self, directory: Path) -> None:
+        self.path = Path(directory) / ".lock"
+        self._f = None
+
+    def __enter__(self) -> DirectoryLock:
+        self._f = open(self.path, "a+")
+        try:
+            fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._f.close()
+            raise InvalidArgumentError(
+                f"{self.path.parent} is in use by another pgexplore process") from None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        fcntl.flock(self._f.fileno(), fcntl.LOCK_UN)
+        self._f.close()

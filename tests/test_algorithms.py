@@ -1,0 +1,158 @@
+"""Algorithms 1, 2, 5: schedules, budgets, learning behaviour and the runner's guarantees."""
+
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, prepare, run, summarize
+from pgexplore.algorithms.engine import exact_values, safe_theta
+from pgexplore.algorithms.schedules import (
+    StepRule,
+    decaying_steps,
+    phase_lengths,
+    theory_step_constant,
+)
+from pgexplore.envs import crossroads
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.exact import policy_value, softmax, truncated_value
+
+FAST = dict(runs=4, episodes=300, checkpoint_every=100)
+
+
+def test_theory_constants_and_schedule_shapes():
+    g = 20 / 21
+    c = theory_step_constant(g, 0.0, 22)
+    assert 1e-4 < c < 2e-4  # "about 1e-4 on crossroads depth 20"
+    k = np.arange(5)
+    np.testing.assert_allclose(decaying_steps(2.0, k), 2.0 / (np.sqrt(k + 3) * np.log2(k + 3)))
+    assert phase_lengths(20, 1) == [1, 2, 4, 8, 5]  # doubling, cut at the budget
+    rule = StepRule("theory", g, 22, mismatch=3.0)
+    H = rule.horizons(np.arange(1000))
+    assert np.all(np.log(np.arange(1000) + 1) / np.log(1 / g) - 1e-9 <= H)
+    assert rule.lam(1000 ** (-1 / 6)) == pytest.approx(1000 ** (-1 / 6) * (1 - g) / 6)
+
+
+@pytest.mark.parametrize("algorithm", ["pg", "phased", "explore"])
+def test_budget_is_exactly_the_calls_to_the_real_model(algorithm):
+    cfg = RunConfig(mdp="crossroads:depth=3", algorithm=algorithm, explore_steps=2,
+                    estimate_episodes=10, **FAST)
+    program, states, curves = run(cfg)
+    assert program.schedule.episodes == 300
+    s = summarize(program, states)
+    assert s["sampling_calls"] == [300] * 4
+    np.testing.assert_array_equal(curves["calls"][:, -1], 300)
+    # Steps: Visit's plus the trajectories'; at least the recorded trajectory lengths.
+    assert all(st >= ln for st, ln in zip(s["decision_epochs"], curves["length"].sum(1), strict=True))
+    if algorithm != "explore":
+        np.testing.assert_array_equal(s["decision_epochs"], curves["length"].sum(1))
+
+
+def test_safe_theta_respects_the_floor_and_stays_close():
+    import jax.numpy as jnp
+
+    theta = jnp.array([[5.0, 0.0, -5.0], [0.0, 0.0, 0.0]])
+    out = np.asarray(safe_theta(theta, 1 / 6))
+    pi = softmax(out)
+    assert pi.min() >= 1 / 6 - 1e-6
+    assert pi[0].argmax() == 0
+    np.testing.assert_allclose(pi[1], 1 / 3, atol=1e-6)
+
+
+def test_engine_exact_values_match_the_float64_solver():
+    import jax.numpy as jnp
+
+    from pgexplore.sampling import env_tables
+
+    m = crossroads(depth=4)
+    rng = np.random.default_rng(0)
+    pi = rng.dirichlet(np.ones(4), size=m.n_states)
+    env = env_tables(m)
+    v, vt = exact_values(env, env.r, jnp.asarray(pi, jnp.float32), jnp.asarray(m.start, jnp.float32),
+                         jnp.int32(7), 20)
+    assert float(v) == pytest.approx(policy_value(m, pi), abs=1e-6)
+    assert float(vt) == pytest.approx(truncated_value(m, pi, 7), abs=1e-6)
+
+
+def test_recycling_phased_error_goes_to_zero_with_sublinear_regret():
+    cfg = RunConfig(mdp="recycling-levels", algorithm="phased", sampling="uniform", runs=10,
+                    episodes=8000, step_size=10.0, checkpoint_every=4000)
+    _, _, curves = run(cfg)
+    err = curves["error"].mean(axis=0)
+    assert err[-100:].mean() < 0.15 * err[0]
+    # Fit: least squares of log regret(k) on log k at k = 500, 1000, 2000, 4000, 7999.
+    ks = np.array([500, 1000, 2000, 4000, 7999])
+    slope = np.polyfit(np.log(ks), np.log(curves["regret"].mean(axis=0)[ks]), 1)[0]
+    assert slope < 1.0
+
+
+def test_exploration_beats_phased_gradient_on_crossroads_10_from_s0():
+    common = dict(mdp="crossroads:depth=10", sampling="start", runs=20, episodes=4000,
+                  estimator="reinforce-baseline", step_size=10000.0, checkpoint_every=2000)
+    _, st2, _ = prog2 = run(RunConfig(algorithm="phased", **common))
+    _, st5, _ = prog5 = run(RunConfig(algorithm="explore", explore_step_size=300.0, **common))
+    e2 = np.array(summarize(prog2[0], st2)["final_error"])
+    e5 = np.array(summarize(prog5[0], st5)["final_error"])
+    assert e5.mean() < e2.mean()
+    assert (e5 < 0.5 * e2.max()).sum() >= 2  # some exploring runs actually solved the task
+
+
+def test_crossroads_20_without_coverage_sees_no_reward_but_exploration_goes_deep():
+    from pgexplore.exact import state_visitation
+
+    cfg = RunConfig(mdp="crossroads:depth=20", algorithm="phased", sampling="start", runs=10,
+                    episodes=4000, checkpoint_every=2000)
+    _, _, curves = run(cfg)
+    # No episode ever earned a reward, so the value part of every estimate was exactly 0.
+    assert np.all(curves["ret"] == 0.0)
+    cfg = cfg.replace(algorithm="explore", estimator="reinforce-baseline", explore_step_size=300.0)
+    program, states, _ = run(cfg)
+    mu = np.array(summarize(program, states)["exploration"]["mu_exact"]).mean(axis=0)[-1]
+    uniform = state_visitation(program.mdp, np.full((22, 4), 0.25), rho=0)
+    deep = slice(15, 21)
+    assert mu[deep].sum() > 1e4 * uniform[deep].sum()
+
+
+def test_run_i_does_not_depend_on_the_number_of_runs():
+    base = RunConfig(mdp="crossroads:depth=3", algorithm="explore", explore_steps=2,
+                     estimate_episodes=10, runs=1, episodes=300, checkpoint_every=100)
+    _, s1, c1 = run(base)
+    _, s4, c4 = run(base.replace(runs=4, checkpoint_every=70))
+    np.testing.assert_array_equal(np.asarray(s1.theta)[0], np.asarray(s4.theta)[0])
+    for k in c1:  # ret is NaN on Visit-only estimate episodes
+        np.testing.assert_array_equal(c1[k][0], c4[k][0], err_msg=k)
+    assert not np.array_equal(np.asarray(s4.theta)[0], np.asarray(s4.theta)[1])
+
+
+def test_config_errors_name_the_key(tmp_path):
+    from pgexplore.algorithms.config import load_toml
+
+    with pytest.raises(InvalidArgumentError, match="algorithm = 'ppo'"):
+        RunConfig(algorithm="ppo")
+    with pytest.raises(InvalidArgumentError, match="runs = 0"):
+        RunConfig(runs=0)
+    with pytest.raises(InvalidArgumentError, match="seed = -1"):
+        RunConfig(seed=-1)
+    with pytest.raises(InvalidArgumentError, match="gamma = nan"):
+        RunConfig(gamma=float("nan"))
+    with pytest.raises(InvalidArgumentError, match="constant_step = true needs a step_size"):
+        RunConfig(constant_step=True)
+    bad = tmp_path / "c.toml"
+    bad.write_text('mdp = "gridworld"\nepisodez = 3\n')
+    with pytest.raises(InvalidArgumentError, match="unknown key 'episodez'"):
+        load_toml(bad)
+    bad.write_text('runs = "ten"\n')
+    with pytest.raises(InvalidArgumentError, match="'runs' must be int"):
+        load_toml(bad)
+    bad.write_text('runs = true\n')
+    with pytest.raises(InvalidArgumentError, match="'runs' must be int"):
+        load_toml(bad)
+    bad.write_text('runs = [1\n')
+    with pytest.raises(InvalidArgumentError, match="not valid TOML"):
+        load_toml(bad)
+
+
+def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
+    p = prepare(RunConfig(mdp="crossroads:depth=3", sampling="uniform", episodes=64))
+    g = 3 / 4
+    assert p.schedule.lambda_[0] == pytest.approx(64 ** (-1 / 6) * (1 - g) / (2 * p.mismatch), rel=1e-6)
+    p0 = prepare(RunConfig(mdp="crossroads:depth=3", sampling="start", episodes=64))
+    assert p0.mismatch == float("inf") and p0.schedule.lambda_[0] == 0.0

@@ -1,0 +1,122 @@
+"""Results directories: files, atomic resume with identical numbers, locks, CLI `run`."""
+
+import hashlib
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from pgexplore.algorithms import RunConfig
+from pgexplore.cli import main
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.runner import run_experiment
+from pgexplore.experiments.store import DirectoryLock
+
+CFG = RunConfig(mdp="crossroads:depth=3", algorithm="explore", explore_steps=2, estimate_episodes=10,
+                runs=3, episodes=400, checkpoint_every=50, seed=7)
+
+
+def digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class InterruptError(Exception):
+    pass
+
+
+def test_results_directory_layout_and_contents(tmp_path):
+    summary = run_experiment(CFG, tmp_path / "r")
+    out = tmp_path / "r"
+    for name in ("config.toml", "manifest.json", "curves.parquet", "final.npz", "summary.json"):
+        assert (out / name).exists(), name
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "finished" and manifest["episodes_done"] == 400
+    assert {"numpy", "jax", "scipy", "pgexplore"} <= set(manifest["versions"])
+    table = pq.read_table(out / "curves.parquet")
+    assert table.column_names == ["run", "episode", "metric", "value"]
+    assert set(table.column("metric").to_pylist()) >= {"error", "regret", "ret", "calls"}
+    with np.load(out / "final.npz") as z:
+        assert z["theta"].shape == (3, 5, 4) and z["mu_exact"].shape == (3, 2, 5)
+    assert summary["sampling_calls"] == [400, 400, 400]
+
+
+@pytest.mark.parametrize("stop_after", [1, 4, 7])
+def test_interrupted_then_resumed_equals_uninterrupted(tmp_path, stop_after):
+    ref = tmp_path / "ref"
+    run_experiment(CFG, ref)
+    out = tmp_path / "cut"
+    calls = []
+
+    def progress(done, total):
+        calls.append(done)
+        if len(calls) == stop_after:
+            raise InterruptError
+
+    with pytest.raises(InterruptError):
+        run_experiment(CFG, out, progress=progress)
+    assert not (out / "summary.json").exists()
+    run_experiment(CFG, out, resume=True)
+    for name in ("curves.parquet", "final.npz", "summary.json"):
+        if name == "summary.json":
+            a = json.loads((ref / name).read_text())
+            b = json.loads((out / name).read_text())
+            a.pop("out"), b.pop("out")
+            assert a == b
+        else:
+            assert digest(ref / name) == digest(out / name), name
+
+
+def test_resume_refuses_a_changed_config_and_reprints_a_finished_run(tmp_path):
+    out = tmp_path / "r"
+    first = run_experiment(CFG, out)
+    assert run_experiment(CFG, out, resume=True) == first
+    with pytest.raises(InvalidArgumentError, match="already holds a run"):
+        run_experiment(CFG, out)
+    with pytest.raises(InvalidArgumentError, match=r"different config .*episodes: 400 there, 500 now"):
+        run_experiment(CFG.replace(episodes=500), out, resume=True)
+
+
+def test_resume_on_an_empty_directory_starts_the_run(tmp_path):
+    summary = run_experiment(CFG.replace(runs=1, episodes=100), tmp_path / "new", resume=True)
+    assert summary["sampling_calls"] == [100]
+
+
+def test_a_lock_keeps_two_writers_apart(tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    with DirectoryLock(out), pytest.raises(InvalidArgumentError, match="in use by another"):
+        run_experiment(CFG, out)
+
+
+def test_cli_run_json_and_toml_config(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('mdp = "crossroads:depth=3"\nalgorithm = "phased"\nruns = 2\nepisodes = 120\n'
+                   'sampling = "uniform"\nlambda = 0.01\n')
+    code = main(["run", "--config", str(cfg), "--seed", "3", "--out", str(tmp_path / "o"), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    data = json.loads(out)
+    assert set(data) == {"runs", "sampling_calls", "decision_epochs", "final_error", "regret",
+                         "greedy_optimal", "out"}
+    assert data["runs"] == 2 and data["sampling_calls"] == [120, 120]
+    toml = (tmp_path / "o" / "config.toml").read_text()
+    assert "seed = 3" in toml and "lambda = 0.01" in toml and 'algorithm = "phased"' in toml
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["crossroads:depth=3", "--runs", "0"], "runs = 0"),
+        (["crossroads:depth=3", "--episodes", "-5"], "episodes = -5"),
+        (["crossroads:depth=3", "--seed", "-1"], "seed = -1"),
+        (["crossroads:depth=3", "--gamma", "1.2"], "gamma = 1.2"),
+        (["crossroads:depth=3", "--algorithm", "dqn"], "algorithm = 'dqn'"),
+        (["--runs", "2"], "no MDP"),
+        (["crossroads:depth=3", "--config", "missing.toml"], "no such config file"),
+    ],
+)
+def test_cli_run_bad_input_exits_2(tmp_path, capsys, argv, message):
+    code = main(["run", *argv, "--out", str(tmp_path / "o")])
+    _, err = capsys.readouterr()
+    assert code == 2 and message in err and "Traceback" not in err
