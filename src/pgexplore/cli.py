@@ -314,6 +314,22 @@ def run_cmd(
                   f"{sum(summary['greedy_optimal'])}/{cfg.runs} runs -> {summary['out']}")
 
 
+@app.command()
+def reproduce(
+    quick: Annotated[bool, Opt("--quick", help="fewer runs and episodes (a few minutes)")] = False,
+    only: Annotated[list[str] | None, Opt("--only", help="figure number or name (repeatable)")] = None,
+    out: Annotated[Path, Opt("--out", help="output directory")] = Path("reproduce"),
+    jobs: Annotated[int, Opt("--jobs", help="processes running experiments in parallel")] = 1,
+) -> None:
+    """Re-run every chapter-6 experiment and write figures and OUT/report.html."""
+    from pgexplore.report.reproduce import reproduce as run_reproduce
+
+    _require(jobs >= 1, f"--jobs {jobs} must be at least 1")
+    err = Console(stderr=True)
+    path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=lambda m: err.print(m))
+    typer.echo(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the app; input errors become one stderr line and exit code 2 (usage errors too)."""
     try:

@@ -1,0 +1,66 @@
+"""`pgexplore reproduce`: figures, data, verdicts and an offline report that a browser loads."""
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from pgexplore.plots.figures import moving_average
+
+
+def test_moving_average_against_a_loop():
+    x = np.random.default_rng(0).normal(size=(3, 40))
+    expected = np.array([[x[r, max(0, t - 9): t + 1].mean() for t in range(40)] for r in range(3)])
+    np.testing.assert_allclose(moving_average(x, 10), expected)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    from pgexplore.report.reproduce import reproduce
+
+    out = tmp_path_factory.mktemp("rep")
+    return reproduce(out, quick=True, only=["6.2", "6.13", "6.14"], log=lambda m: None)
+
+
+def test_reproduce_writes_figures_data_and_report(report):
+    figs = report.parent / "figures"
+    for stem in ("fig6_2-recycling-regret", "fig6_13-cartpole-frames", "fig6_14-cartpole-curve"):
+        for ext in ("png", "svg", "json"):
+            assert (figs / f"{stem}.{ext}").stat().st_size > 0
+    assert (figs / "fig6_13-cartpole-frames.gif").stat().st_size > 0
+    text = report.read_text()
+    for number in ("6.2", "6.13", "6.14"):
+        assert f"id='fig{number}'" in text
+    assert "Thesis:" in text and "settings: quick" in text
+    data = json.loads((figs / "fig6_14-cartpole-curve.json").read_text())
+    assert np.array(data["balanced_timesteps"]).shape == (10, 300)
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def test_report_loads_every_figure_in_headless_chromium(report, tmp_path):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("Chromium is not installed (Debian: apt-get install chromium); report not opened")
+    proc = subprocess.run(
+        [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom",
+         report.as_uri()], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import html
+    import re
+
+    m = re.search(r'data-figures="([^"]*)"', proc.stdout)
+    assert m, "the report's load probe did not run"
+    sizes = json.loads(html.unescape(m.group(1)))
+    assert len(sizes) >= 4
+    for name, width, height, complete in sizes:
+        assert complete and width > 0 and height > 0, name
