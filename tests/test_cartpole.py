@@ -38,12 +38,13 @@ def test_thesis_thresholds_are_15_degrees_and_2_4():
 def test_discretizer_covers_all_states_and_adapts_to_velocities():
     d = Discretizer()
     p = CartPoleParams()
+    import jax
+
     rng = np.random.default_rng(1)
-    seen = set()
-    for _ in range(4000):
-        obs = jnp.asarray(rng.uniform([-2.4, -1, -0.26, -1], [2.4, 1, 0.26, 1]), jnp.float32)
-        seen.add(int(d.index(obs, jnp.array([1.0, 1.0]), p)))
-    assert seen == set(range(d.n_states))
+    obs = jnp.asarray(rng.uniform([-2.4, -1, -0.26, -1], [2.4, 1, 0.26, 1], size=(4000, 4)),
+                      jnp.float32)
+    idx = jax.vmap(lambda o: d.index(o, jnp.array([1.0, 1.0]), p))(obs)
+    assert set(np.asarray(idx).tolist()) == set(range(d.n_states))
     obs = jnp.array([0.0, 0.9, 0.0, 0.0])
     narrow = int(d.index(obs, jnp.array([0.5, 0.5]), p))
     wide = int(d.index(obs, jnp.array([5.0, 5.0]), p))

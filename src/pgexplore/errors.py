@@ -21,5 +21,9 @@ class MDPFileError(PgexploreError):
     """An MDP file is unreadable, truncated or does not follow the documented format."""
 
 
+class NumericalError(PgexploreError):
+    """A run produced a non-finite number (NaN or infinity); the message names run and episode."""
+
+
 class InvalidArgumentError(PgexploreError):
     """A function or CLI argument (gamma, a policy, a distribution) is out of its domain."""

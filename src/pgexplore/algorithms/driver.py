@@ -29,6 +29,7 @@ from pgexplore.algorithms.schedules import (
     pg_schedule,
     phased_schedule,
 )
+from pgexplore.errors import NumericalError
 from pgexplore.estimators.estimators import EstimatorParams, EstimatorSpec
 from pgexplore.exact import (
     as_distribution,
@@ -147,7 +148,14 @@ def advance(program: Program, states: RunState, keys: jax.Array, start: int, siz
     rows, episodes = chunk_rows(program, start, size)
     states, rec = run_chunk_jit(program.static, program.params, states, keys, rows, episodes)
     n = min(size, program.schedule.episodes - start)
-    return states, {k: np.asarray(v)[:, :n] for k, v in rec._asdict().items()}
+    out = {k: np.asarray(v)[:, :n] for k, v in rec._asdict().items()}
+    finite = out.pop("finite")
+    if not finite.all():
+        run, k = np.argwhere(~finite)[0]
+        raise NumericalError(
+            f"run {int(run)}: theta became NaN or infinite at episode {start + int(k)} "
+            f"(step size {float(program.schedule.alpha[start + int(k)]):.3g}); lower --step-size")
+    return states, out
 
 
 def summarize(program: Program, states: RunState) -> dict:

@@ -82,7 +82,8 @@ class RunState(NamedTuple):
 
 class EpisodeRecord(NamedTuple):
     """Per-episode outputs: return (normalized, under the reward used), length, calls and
-    steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29) and regret so far (5.2)/(5.12)."""
+    steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29), regret so far (5.2)/(5.12), and whether
+    theta is still finite after the update (a NaN stops the run on the host)."""
 
     ret: jax.Array
     length: jax.Array
@@ -91,6 +92,7 @@ class EpisodeRecord(NamedTuple):
     value: jax.Array
     error: jax.Array
     regret: jax.Array
+    finite: jax.Array
 
 
 def init_state(static: EngineStatic, params: EngineParams) -> RunState:
@@ -297,8 +299,9 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
             new = new._replace(regret=new.regret + regret_term)
         keep = row["active"]
         new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new, sts)
+        finite = jnp.all(jnp.isfinite(new.theta), axis=(1, 2))
         rec = EpisodeRecord(ret, length, new.counters.resets, new.counters.steps, value,
-                            params.v_star - value, new.regret)
+                            params.v_star - value, new.regret, finite)
         return new, rec
 
     states, rec = jax.lax.scan(body, states, (rows, episodes))

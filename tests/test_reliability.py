@@ -1,0 +1,143 @@
+"""Reliability: NaN guard, determinism across processes, SIGKILL + resume, stability, -O."""
+
+import dataclasses
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pgexplore.algorithms import RunConfig, prepare
+from pgexplore.algorithms.driver import advance, initial_states, run_keys
+from pgexplore.errors import InvalidMDPError, NumericalError, PgexploreError
+from pgexplore.exact import evaluate_policy
+from pgexplore.mdp import FiniteMDP
+
+RUN = ["run", "crossroads:depth=4", "--algorithm", "phased", "--sampling", "uniform", "--runs", "3",
+       "--episodes", "600", "--checkpoint-every", "50", "--seed", "5", "--step-size", "1000"]
+
+
+def test_a_nan_stops_the_run_naming_run_and_episode():
+    program = prepare(RunConfig(mdp="crossroads:depth=3", sampling="uniform", runs=2, episodes=100))
+    env = program.params.env
+    bad = dataclasses.replace(program, params=program.params._replace(
+        env=env._replace(r=env.r.at[1, 2].set(jnp.nan))))
+    states = initial_states(bad, 2)
+    with pytest.raises(NumericalError, match=r"run \d: theta became NaN or infinite at episode \d+"):
+        advance(bad, states, run_keys(0, range(2)), 0, 100)
+
+
+def _cli(args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "pgexplore", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _hashes(out: Path) -> dict:
+    return {n: hashlib.sha256((out / n).read_bytes()).hexdigest()
+            for n in ("curves.parquet", "final.npz")}
+
+
+def test_same_command_twice_gives_byte_identical_results(tmp_path):
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"r{i}"
+        p = _cli([*RUN, "--out", str(out)])
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        outs.append(_hashes(out))
+    assert outs[0] == outs[1]
+
+
+def test_sigkill_at_random_moments_then_resume_is_byte_identical(tmp_path):
+    args = [a if a != "600" else "1500" for a in RUN]
+    ref = tmp_path / "ref"
+    assert _cli([*args, "--out", str(ref)]).wait(timeout=300) == 0
+    expected = _hashes(ref)
+    rng = np.random.default_rng(0)
+    out = tmp_path / "cut"
+    ckpt = out / "checkpoint.npz"
+    killed = 0
+    for _ in range(3):
+        before = ckpt.stat().st_mtime_ns if ckpt.exists() else 0
+        p = _cli([*args, "--out", str(out), "--resume"])
+        deadline = time.time() + 120
+        # Kill shortly after a new checkpoint lands: mid-run, sometimes between two writes.
+        while p.poll() is None and time.time() < deadline:
+            if ckpt.exists() and ckpt.stat().st_mtime_ns != before:
+                time.sleep(rng.uniform(0.0, 0.3))
+                break
+            time.sleep(0.01)
+        if p.poll() is None:
+            os.kill(p.pid, signal.SIGKILL)
+            killed += 1
+        p.wait(timeout=60)
+    assert killed >= 1
+    p = _cli([*args, "--out", str(out), "--resume"])
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert _hashes(out) == expected
+
+
+def test_policy_evaluation_at_gamma_0_9999_matches_the_closed_form():
+    # Two-state chain: state 0 pays 1 and moves to the absorbing state 1 w.p. q, else stays.
+    q, g = 0.3, 0.9999
+    P = np.zeros((2, 1, 2))
+    P[0, 0] = [1 - q, q]
+    P[1, 0, 1] = 1.0
+    m = FiniteMDP(P, np.array([[1.0], [0.0]]), gamma=g)
+    V = evaluate_policy(m, np.zeros(2, dtype=int)).V
+    closed = (1 - g) / (1 - g * (1 - q))
+    assert V[0] == pytest.approx(closed, rel=1e-9) and V[1] == 0.0
+
+
+@st.composite
+def malformed_mdps(draw):
+    S = draw(st.integers(1, 4))
+    A = draw(st.integers(1, 3))
+    rng = np.random.default_rng(draw(st.integers(0, 10_000)))
+    P = rng.dirichlet(np.ones(S), size=(S, A))
+    r = rng.uniform(size=(S, A))
+    s, a, s2 = draw(st.integers(0, S - 1)), draw(st.integers(0, A - 1)), draw(st.integers(0, S - 1))
+    kind = draw(st.sampled_from(["nan_p", "neg_p", "inf_r", "nan_r", "rowsum", "shape", "start"]))
+    start = None
+    if kind == "nan_p":
+        P[s, a, s2] = np.nan
+    elif kind == "neg_p":
+        P[s, a, s2] = -draw(st.floats(1e-6, 10))
+    elif kind == "inf_r":
+        r[s, a] = draw(st.sampled_from([np.inf, -np.inf]))
+    elif kind == "nan_r":
+        r[s, a] = np.nan
+    elif kind == "rowsum":
+        P[s, a] *= draw(st.floats(1.001, 5) | st.floats(0.0, 0.999))
+    elif kind == "shape":
+        P = P[..., : max(S - 1, 0)] if S > 1 else P.reshape(S, A)
+    else:
+        start = np.full(S, draw(st.floats(0.0, 0.9)) / S)
+    return P, r, start
+
+
+@settings(max_examples=150, deadline=None)
+@given(malformed_mdps())
+def test_malformed_mdps_are_refused_never_producing_a_number(case):
+    P, r, start = case
+    with pytest.raises(InvalidMDPError):
+        FiniteMDP(P, r, start=start, gamma=0.9)
+
+
+def test_errors_do_not_rely_on_assert_under_optimize_flag():
+    code = ("from pgexplore.mdp import FiniteMDP\nimport numpy as np\n"
+            "try:\n    FiniteMDP(np.full((2, 1, 2), 0.4), np.zeros((2, 1)))\n"
+            "except ValueError as e:\n    print('refused:', e)\n")
+    proc = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert "refused: P[0, 0, :] sums to 0.8" in proc.stdout, proc.stderr
+    assert issubclass(InvalidMDPError, PgexploreError)
