@@ -1,16 +1,26 @@
 """pgexplore: policy gradient and state-space exploration on finite MDPs.
 
-Exact answers where the MDP is known (``pgexplore.exact``), the thesis' MDPs
-(``pgexplore.envs``), and a command line (``pgexplore --help``).
+Main entry points (the command line mirrors them, ``pgexplore --help``):
+
+- ``load_mdp(spec_or_file)`` / ``make(name, **params)``: a FiniteMDP (thesis' MDPs, files,
+  Gymnasium toy_text); ``solve(mdp)``: V*, Q*, an optimal policy (``pgexplore.exact`` has the
+  rest of chapters 1, 3, 4).
+- ``RunConfig`` and ``run(config)``: Algorithms 1, 2, 5 in memory; ``run_experiment(config,
+  out)``: the resumable results directory; ``read_results(out)``: its curves as a table.
+- ``reproduce(out, quick=True)``: chapter 6 with figures and an HTML report.
 """
 
 __version__ = "0.1.0"
 
+from pgexplore.algorithms.config import RunConfig
+from pgexplore.algorithms.driver import run
 from pgexplore.envs.registry import from_spec, make
 from pgexplore.errors import PgexploreError
 from pgexplore.exact.optimality import solve
+from pgexplore.experiments.runner import read_results, run_experiment
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp, save
+from pgexplore.report.reproduce import reproduce
 
-__all__ = ["FiniteMDP", "PgexploreError", "__version__", "from_spec", "load_mdp", "make", "save",
-           "solve"]
+__all__ = ["FiniteMDP", "PgexploreError", "RunConfig", "__version__", "from_spec", "load_mdp",
+           "make", "read_results", "reproduce", "run", "run_experiment", "save", "solve"]

@@ -330,6 +330,38 @@ def reproduce(
     typer.echo(f"wrote {path}")
 
 
+@app.command()
+def sweep(
+    file: Annotated[Path | None, typer.Argument(metavar="[FILE.toml]", help="sweep definition")] = None,
+    backend: Annotated[str, Opt(help="local | ray")] = "local",
+    address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
+    out: Annotated[Path, Opt("--out", help="directory of the cells")] = Path("sweep"),
+    summary: Annotated[Path | None, Opt("--summary", help="print the table of a sweep DIR")] = None,
+    as_json: Annotated[bool, Opt("--json", help="with --summary: JSON on stdout")] = False,
+) -> None:
+    """Run a TOML grid of `run` options (one results directory per cell), or summarize one."""
+    from pgexplore.experiments.sweep import run_sweep, summarize_sweep
+
+    if summary is None:
+        if file is None:
+            raise InvalidArgumentError("give a sweep FILE.toml, or --summary DIR")
+        err = Console(stderr=True)
+        run_sweep(file, out, backend=backend, address=address, log=lambda m: err.print(m))
+        summary = out
+    rows = summarize_sweep(summary)
+    if as_json:
+        sys.stdout.write(json.dumps(rows) + "\n")
+        return
+    table = Table(title=f"sweep {summary}")
+    cols = [k for k in rows[0] if k not in ("status",)] + ["status"] if rows else []
+    for c in cols:
+        table.add_column(c)
+    for row in rows:
+        table.add_row(*[f"{row[c]:.4g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
+                        for c in cols])
+    Console(width=200).print(table)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the app; input errors become one stderr line and exit code 2 (usage errors too)."""
     try:

@@ -161,8 +161,21 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
     return summary
 
 
-def read_curves(out: str | Path):
-    """The curves of a results directory as a pandas-free pyarrow Table (long format)."""
+def read_results(out: str | Path, as_pandas: bool = False):
+    """A results directory's curves in long format (run, episode, metric, value).
+
+    Returns a pyarrow Table, or a pandas DataFrame with ``as_pandas=True`` (pandas is not a
+    dependency: install it to use that).
+    """
     import pyarrow.parquet as pq
 
-    return pq.read_table(Path(out) / "curves.parquet")
+    path = Path(out) / "curves.parquet"
+    if not path.exists():
+        raise InvalidArgumentError(f"{out} holds no finished run (no curves.parquet)")
+    table = pq.read_table(path)
+    if as_pandas:
+        try:
+            return table.to_pandas()
+        except ImportError:
+            raise InvalidArgumentError("as_pandas=True needs pandas: pip install pandas") from None
+    return table

@@ -1,0 +1,142 @@
+"""Sweeps: a TOML grid of ``run`` options, crossed, one results directory per cell.
+
+File format::
+
+    [run]                       # fixed options of every cell (any RunConfig key)
+    runs = 10
+    episodes = 1000
+    [grid]                      # lists of values, crossed
+    mdp = ["crossroads:depth=5", "crossroads:depth=10"]
+    algorithm = ["phased", "explore"]
+
+Cells run locally (one after the other, resumable) or as Ray tasks on an existing cluster.
+A cell is ``run_experiment(config, OUT/<cell>, resume=True)``, so a retried task (a worker
+killed mid-cell) resumes from the cell's last checkpoint and writes the same bytes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pgexplore.algorithms.config import RunConfig, config_from_mapping
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.runner import run_experiment
+from pgexplore.experiments.store import atomic_write_json
+
+
+@dataclass(frozen=True)
+class Cell:
+    name: str
+    values: dict
+    config: RunConfig
+
+
+def _name(values: dict) -> str:
+    text = ",".join(f"{k}={v}" for k, v in values.items())
+    return re.sub(r"[^A-Za-z0-9._=,:-]", "_", text).replace(":", "_") or "cell"
+
+
+def load_sweep(path: str | Path) -> list[Cell]:
+    """Parse and validate a sweep file into its cells (errors name the key)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidArgumentError(f"no such sweep file: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidArgumentError(f"{path} is not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - {"run", "grid"})
+    if unknown:
+        raise InvalidArgumentError(f"{path}: unknown table {unknown[0]!r}; use [run] and [grid]")
+    fixed = data.get("run", {})
+    grid = data.get("grid", {})
+    if not isinstance(grid, dict) or not grid:
+        raise InvalidArgumentError(f"{path}: [grid] must hold at least one key with a list of values")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise InvalidArgumentError(f"{path}: grid key {key!r} must be a non-empty list")
+        if key in fixed:
+            raise InvalidArgumentError(f"{path}: {key!r} is both in [run] and in [grid]")
+    base = config_from_mapping(fixed, f"{path} [run]")
+    cells = []
+    for combo in itertools.product(*grid.values()):
+        values = dict(zip(grid.keys(), combo, strict=True))
+        cfg = RunConfig(**{**base, **config_from_mapping(values, f"{path} [grid]")})
+        cells.append(Cell(_name(values), values, cfg))
+    if len({c.name for c in cells}) != len(cells):
+        raise InvalidArgumentError(f"{path}: two grid cells map to the same directory name")
+    return cells
+
+
+def cell_dir(out: Path, cell: Cell) -> Path:
+    """OUT/<cell name>, refusing any name that would land outside OUT."""
+    root = out.resolve()
+    target = (root / cell.name).resolve()
+    if not target.is_relative_to(root) or target == root:
+        raise InvalidArgumentError(f"cell {cell.name!r} would write outside {out}")
+    return target
+
+
+def _run_cell(config: RunConfig, directory: str) -> dict:
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    (Path(directory) / ".worker_pid").write_text(str(os.getpid()))
+    return run_experiment(config, directory, resume=True)
+
+
+def run_sweep(path: str | Path, out: str | Path, backend: str = "local",
+              address: str | None = None, log=print) -> list[dict]:
+    """Run every cell of the sweep into ``out``; returns the cells' summaries."""
+    if backend not in ("local", "ray"):
+        raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
+    cells = load_sweep(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    dirs = [cell_dir(out, c) for c in cells]
+    atomic_write_json(out / "sweep.json", {"cells": [{"name": c.name, "values": c.values}
+                                                      for c in cells]})
+    if backend == "local":
+        results = []
+        for c, d in zip(cells, dirs, strict=True):
+            log(f"cell {c.name}")
+            results.append(_run_cell(c.config, str(d)))
+        return results
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    import ray
+
+    ray.init(address=address or "auto", log_to_driver=False)
+    try:
+        task = ray.remote(max_retries=3)(_run_cell)
+        refs = [task.remote(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)]
+        return ray.get(refs)
+    finally:
+        ray.shutdown()
+
+
+def summarize_sweep(out: str | Path) -> list[dict]:
+    """One row per cell: its grid values, mean and spread of final error, regret and calls."""
+    out = Path(out)
+    meta = out / "sweep.json"
+    if not meta.exists():
+        raise InvalidArgumentError(f"{out} holds no sweep (no sweep.json)")
+    rows = []
+    for cell in json.loads(meta.read_text())["cells"]:
+        summary = out / cell["name"] / "summary.json"
+        row = {"cell": cell["name"], **cell["values"]}
+        if not summary.exists():
+            rows.append({**row, "status": "not finished"})
+            continue
+        s = json.loads(summary.read_text())
+        for key in ("final_error", "regret", "sampling_calls"):
+            v = np.asarray(s[key], dtype=float)
+            row[f"{key}_mean"], row[f"{key}_std"] = float(v.mean()), float(v.std())
+        row["status"] = "finished"
+        rows.append(row)
+    return rows

@@ -1,0 +1,113 @@
+"""Sweeps: grid parsing, local backend, summary, and the Ray backend with a killed worker."""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from pgexplore.cli import main
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.sweep import Cell, cell_dir, load_sweep, run_sweep
+
+SWEEP = """
+[run]
+runs = 2
+episodes = {episodes}
+sampling = "uniform"
+checkpoint_every = 50
+[grid]
+mdp = ["crossroads:depth=3", "crossroads:depth=4"]
+algorithm = ["pg", "phased"]
+"""
+
+
+def _file(tmp_path, episodes=150):
+    p = tmp_path / "sweep.toml"
+    p.write_text(SWEEP.format(episodes=episodes))
+    return p
+
+
+def _hashes(out):
+    return {(d.name, n): hashlib.sha256((d / n).read_bytes()).hexdigest()
+            for d in sorted(out.iterdir()) if d.is_dir() for n in ("curves.parquet", "final.npz")}
+
+
+def test_grid_is_crossed_and_validated(tmp_path):
+    cells = load_sweep(_file(tmp_path))
+    assert len(cells) == 4
+    assert {(c.config.mdp, c.config.algorithm) for c in cells} == {
+        (m, a) for m in ("crossroads:depth=3", "crossroads:depth=4") for a in ("pg", "phased")}
+    assert all(c.config.runs == 2 and c.config.episodes == 150 for c in cells)
+    bad = tmp_path / "bad.toml"
+    for text, message in [('[grid]\nmdpp = ["x"]\n', "unknown key 'mdpp'"),
+                          ('[grid]\nmdp = "gridworld"\n', "must be a non-empty list"),
+                          ('[run]\nruns = 2\n', "at least one key"),
+                          ('[grid]\nruns = [0]\n', "runs = 0"),
+                          ('[other]\nx = 1\n[grid]\nruns = [1]\n', "unknown table 'other'")]:
+        bad.write_text(text)
+        with pytest.raises(InvalidArgumentError, match=message):
+            load_sweep(bad)
+
+
+def test_a_cell_cannot_escape_the_output_directory(tmp_path):
+    from pgexplore.algorithms import RunConfig
+
+    with pytest.raises(InvalidArgumentError, match="outside"):
+        cell_dir(tmp_path / "out", Cell("..", {}, RunConfig()))
+
+
+def test_local_sweep_and_summary(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["sweep", str(_file(tmp_path)), "--out", str(out)])
+    assert code == 0
+    capsys.readouterr()
+    assert main(["sweep", "--summary", str(out), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 4 and all(r["status"] == "finished" for r in rows)
+    assert all(r["sampling_calls_mean"] == 150 for r in rows)
+    assert {"final_error_mean", "final_error_std", "regret_mean", "regret_std"} <= set(rows[0])
+
+
+def _can_isolate():
+    return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
+            and shutil.which("ray"))
+
+
+def test_ray_backend_retries_a_killed_worker_and_matches_local(tmp_path):
+    pytest.importorskip("ray")
+    if not _can_isolate():
+        pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in a loopback-only namespace")
+    toml = _file(tmp_path, episodes=600)
+    local = tmp_path / "local"
+    run_sweep(toml, local, log=lambda m: None)
+    out = tmp_path / "ray"
+    first = sorted(c.name for c in load_sweep(toml))[0]
+    # A fresh network namespace has only the loopback device: Ray cannot reach anything else.
+    script = f"""
+set -e
+ip link set lo up
+export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
+ray start --head --node-ip-address=127.0.0.1 --port=6391 --include-dashboard=false \\
+    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
+trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+{sys.executable} -m pgexplore sweep {toml} --backend ray --address 127.0.0.1:6391 --out {out} \\
+    >/dev/null 2>&1 &
+SWEEP=$!
+for i in $(seq 2400); do
+  if [ -f "{out}/{first}/checkpoint.npz" ] && [ -f "{out}/{first}/.worker_pid" ] \\
+     && [ ! -f "{out}/{first}/summary.json" ]; then
+    kill -9 "$(cat "{out}/{first}/.worker_pid")" && echo killed; break
+  fi
+  sleep 0.05
+done
+wait $SWEEP
+"""
+    proc = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "killed" in proc.stdout
+    assert _hashes(out) == _hashes(local)
