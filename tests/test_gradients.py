@@ -109,6 +109,13 @@ def test_softmax_is_stable_for_huge_logits():
     np.testing.assert_allclose(pi[1], [0.5, 0.5, 0.0])
 
 
+def test_log_barrier_gradient_is_finite_at_near_deterministic_policies():
+    theta = np.array([[1e4, -1e4, 0.0], [-1e30, 1e30, 5.0]])
+    g = log_barrier_gradient(theta)
+    assert np.all(np.isfinite(g)) and np.all(np.abs(g) <= 1.0)
+    assert np.isfinite(objective_gradient(crossroads(depth=1), np.full((3, 4), [1e4, 0, 0, 0]), 1.0)).all()
+
+
 def test_deterministic_policies_have_vanishing_gradient(rand_mdp):
     # Lemma 3.2: at (nearly) deterministic softmax policies the gradient is ~ 0.
     rng = np.random.default_rng(3)

@@ -39,6 +39,10 @@ def test_results_directory_layout_and_contents(tmp_path):
     with np.load(out / "final.npz") as z:
         assert z["theta"].shape == (3, 5, 4) and z["mu_exact"].shape == (3, 2, 5)
     assert summary["sampling_calls"] == [400, 400, 400]
+    ex = summary["exploration"]
+    per_step = np.array(ex["calls_per_step"])
+    assert per_step.shape == (3, 2) and np.all(per_step.sum(1) + ex["final_calls"] == 400)
+    assert np.all(np.array(ex["steps_per_step"]) > 0)
 
 
 @pytest.mark.parametrize("stop_after", [1, 4, 7])

@@ -362,6 +362,29 @@ def sweep(
     Console(width=200).print(table)
 
 
+@app.command()
+def bench(
+    quick: Annotated[bool, Opt("--quick", help="smaller workloads, no end-to-end reproduce")] = False,
+    as_json: Annotated[bool, Opt("--json", help="JSON on stdout")] = False,
+) -> None:
+    """Time the engine against the in-repo NumPy reference, side by side in one run."""
+    from pgexplore.bench import run_all
+
+    rows = run_all(quick)
+    if as_json:
+        sys.stdout.write(json.dumps(rows) + "\n")
+        return
+    table = Table(title="pgexplore bench" + (" (quick)" if quick else ""))
+    cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
+            "ratio_to_reference", "compile_s", "peak_mb", "note"]
+    for c in cols:
+        table.add_column(c)
+    for row in rows:
+        table.add_row(*[f"{row[c]:,.3g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
+                        for c in cols])
+    Console(width=200).print(table)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the app; input errors become one stderr line and exit code 2 (usage errors too)."""
     try:

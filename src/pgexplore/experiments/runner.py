@@ -142,6 +142,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
         if progress is not None:
             progress(done, total)
     summary = summarize(program, states)
+    if program.static.explore:
+        summary["exploration"].update(exploration_costs(program, curves))
     summary.update({"runs": config.runs, "out": str(out),
                     "regret": curves["regret"][:, -1].astype(float).tolist(),
                     "v_star": float(program.rho @ program.v_star),
@@ -159,6 +161,19 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
     atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
                                               "status": "finished", "seconds": time.time() - t0})
     return summary
+
+
+def exploration_costs(program, curves: dict) -> dict:
+    """Calls to the real model and decision epochs spent in each exploration step of Alg 5
+    (Visit estimates plus inner episodes), and in the final optimization, per run."""
+    phase = program.schedule.phase
+    N = program.static.steps
+    ends = [int(np.flatnonzero(phase == n)[-1]) for n in range(N)] + [phase.size - 1]
+    calls = curves["calls"][:, ends].astype(np.int64)
+    steps = curves["steps"][:, ends].astype(np.int64)
+    diff = lambda a: np.diff(np.concatenate([np.zeros((a.shape[0], 1), a.dtype), a], 1), axis=1)  # noqa: E731
+    return {"calls_per_step": diff(calls)[:, :N].tolist(), "steps_per_step": diff(steps)[:, :N].tolist(),
+            "final_calls": diff(calls)[:, N].tolist(), "final_steps": diff(steps)[:, N].tolist()}
 
 
 def read_results(out: str | Path, as_pandas: bool = False):
