@@ -156,3 +156,21 @@ def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
     assert p.schedule.lambda_[0] == pytest.approx(64 ** (-1 / 6) * (1 - g) / (2 * p.mismatch), rel=1e-6)
     p0 = prepare(RunConfig(mdp="crossroads:depth=3", sampling="start", episodes=64))
     assert p0.mismatch == float("inf") and p0.schedule.lambda_[0] == 0.0
+
+
+def test_the_engine_compiles_once_per_program_shape():
+    from pgexplore.algorithms.driver import advance, initial_states, run_keys
+    from pgexplore.algorithms.engine import run_chunk_jit
+
+    cfg = RunConfig(mdp="crossroads:depth=6", algorithm="phased", sampling="uniform", runs=3,
+                    episodes=300, checkpoint_every=100)
+    program = prepare(cfg)
+    states = initial_states(program, 3)
+    keys = run_keys(0, range(3))
+    states, _ = advance(program, states, keys, 0, 100)
+    size = run_chunk_jit._cache_size()
+    for start in (100, 200):  # later chunks, and new numbers (another mu, rho, step size)
+        states, _ = advance(program, states, keys, start, 100)
+    other = prepare(cfg.replace(sampling="start", rho="uniform", step_size=3.0, lambda_=0.1))
+    advance(other, initial_states(other, 3), keys, 0, 100)
+    assert run_chunk_jit._cache_size() == size

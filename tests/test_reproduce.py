@@ -10,6 +10,13 @@ import pytest
 from pgexplore.plots.figures import moving_average
 
 
+def test_cartpole_figures_alone(tmp_path):
+    from pgexplore.report.reproduce import reproduce
+
+    report = reproduce(tmp_path / "cp", quick=True, only=["6.14"], log=lambda m: None)
+    assert "id='fig6.14'" in report.read_text()
+
+
 def test_moving_average_against_a_loop():
     x = np.random.default_rng(0).normal(size=(3, 40))
     expected = np.array([[x[r, max(0, t - 9): t + 1].mean() for t in range(40)] for r in range(3)])

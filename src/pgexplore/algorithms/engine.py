@@ -81,7 +81,8 @@ class RunState(NamedTuple):
 
 
 class EpisodeRecord(NamedTuple):
-    """Per-episode outputs: return (normalized, under the reward used), length, calls and
+    """Per-episode outputs: return (normalized, under the reward used; NaN on Algorithm 5's
+    Visit-only estimate episodes), length, calls and
     steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29), regret so far (5.2)/(5.12), and whether
     theta is still finite after the update (a NaN stops the run on the host)."""
 

@@ -20,7 +20,7 @@ import numpy as np
 from pgexplore import __version__
 from pgexplore.experiments.chapter6 import FigureSpec, Panel, figures
 from pgexplore.experiments.runner import run_experiment
-from pgexplore.experiments.store import atomic_write_json
+from pgexplore.experiments.store import atomic_write_json, atomic_write_npz
 
 Log = Callable[[str], None]
 
@@ -212,9 +212,10 @@ def _cartpole(spec, root, quick, stem, images, data):
     key = (runs, episodes)
     if key not in _CARTPOLE:
         cache = root / "runs" / f"cartpole-{runs}x{episodes}.npz"
+        cache.parent.mkdir(parents=True, exist_ok=True)
         lengths, final = train(0, runs, episodes, alpha=2.0)
         states = rollout_states(type(final)(*(x[0] for x in final)), seed=1)
-        np.savez(cache, lengths=lengths, states=states)
+        atomic_write_npz(cache, {"lengths": lengths, "states": states})
         _CARTPOLE[key] = (lengths, states)
     lengths, states = _CARTPOLE[key]
     if spec.kind == "cartpole-curve":
