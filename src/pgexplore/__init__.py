@@ -12,15 +12,19 @@ Main entry points (the command line mirrors them, ``pgexplore --help``):
 
 __version__ = "0.1.0"
 
-from pgexplore.algorithms.config import RunConfig
-from pgexplore.algorithms.driver import run
-from pgexplore.envs.registry import from_spec, make
-from pgexplore.errors import PgexploreError
-from pgexplore.exact.optimality import solve
-from pgexplore.experiments.runner import read_results, run_experiment
-from pgexplore.mdp.finite import FiniteMDP
-from pgexplore.mdp.io import load_mdp, save
-from pgexplore.report.reproduce import reproduce
+from pgexplore._runtime import configure_host_devices
+
+configure_host_devices()  # before JAX is imported anywhere below
+
+from pgexplore.algorithms.config import RunConfig  # noqa: E402
+from pgexplore.algorithms.driver import run  # noqa: E402
+from pgexplore.envs.registry import from_spec, make  # noqa: E402
+from pgexplore.errors import PgexploreError  # noqa: E402
+from pgexplore.exact.optimality import solve  # noqa: E402
+from pgexplore.experiments.runner import read_results, run_experiment  # noqa: E402
+from pgexplore.mdp.finite import FiniteMDP  # noqa: E402
+from pgexplore.mdp.io import load_mdp, save  # noqa: E402
+from pgexplore.report.reproduce import reproduce  # noqa: E402
 
 __all__ = ["FiniteMDP", "PgexploreError", "RunConfig", "__version__", "from_spec", "load_mdp",
            "make", "read_results", "reproduce", "run", "run_experiment", "save", "solve"]

@@ -123,12 +123,36 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
 def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     """Run i's key is fold_in(key(seed), i): the same whatever the number of runs."""
     root = jax.random.key(seed)
-    return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.asarray(np.asarray(runs), jnp.uint32))
+    idx = np.asarray(runs)
+    keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.asarray(idx, jnp.uint32))
+    return place(keys, idx.size)
+
+
+def run_sharding(runs: int):
+    """Shard the run axis over the local devices when they divide it (else None).
+
+    Runs are independent, so each device advances its share; run i's numbers stay the same
+    bits (metrics are computed one run at a time, tests check R = 1 against R = 4 and 9).
+    """
+    devices = jax.local_devices()
+    if len(devices) < 2 or runs % len(devices):
+        return None
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    return NamedSharding(Mesh(np.array(devices), ("runs",)), PartitionSpec("runs"))
+
+
+def place(tree, runs: int):
+    """Put arrays with a leading run axis on the run sharding (no-op on one device)."""
+    sharding = run_sharding(runs)
+    if sharding is None:
+        return tree
+    return jax.tree.map(lambda x: jax.device_put(x, sharding), tree)
 
 
 def initial_states(program: Program, runs: int) -> RunState:
     one = init_state(program.static, program.params)
-    return jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), one)
+    return place(jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), one), runs)
 
 
 def chunk_rows(program: Program, start: int, size: int) -> tuple[dict, jax.Array]:

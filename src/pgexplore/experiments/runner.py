@@ -27,7 +27,14 @@ import numpy as np
 
 from pgexplore import __version__
 from pgexplore.algorithms.config import RunConfig, to_toml
-from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys, summarize
+from pgexplore.algorithms.driver import (
+    advance,
+    initial_states,
+    place,
+    prepare,
+    run_keys,
+    summarize,
+)
 from pgexplore.algorithms.engine import RunState
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.store import (
@@ -89,6 +96,7 @@ def _load_checkpoint(out: Path, template: RunState) -> tuple[RunState, dict, int
         treedef = jax.tree.structure(template)
         n = treedef.num_leaves
         states = jax.tree.unflatten(treedef, [jax.numpy.asarray(z[f"state_{i}"]) for i in range(n)])
+        states = place(states, jax.tree.leaves(states)[0].shape[0])
         curves = {k[len("curve_"):]: z[k] for k in z.files if k.startswith("curve_")}
         return states, curves, int(z["episodes_done"])
 
