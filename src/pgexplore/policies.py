@@ -58,8 +58,3 @@ def sample_from_cdf(cdf_row: jax.Array, u: jax.Array) -> jax.Array:
     """
     x = u * cdf_row[-1]
     return jnp.searchsorted(cdf_row[:-1], x, side="right").astype(jnp.int32)
-
-
-def ensemble_member(key: jax.Array, n_members: int) -> jax.Array:
-    """Draw the member an ensemble follows for one trajectory (Definition 5.7)."""
-    return jax.random.randint(key, (), 0, n_members)
