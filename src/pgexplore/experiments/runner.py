@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 from pgexplore import __version__
-from pgexplore.algorithms.config import RunConfig, to_toml
+from pgexplore.algorithms.config import RunConfig, load_toml, to_toml
 from pgexplore.algorithms.driver import (
     advance,
     initial_states,
@@ -63,15 +63,6 @@ def library_versions() -> dict[str, str]:
 def _device() -> str:
     d = jax.devices()[0]
     return f"{d.platform}:{getattr(d, 'device_kind', '')}".rstrip(":")
-
-
-def _config_from_toml(path: Path) -> dict:
-    import tomllib
-
-    data = tomllib.loads(path.read_text())
-    data["lambda_"] = data.pop("lambda", None)
-    names = {f.name for f in fields(RunConfig)}
-    return {k: v for k, v in data.items() if k in names}
 
 
 def _differences(old: dict, new: RunConfig) -> list[str]:
@@ -111,7 +102,7 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
     with DirectoryLock(out):
         manifest_path = out / "manifest.json"
         if manifest_path.exists():
-            old = _config_from_toml(out / "config.toml") if (out / "config.toml").exists() else {}
+            old = load_toml(out / "config.toml") if (out / "config.toml").exists() else {}
             diffs = _differences(old, config)
             if not resume:
                 raise InvalidArgumentError(
