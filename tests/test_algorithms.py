@@ -66,8 +66,8 @@ def test_engine_exact_values_match_the_float64_solver():
     rng = np.random.default_rng(0)
     pi = rng.dirichlet(np.ones(4), size=m.n_states)
     env = env_tables(m)
-    v, vt = exact_values(env, env.r, jnp.asarray(pi, jnp.float32), jnp.asarray(m.start, jnp.float32),
-                         jnp.int32(7), 20)
+    v, vt = exact_values(jnp.asarray(m.P, jnp.float32), env.r, env.gamma, jnp.asarray(pi, jnp.float32),
+                         jnp.asarray(m.start, jnp.float32), jnp.int32(7), 20)
     assert float(v) == pytest.approx(policy_value(m, pi), abs=1e-6)
     assert float(vt) == pytest.approx(truncated_value(m, pi, 7), abs=1e-6)
 

@@ -22,6 +22,7 @@ from pgexplore.sampling import (
     Counters,
     OnlineState,
     env_tables,
+    exact_cdf,
     reset,
     reset_model,
     rollout,
@@ -50,7 +51,9 @@ def random_theta(seed, S, A, scale=1.0):
 def test_rollout_and_reinforce_equal_the_numpy_reference():
     m = terminating_mdp()
     env = env_tables(m)
-    P_cdf, r, term = (np.asarray(x) for x in (env.P_cdf, env.r, env.terminal))
+    # The reference samples from the dense rows; the engine from successor lists.
+    P_cdf = exact_cdf(m.P).astype(np.float32)
+    r, term = (np.asarray(x) for x in (env.r, env.terminal))
     H = 30
     theta = random_theta(0, m.n_states, m.n_actions)
     pi = softmax_policy(theta)
@@ -208,7 +211,8 @@ def test_visit_steps_match_an_eager_python_loop():
             if float(jax.random.uniform(k_stop)) < 1 - 0.9:
                 break
             a = reference.sample_index(np.asarray(cdf[s]), float(jax.random.uniform(k_a)))
-            s = reference.sample_index(np.asarray(env.P_cdf[s, a]), float(jax.random.uniform(k_s)))
+            row = exact_cdf(m.P[s, a]).astype(np.float32)
+            s = reference.sample_index(row, float(jax.random.uniform(k_s)))
             steps += 1
         assert (int(s_jit), int(steps_jit)) == (s, steps)
 

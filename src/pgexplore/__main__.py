@@ -1,5 +1,3 @@
-import sys
+from pgexplore.cli import console_main
 
-from pgexplore.cli import main
-
-sys.exit(main())
+console_main()

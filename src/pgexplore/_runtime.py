@@ -1,9 +1,14 @@
-"""Process set-up done before JAX is imported: one XLA host device per CPU core.
+"""Process set-up done before JAX is imported: one XLA host device per CPU core, and a
+lighter LLVM optimization level.
 
 XLA runs a vmapped scan on one core; exposing the cores as host devices lets the driver
 shard independent runs across them (measured 1.6x on 2 cores, benchmarks/RESULTS.md).
 Set ``PGEXPLORE_HOST_DEVICES`` to a number to choose the count (1 turns it off); an
 ``XLA_FLAGS`` that already sets the count, or JAX imported earlier, is left alone.
+
+``--xla_backend_optimization_level=1`` (XLA's default is 3) compiled the engine 1.5x faster
+with the same run time on this project's workloads (benchmarks/README.md); an
+``XLA_FLAGS`` that sets the level keeps it.
 """
 
 from __future__ import annotations
@@ -12,10 +17,15 @@ import os
 import sys
 
 FLAG = "--xla_force_host_platform_device_count"
+OPT_FLAG = "--xla_backend_optimization_level"
 
 
 def configure_host_devices() -> None:
-    if "jax" in sys.modules or FLAG in os.environ.get("XLA_FLAGS", ""):
+    if "jax" in sys.modules:
+        return
+    if OPT_FLAG not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {OPT_FLAG}=1").strip()
+    if FLAG in os.environ["XLA_FLAGS"]:
         return
     wanted = os.environ.get("PGEXPLORE_HOST_DEVICES")
     try:
@@ -24,3 +34,24 @@ def configure_host_devices() -> None:
         count = 1
     if count > 1:
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {FLAG}={count}").strip()
+
+
+def enable_compilation_cache() -> str | None:
+    """Keep compiled XLA programs on disk, so a repeated command skips compilation.
+
+    The directory is ``PGEXPLORE_CACHE_DIR`` (default ``$XDG_CACHE_HOME/pgexplore/xla`` or
+    ``~/.cache/pgexplore/xla``); ``PGEXPLORE_CACHE_DIR=off`` turns it off. JAX keys entries on
+    the program, the devices and its own version, so a stale entry is never reused. Called by
+    the command line; library users opt in with ``jax.config.update``. Returns the directory.
+    """
+    path = os.environ.get("PGEXPLORE_CACHE_DIR")
+    if path is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        path = os.path.join(base, "pgexplore", "xla")
+    if path.lower() in ("off", "0", "none", ""):
+        return None
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    return path

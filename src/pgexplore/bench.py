@@ -2,85 +2,157 @@
 
 Workloads (issue "Performance"): (a) REINFORCE (4.10) on crossroads depth 20, R = 100, H = 200,
 2000 episodes; (b) the same at R = 1, 10, 1000; (c) Algorithm 5 on crossroads depth 20, 10 runs,
-the settings ``reproduce`` uses; (d) a random MDP with 10,000 states and 10 actions, R = 10;
-(e) ``pgexplore reproduce --quick`` end to end. The engine rows time ``pgexplore.algorithms``
-with exact per-episode metrics off (pure sampling + estimate + update); compile seconds are the
-first call's extra time. The reference is ``pgexplore.reference`` (scalar loops, each episode's
-policy table computed once, inverse-CDF sampling) timed on a slice of the same work.
+the settings ``reproduce`` uses; (d) a random MDP with 10,000 states, 10 actions and 5
+successors per pair, R = 10, in its own process (so its peak memory is its own); (e)
+``pgexplore reproduce --quick`` end to end; and ``pgexplore run`` end to end on 100 runs x
+20,000 episodes of crossroads depth 20 with uniform resets (process start, compilation,
+exact per-episode metrics and result files included).
+
+Engine rows (a), (b), (d) time ``pgexplore.algorithms`` with exact per-episode metrics off
+(sampling + estimate + update): a first call compiles, a second identical call is timed, and
+compile seconds are the difference. The reference is ``pgexplore.reference`` (scalar loops,
+each episode's policy table computed once, inverse-CDF sampling over successor lists) doing
+the same per-episode work on the same MDP, timed on a slice of it; ratios compare steps/s.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
 from pgexplore import reference
 
+RANDOM_LARGE = {"n_states": 10_000, "n_actions": 10, "branching": 5, "seed": 0}
+RANDOM_GAMMA = 0.9
+
 
 def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _row(workload: str, runs: int, episodes: int, steps: float, wall: float, **extra) -> dict:
+    return {"workload": workload, "runs": runs, "episodes": episodes, "env_steps": float(steps),
+            "seconds": wall, "steps_per_s": steps / wall, "episodes_per_s": runs * episodes / wall,
+            **extra}
+
+
+def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, float]:
+    """(compile seconds, run seconds, env steps) of ``episodes`` episodes in one chunk."""
+    from pgexplore.algorithms.driver import advance, initial_states, run_keys
+
+    keys = run_keys(0, range(runs))
+
+    def once() -> tuple[float, object]:
+        t0 = time.perf_counter()
+        states, _ = advance(program, initial_states(program, runs), keys, 0, episodes)
+        states.theta.block_until_ready()
+        return time.perf_counter() - t0, states
+
+    first, _ = once()       # compiles the chunk (same shapes as the timed call)
+    wall, states = once()
+    return max(first - wall, 0.0), wall, float(np.asarray(states.counters.steps).sum())
+
+
 def engine_reinforce(runs: int, episodes: int, horizon: int = 200, depth: int = 20) -> dict:
     """Workloads (a)/(b): Algorithm 1 with REINFORCE, exact metrics off."""
     from pgexplore.algorithms import RunConfig, prepare
-    from pgexplore.algorithms.driver import advance, initial_states, run_keys
 
     cfg = RunConfig(mdp=f"crossroads:depth={depth}", algorithm="pg", sampling="uniform",
                     runs=runs, episodes=episodes, horizon=horizon, checkpoint_every=episodes)
     program = prepare(cfg)
     program = dataclasses.replace(program, static=dataclasses.replace(program.static, track=False))
-    keys = run_keys(0, range(runs))
-    t0 = time.perf_counter()
-    states, _ = advance(program, initial_states(program, runs), keys, 0, min(episodes, 10))
-    states.theta.block_until_ready()
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    states, _ = advance(program, initial_states(program, runs), keys, 0, episodes)
-    states.theta.block_until_ready()
-    wall = time.perf_counter() - t0
-    steps = float(np.asarray(states.counters.steps).sum())
-    return {"workload": f"reinforce R={runs}", "runs": runs, "episodes": episodes,
-            "env_steps": steps, "seconds": wall, "steps_per_s": steps / wall,
-            "episodes_per_s": runs * episodes / wall, "compile_s": max(first - wall * 10 / episodes, 0.0),
-            "peak_mb": _peak_mb()}
+    compile_s, wall, steps = _timed_engine(program, runs, episodes)
+    return _row(f"reinforce R={runs}", runs, episodes, steps, wall, compile_s=compile_s,
+                peak_mb=_peak_mb())
 
 
-def reference_reinforce(runs: int, episodes: int, horizon: int = 200, depth: int = 20,
-                        alpha: float = 50.0, seed: int = 0) -> dict:
-    """The NumPy reference doing the same per-episode work (a slice of it, timed)."""
-    from pgexplore.mdp.io import load_mdp
-    from pgexplore.sampling.tables import exact_cdf
+def reference_reinforce(succ, cdf, r, terminal, gamma: float, runs: int, episodes: int,
+                        horizon: int, workload: str, alpha: float = 50.0, seed: int = 0) -> dict:
+    """The NumPy reference: Algorithm 1 with REINFORCE, uniform resets, practical steps.
 
-    m = load_mdp(f"crossroads:depth={depth}")
-    P_cdf = exact_cdf(m.P).astype(np.float32)
-    r = m.r.astype(np.float32)
-    term = m.terminal
-    g = float(m.gamma)
+    succ, cdf: (S, A, K) successor lists and their float32 CDFs; r (S, A); terminal (S,).
+    """
     rng = np.random.default_rng(seed)
-    S, A = m.n_states, m.n_actions
+    S, A = r.shape
     steps = 0
     t0 = time.perf_counter()
     for _ in range(runs):
         theta = np.zeros((S, A))
         for k in range(episodes):
-            z = theta - theta.max(axis=1, keepdims=True)
-            pi = np.exp(z) / np.exp(z).sum(axis=1, keepdims=True)
+            z = np.exp(theta - theta.max(axis=1, keepdims=True))
+            pi = z / z.sum(axis=1, keepdims=True)
             pi_cdf = np.cumsum(pi, axis=1).astype(np.float32)
-            s0 = int(rng.integers(S - 1))
+            s0 = int(rng.integers(S))
             u = rng.random((2, horizon), dtype=np.float32)
-            states, actions, rewards, n, _, _ = reference.rollout(P_cdf, r, term, pi_cdf, s0, u[0], u[1])
+            states, actions, rewards, n, _, _ = reference.rollout(cdf, r, terminal, pi_cdf, s0,
+                                                                  u[0], u[1], succ=succ)
             steps += n
             alpha_k = alpha / (np.sqrt(k + 3) * np.log2(k + 3))
-            theta += alpha_k * reference.reinforce_gradient(states, actions, rewards, pi, g, 1.0,
-                                                            horizon, 0.0)
+            theta += alpha_k * reference.reinforce_gradient(states, actions, rewards, pi, gamma,
+                                                            1.0, horizon, 0.0)
     wall = time.perf_counter() - t0
-    return {"workload": f"reference R={runs}", "runs": runs, "episodes": episodes,
-            "env_steps": float(steps), "seconds": wall, "steps_per_s": steps / wall,
-            "episodes_per_s": runs * episodes / wall, "compile_s": 0.0, "peak_mb": _peak_mb()}
+    return _row(workload, runs, episodes, steps, wall, compile_s=0.0, peak_mb=_peak_mb())
+
+
+def crossroads_lists(depth: int = 20):
+    """(succ, cdf, r, terminal, gamma) of crossroads traps for the reference."""
+    from pgexplore.mdp.io import load_mdp
+    from pgexplore.sampling.tables import exact_cdf, successor_lists
+
+    m = load_mdp(f"crossroads:depth={depth}")
+    succ, prob = successor_lists(m.P)
+    return succ, exact_cdf(prob).astype(np.float32), m.r.astype(np.float32), m.terminal, float(m.gamma)
+
+
+def random_large_lists():
+    """(succ, cdf, r, terminal, gamma) of workload (d), generated (no dense kernel)."""
+    from pgexplore.envs.random_mdp import random_successors
+    from pgexplore.sampling.tables import exact_cdf
+
+    succ, prob, r = random_successors(**RANDOM_LARGE)
+    terminal = np.zeros(succ.shape[0], bool)
+    return succ, exact_cdf(prob).astype(np.float32), r.astype(np.float32), terminal, RANDOM_GAMMA
+
+
+def random_large(runs: int = 10, episodes: int = 2000, horizon: int = 200,
+                 ref_episodes: int = 20) -> dict:
+    """Workload (d) in this process: engine on sparse tables, then the reference's slice."""
+    from pgexplore.algorithms import RunConfig
+    from pgexplore.algorithms.driver import prepare_tables
+    from pgexplore.sampling.tables import sparse_env_tables
+
+    succ, cdf, r, terminal, gamma = random_large_lists()
+    prob = np.diff(cdf.astype(np.float64), axis=-1, prepend=0.0)
+    S = succ.shape[0]
+    env = sparse_env_tables(succ, prob, r, terminal, np.full(S, 1.0 / S), gamma)
+    spec = ",".join(f"{k}={v}" for k, v in RANDOM_LARGE.items())
+    cfg = RunConfig(mdp=f"random:{spec}", algorithm="pg", sampling="uniform", runs=runs,
+                    episodes=episodes, horizon=horizon, checkpoint_every=episodes)
+    compile_s, wall, steps = _timed_engine(prepare_tables(cfg, env, gamma), runs, episodes)
+    row = _row(f"random {S}x{r.shape[1]} R={runs}", runs, episodes, steps, wall,
+               compile_s=compile_s, peak_mb=_peak_mb())
+    ref = reference_reinforce(succ, cdf, r, terminal, gamma, 1, ref_episodes, horizon,
+                              "reference random R=1")
+    row["ratio_to_reference"] = row["steps_per_s"] / ref["steps_per_s"]
+    return {"engine": row, "reference": ref}
+
+
+def random_large_subprocess() -> list[dict]:
+    """Workload (d) in a fresh process, so that its peak memory is its own."""
+    code = "import json, pgexplore.bench as b; print(json.dumps(b.random_large()))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if proc.returncode:
+        return [{"workload": "random 10000x10 R=10", "note": f"failed: {proc.stderr[-300:]}"}]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    return [out["engine"], out["reference"]]
 
 
 def engine_explore(runs: int = 10, quick: bool = False) -> dict:
@@ -93,31 +165,68 @@ def engine_explore(runs: int = 10, quick: bool = False) -> dict:
     _, states, _ = run(cfg)
     wall = time.perf_counter() - t0
     steps = float(np.asarray(states.counters.steps).sum())
-    return {"workload": f"explore depth 20 R={runs}", "runs": runs, "episodes": cfg.episodes,
-            "env_steps": steps, "seconds": wall, "steps_per_s": steps / wall,
-            "episodes_per_s": runs * cfg.episodes / wall, "compile_s": float("nan"),
-            "peak_mb": _peak_mb()}
+    return _row(f"explore depth 20 R={runs}", runs, cfg.episodes, steps, wall,
+                compile_s=float("nan"), peak_mb=_peak_mb())
 
 
-def random_large() -> dict:
-    """Workload (d): 10,000 states x 10 actions needs a dense P of 7.5 GiB in float64: refused."""
-    from pgexplore.errors import PgexploreError
-    from pgexplore.mdp.io import load_mdp
+def run_end_to_end(runs: int = 100, episodes: int = 20_000) -> dict:
+    """``pgexplore run`` on crossroads depth 20, uniform resets, default schedules (H = 63),
+    timed as a fresh process: start-up, compilation, metrics and files included."""
+    out = tempfile.mkdtemp()
+    cmd = [sys.executable, "-m", "pgexplore", "run", "crossroads:depth=20", "--sampling", "uniform",
+           "--runs", str(runs), "--episodes", str(episodes), "--out", out]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode:
+        return {"workload": "pgexplore run", "note": f"failed: {proc.stderr[-300:]}"}
+    with open(f"{out}/summary.json") as f:
+        steps = float(sum(json.load(f)["decision_epochs"]))
+    return _row(f"pgexplore run R={runs} x {episodes}", runs, episodes, steps, wall,
+                compile_s=float("nan"), peak_mb=float("nan"))
 
-    try:
-        load_mdp("random:n_states=10000,n_actions=10,branching=5")
-        note = "built"
-    except PgexploreError as exc:
-        note = f"not supported: {exc}"
-    return {"workload": "random 10000x10 R=10", "note": note}
+
+_COMPILE_PROBE = """
+import json, sys, time
+from pgexplore._runtime import enable_compilation_cache
+enable_compilation_cache()
+from pgexplore.algorithms import RunConfig, prepare
+from pgexplore.algorithms.driver import advance, initial_states, run_keys
+cfg = RunConfig(mdp="crossroads:depth=20", algorithm=sys.argv[1], sampling="uniform", runs=100,
+                episodes=1000, checkpoint_every=1000)
+if sys.argv[1] == "explore":
+    cfg = cfg.replace(episodes=4000, checkpoint_every=1000)
+program = prepare(cfg)
+states, keys = initial_states(program, 100), run_keys(0, range(100))
+t0 = time.perf_counter()
+advance(program, states, keys, 0, 1000)
+first = time.perf_counter() - t0
+t0 = time.perf_counter()
+advance(program, states, keys, 0, 1000)
+print(json.dumps(first - (time.perf_counter() - t0)))
+"""
+
+
+def compile_times() -> list[dict]:
+    """Compile seconds of one 1000-episode chunk per algorithm (R = 100, metrics on), in fresh
+    processes: cold (empty on-disk cache), then again with the cache the first one filled."""
+    rows = []
+    for algorithm in ("pg", "phased", "explore"):
+        cache = tempfile.mkdtemp()
+        env = {**os.environ, "PGEXPLORE_CACHE_DIR": cache}
+        out = []
+        for _ in range(2):
+            proc = subprocess.run([sys.executable, "-c", _COMPILE_PROBE, algorithm], env=env,
+                                  capture_output=True, text=True)
+            out.append(float(proc.stdout.strip().splitlines()[-1]) if proc.returncode == 0
+                       else float("nan"))
+        rows.append({"workload": f"compile {algorithm}", "compile_s": out[0],
+                     "note": f"cached: {out[1]:.2f} s"})
+    return rows
 
 
 def reproduce_quick() -> dict:
     """Workload (e): ``pgexplore reproduce --quick`` end to end, in a fresh process."""
-    import subprocess
-    import sys
-    import tempfile
-
     out = tempfile.mkdtemp()
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "pgexplore", "reproduce", "--quick", "--out", out],
@@ -127,17 +236,24 @@ def reproduce_quick() -> dict:
 
 
 def run_all(quick: bool = False) -> list[dict]:
-    """All workloads; ``quick`` shrinks the engine rows and skips (e)."""
+    """All workloads; ``quick`` shrinks the engine rows and skips (d), (e) and ``run``."""
     eps = 200 if quick else 2000
-    rows = []
-    for R in ((1, 10, 100) if quick else (1, 10, 100, 1000)):
-        rows.append(engine_reinforce(R, eps))
-    ref = reference_reinforce(2, 20 if quick else 50)
-    rows.append(ref)
-    for row in rows[:-1]:
+    rows = [engine_reinforce(R, eps) for R in ((1, 10, 100) if quick else (1, 10, 100, 1000))]
+    lists = crossroads_lists()
+    ref = reference_reinforce(*lists, runs=2, episodes=20 if quick else 50, horizon=200,
+                              workload="reference R=2")
+    for row in rows:
         row["ratio_to_reference"] = row["steps_per_s"] / ref["steps_per_s"]
+    rows.append(ref)
     rows.append(engine_explore(10, quick))
-    rows.append(random_large())
-    if not quick:
-        rows.append(reproduce_quick())
+    if quick:
+        return rows
+    rows.extend(compile_times())
+    rows.extend(random_large_subprocess())
+    e2e = run_end_to_end()
+    # The reference at the run's horizon (practical preset: ceil(3 / (1 - gamma)) = 63).
+    ref63 = reference_reinforce(*lists, runs=2, episodes=100, horizon=63, workload="reference H=63")
+    if "steps_per_s" in e2e:
+        e2e["ratio_to_reference"] = e2e["steps_per_s"] / ref63["steps_per_s"]
+    rows.extend([e2e, ref63, reproduce_quick()])
     return rows

@@ -402,5 +402,8 @@ if __name__ == "__main__":
 
 
 def console_main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point (with the on-disk compilation cache, ``_runtime``)."""
+    from pgexplore._runtime import enable_compilation_cache
+
+    enable_compilation_cache()
     sys.exit(main())

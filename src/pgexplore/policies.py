@@ -55,6 +55,8 @@ def sample_from_cdf(cdf_row: jax.Array, u: jax.Array) -> jax.Array:
     """Index i with cdf[i-1] <= u * cdf[-1] < cdf[i] (entries of zero mass are never chosen).
 
     Scaling u by the row total makes float32 rows that sum to 1 - 1e-7 exact in effect.
+    Counting the entries <= x is ``searchsorted(side="right")`` on a sorted row, as one fused
+    compare-and-sum: no binary-search loop, which matters for the short rows sampled here.
     """
-    x = u * cdf_row[-1]
-    return jnp.searchsorted(cdf_row[:-1], x, side="right").astype(jnp.int32)
+    x = jnp.asarray(u)[..., None] * cdf_row[..., -1:]
+    return jnp.sum(cdf_row[..., :-1] <= x, axis=-1, dtype=jnp.int32)

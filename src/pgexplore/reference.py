@@ -16,8 +16,12 @@ def sample_index(cdf_row: np.ndarray, u: float) -> int:
     return int(np.searchsorted(cdf_row[:-1], x, side="right"))
 
 
-def rollout(P_cdf, r, terminal, pi_cdf, s0, u_action, u_next):
-    """Return (states, actions, rewards, length, terminated, last_state) as lists/ints."""
+def rollout(P_cdf, r, terminal, pi_cdf, s0, u_action, u_next, succ=None):
+    """Return (states, actions, rewards, length, terminated, last_state) as lists/ints.
+
+    ``P_cdf`` is (S, A, S) dense rows, or with ``succ`` (S, A, K) the CDFs over each pair's
+    successor list (``pgexplore.sampling.successor_lists``); K = 1 needs no draw (u_next unused).
+    """
     states, actions, rewards = [], [], []
     s = int(s0)
     terminated = bool(terminal[s])
@@ -29,7 +33,10 @@ def rollout(P_cdf, r, terminal, pi_cdf, s0, u_action, u_next):
         states.append(s)
         actions.append(a)
         rewards.append(float(r[s, a]))
-        s = sample_index(P_cdf[s, a], us)
+        if succ is None:
+            s = sample_index(P_cdf[s, a], us)
+        else:
+            s = int(succ[s, a, 0 if succ.shape[2] == 1 else sample_index(P_cdf[s, a], us)])
     terminated = terminated or bool(terminal[s])
     return states, actions, rewards, len(states), terminated, s
 

@@ -7,6 +7,7 @@ resume on top of ``prepare`` and ``advance``.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -17,8 +18,8 @@ from pgexplore.algorithms.engine import (
     EngineParams,
     EngineStatic,
     RunState,
-    doublings_for,
     init_state,
+    run_chunk,
     run_chunk_jit,
 )
 from pgexplore.algorithms.schedules import (
@@ -29,7 +30,7 @@ from pgexplore.algorithms.schedules import (
     pg_schedule,
     phased_schedule,
 )
-from pgexplore.errors import NumericalError
+from pgexplore.errors import InvalidArgumentError, NumericalError
 from pgexplore.estimators.estimators import EstimatorParams, EstimatorSpec
 from pgexplore.exact import (
     as_distribution,
@@ -43,7 +44,7 @@ from pgexplore.exact import (
 from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
-from pgexplore.sampling.tables import env_tables, exact_cdf
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
 
 # Exact per-episode err/regret needs an S x S solve per episode; beyond this many states
 # the curves keep returns and counts only (final errors are still exact, on the host).
@@ -54,10 +55,13 @@ INNER_STEP_SIZE = 300.0
 
 @dataclass(frozen=True)
 class Program:
-    """Everything a run needs, resolved: the MDP, schedule, compiled-shape info and numbers."""
+    """Everything a run needs, resolved: the MDP, schedule, compiled-shape info and numbers.
+
+    ``mdp`` is None for a sampling-only program (``prepare_tables``): no exact quantities.
+    """
 
     config: RunConfig
-    mdp: FiniteMDP
+    mdp: FiniteMDP | None
     gamma: float
     schedule: Schedule
     static: EngineStatic
@@ -103,10 +107,12 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",
                           explore=config.algorithm == "explore", steps=steps, ensemble_size=ens,
-                          track=S <= TRACK_MAX_STATES, doublings=doublings_for(g))
+                          track=S <= TRACK_MAX_STATES)
     eps_pp = config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)
     params = EngineParams(
-        env=env_tables(mdp, g), mu_cdf=jnp.asarray(exact_cdf(mu), jnp.float32),
+        env=env_tables(mdp, g),
+        P=jnp.asarray(mdp.P if static.track else np.zeros((1, 1, 1)), jnp.float32),
+        mu_cdf=jnp.asarray(exact_cdf(mu), jnp.float32),
         rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(rho @ sol.V),
         estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
                                   critic_lr=config.critic_lr),
@@ -120,6 +126,43 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
     return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch)
 
 
+def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:
+    """A sampling-only program for an MDP given as tables, too large for a dense kernel.
+
+    Algorithms 1 and 2 with mu uniform (``sampling = "uniform"``) or the tables' start
+    distribution; nothing exact is computed (no V*, no err/regret curves, no ``summarize``),
+    so lambda defaults to 0 instead of the mismatch-based formula. The discount is
+    ``config.gamma``, else ``gamma``, else the tables' (float32, which can move the practical
+    horizon ceil(3 / (1 - gamma)) by one).
+    """
+    if config.algorithm == "explore":
+        raise InvalidArgumentError("algorithm 'explore' needs an MDP with a dense kernel")
+    S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
+    g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
+    rule = StepRule(preset=config.preset, gamma=g, n_states=S, mismatch=float("nan"),
+                    step_size=config.step_size, constant_step=config.constant_step,
+                    horizon=config.horizon, lambda_=0.0 if config.lambda_ is None else config.lambda_)
+    schedule = (pg_schedule(config.episodes, rule) if config.algorithm == "pg"
+                else phased_schedule(config.episodes, rule, config.t0))
+    spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep)
+    static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
+                          sampling="generative" if config.sampling == "generative" else "reset",
+                          track=False)
+    uniform = np.full(S, 1.0 / S)
+    mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
+              if config.sampling in ("uniform", "generative") else env.start_cdf)
+    params = EngineParams(
+        env=env._replace(gamma=jnp.float32(g)), P=jnp.zeros((1, 1, 1), jnp.float32), mu_cdf=mu_cdf,
+        rho=jnp.asarray(uniform, jnp.float32), v_star=jnp.float32(jnp.nan),
+        estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
+                                  critic_lr=config.critic_lr),
+        epsilon_pp=jnp.float32(config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)),
+        explore_beta=jnp.float32(0.0), visit_prob=jnp.float32(0.0),
+        final_visit_prob=jnp.float32(0.0), estimate_episodes=jnp.float32(0.0),
+    )
+    return Program(config, None, g, schedule, static, params, None, uniform, float("nan"))
+
+
 def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     """Run i's key is fold_in(key(seed), i): the same whatever the number of runs."""
     root = jax.random.key(seed)
@@ -128,18 +171,53 @@ def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     return place(keys, idx.size)
 
 
+def run_mesh(runs: int):
+    """A 1-D mesh of the local devices over the run axis when they divide it (else None)."""
+    devices = jax.local_devices()
+    if len(devices) < 2 or runs % len(devices):
+        return None
+    from jax.sharding import Mesh
+
+    return Mesh(np.array(devices), ("runs",))
+
+
 def run_sharding(runs: int):
     """Shard the run axis over the local devices when they divide it (else None).
 
     Runs are independent, so each device advances its share; run i's numbers stay the same
-    bits (metrics are computed one run at a time, tests check R = 1 against R = 4 and 9).
+    bits (tests check R = 1 against R = 4 and 9).
     """
-    devices = jax.local_devices()
-    if len(devices) < 2 or runs % len(devices):
+    mesh = run_mesh(runs)
+    if mesh is None:
         return None
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+    from jax.sharding import NamedSharding, PartitionSpec
 
-    return NamedSharding(Mesh(np.array(devices), ("runs",)), PartitionSpec("runs"))
+    return NamedSharding(mesh, PartitionSpec("runs"))
+
+
+@lru_cache(maxsize=16)
+def _sharded_chunk(static: EngineStatic, mesh):
+    """``run_chunk`` under ``shard_map``: each device runs its runs with no communication.
+
+    (Left to the automatic partitioner, the LAPACK solve of the exact metrics made the
+    devices wait on each other forever inside the episode loop.)
+    """
+    from jax.sharding import PartitionSpec as P
+
+    runs = P("runs")
+    body = jax.shard_map(partial(run_chunk, static), mesh=mesh,
+                         in_specs=(P(), runs, runs, P(), P()), out_specs=(runs, runs),
+                         check_vma=False)
+    return jax.jit(body)
+
+
+def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunState,
+                     keys: jax.Array, rows: dict, episodes: jax.Array):
+    """``run_chunk`` on the run sharding of ``place`` (one device: the plain jitted call)."""
+    mesh = run_mesh(keys.shape[0])
+    if mesh is None:
+        return run_chunk_jit(static, params, states, keys, rows, episodes)
+    return _sharded_chunk(static, mesh)(params, states, keys, rows, episodes)
 
 
 def place(tree, runs: int):
@@ -170,7 +248,7 @@ def chunk_rows(program: Program, start: int, size: int) -> tuple[dict, jax.Array
 def advance(program: Program, states: RunState, keys: jax.Array, start: int, size: int):
     """Run rows [start, start + size) for all runs; returns (states, records as NumPy (R, n))."""
     rows, episodes = chunk_rows(program, start, size)
-    states, rec = run_chunk_jit(program.static, program.params, states, keys, rows, episodes)
+    states, rec = run_chunk_placed(program.static, program.params, states, keys, rows, episodes)
     n = min(size, program.schedule.episodes - start)
     out = {k: np.asarray(v)[:, :n] for k, v in rec._asdict().items()}
     finite = out.pop("finite")

@@ -25,7 +25,7 @@ from pgexplore.estimators.estimators import (
 )
 from pgexplore.policies import policy_cdf, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
-from pgexplore.sampling.rollout import Trajectory, rollout
+from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms, rollout_uniforms
 from pgexplore.sampling.tables import EnvTables
 
 
@@ -36,7 +36,6 @@ class EngineStatic:
     sampling: "reset" (mu-reset, mu = start or uniform) or "generative" (reset to state
     n mod S, round robin).  explore: Algorithm 5 (Visit-simulated resets).  steps: N.
     ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
-    doublings: k of the exact value's series, sum_{t < 2^k} (gamma P_pi)^t (``doublings_for``).
     """
 
     n_states: int
@@ -48,13 +47,14 @@ class EngineStatic:
     steps: int = 0
     ensemble_size: int = 1
     track: bool = True
-    doublings: int = 12
 
 
 class EngineParams(NamedTuple):
-    """Numbers of a run (traced). rho: error distribution; v_star: V*(rho)."""
+    """Numbers of a run (traced). P: the dense (S, A, S) kernel for the exact metrics (a
+    (1, 1, 1) placeholder when they are off); rho: error distribution; v_star: V*(rho)."""
 
     env: EnvTables
+    P: jax.Array
     mu_cdf: jax.Array
     rho: jax.Array
     v_star: jax.Array
@@ -136,45 +136,44 @@ def truncate(traj: Trajectory, horizon: jax.Array) -> Trajectory:
                       traj.truncated | cut)
 
 
-def doublings_for(gamma: float, tol: float = 1e-9) -> int:
-    """Smallest k with gamma^(2^k) < tol: the series' remainder is then below tol."""
-    if gamma <= 0:
-        return 1
-    terms = np.log(tol) / np.log(gamma)
-    return int(np.clip(np.ceil(np.log2(max(terms, 1.0))) + 1, 1, 40))
+def solve_dominant(A: jax.Array, b: jax.Array) -> jax.Array:
+    """x with A x = b by Gauss-Jordan elimination without pivoting, for A = I - gamma P_pi.
 
-
-def exact_values(env: EnvTables, reward: jax.Array, pi: jax.Array, rho: jax.Array,
-                 horizon: jax.Array, max_horizon: int, doublings: int = 12
-                 ) -> tuple[jax.Array, jax.Array]:
-    """(V^pi(rho), truncated V (5.1) with H = horizon), float32.
-
-    V = sum_t (gamma P_pi)^t (1 - gamma) r_pi by ``doublings`` steps v <- v + M v, M <- M M.
-    Written with elementwise products and sums, which (unlike a batched LU solve or GEMM) give
-    the same bits whatever the batch size: run i's curves are identical for any number of runs.
+    Such an A is strictly diagonally dominant (rows of gamma P_pi sum to gamma < 1), so no
+    pivot is needed. Written in jnp rather than ``jnp.linalg.solve``: the LAPACK call, run
+    inside the episode loop on two host devices at once, left both waiting forever.
     """
-    P = jnp.diff(env.P_cdf, axis=-1, prepend=0.0)
-    P_pi = jnp.einsum("sa,sat->st", pi, P)
+    n = A.shape[0]
+
+    def eliminate(k, Ab):
+        pivot_row = Ab[k] / Ab[k, k]
+        factors = Ab[:, k].at[k].set(0.0)
+        return (Ab - factors[:, None] * pivot_row[None, :]).at[k].set(pivot_row)
+
+    Ab = jax.lax.fori_loop(0, n, eliminate, jnp.concatenate([A, b[:, None]], axis=1))
+    return Ab[:, n]
+
+
+def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Array, rho: jax.Array,
+                 horizon: jax.Array, max_horizon: int) -> tuple[jax.Array, jax.Array]:
+    """(V^pi(rho) (1.11), truncated V (5.1) with H = horizon), float32.
+
+    P: (S, A, S) kernel.  V = (I - gamma P_pi)^{-1} (1 - gamma) r_pi, and the truncated value
+    is V - (gamma P_pi)^H V, whose matrix power takes log2(max_horizon) squarings (the bits of
+    H pick which factors apply). No loop over t, so a vmap over runs stays a few batched ops.
+    Run i's numbers are the same bits for any number of runs in the batch (tested).
+    """
+    S = pi.shape[0]
+    # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size
+    # (measured: run 0's curves changed with R), and run i's curves must not depend on R.
+    M = gamma * (pi[:, :, None] * P).sum(axis=1)
     r_pi = (pi * reward).sum(axis=1)
-    g = env.gamma
-
-    def double(c, _):
-        v, M = c
-        # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size.
-        Mv = (M * v[None, :]).sum(axis=1)
-        MM = (M[:, :, None] * M[None, :, :]).sum(axis=1)
-        return (v + Mv, MM), None
-
-    (V, _), _ = jax.lax.scan(double, ((1.0 - g) * r_pi, g * P_pi), None, length=doublings)
-
-    def body(c, t):
-        x, total = c
-        total = total + jnp.where(t < horizon, g**t * (x @ r_pi), 0.0)
-        return (x @ P_pi, total), None
-
-    (_, total), _ = jax.lax.scan(body, (rho, jnp.zeros((), V.dtype)),
-                                 jnp.arange(max_horizon, dtype=V.dtype))
-    return rho @ V, (1.0 - g) * total
+    V = solve_dominant(jnp.eye(S, dtype=M.dtype) - M, (1.0 - gamma) * r_pi)
+    tail = V
+    for k in range(max(int(max_horizon).bit_length(), 1)):
+        tail = jnp.where((horizon >> k) & 1, (M * tail[None, :]).sum(axis=1), tail)
+        M = (M[:, :, None] * M[None, :, :]).sum(axis=1)
+    return (rho * V).sum(), (rho * (V - tail)).sum()
 
 
 def _discounted_return(traj: Trajectory, gamma: jax.Array) -> jax.Array:
@@ -205,8 +204,22 @@ def _start_state(key, static: EngineStatic, params: EngineParams, ens_cdf, n_val
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
 
+class EpisodeNoise(NamedTuple):
+    """One episode's randomness: a key for the reset (and Visit), the rollout's uniforms."""
+
+    key: jax.Array
+    u_action: jax.Array
+    u_next: jax.Array | None
+
+
+def episode_noise(key: jax.Array, env: EnvTables, horizon: int) -> EpisodeNoise:
+    """Split the episode key as ``rollout(k_roll, ...)`` would and draw its uniforms."""
+    k_start, k_roll = jax.random.split(key)
+    return EpisodeNoise(k_start, *rollout_uniforms(k_roll, env, horizon))
+
+
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
-                 key: jax.Array, episode: jax.Array) -> tuple[RunState, EpisodeRecord]:
+                 noise: EpisodeNoise, episode: jax.Array) -> tuple[RunState, EpisodeRecord]:
     """One row of the schedule: one call to the real sampling model."""
     S = static.n_states
     env = params.env
@@ -229,9 +242,11 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
     if static.explore:
         state = jax.lax.cond(row["step_start"], begin_step, lambda st: st, state)
         state = jax.lax.cond(row["final_start"], begin_final, lambda st: st, state)
-    state = state._replace(theta=jnp.where(row["restart"], safe_theta(state.theta, params.epsilon_pp),
-                                           state.theta))
-    k_start, k_roll = jax.random.split(key)
+    # A real branch (the schedule is shared by all runs): on a large table the mixing costs
+    # several full passes, and only restart rows need it.
+    state = state._replace(theta=jax.lax.cond(row["restart"], safe_theta, lambda th, _: th,
+                                              state.theta, params.epsilon_pp))
+    k_start = noise.key
     pi = softmax_policy(state.theta)
 
     def estimate_episode(st: RunState):
@@ -244,8 +259,8 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         visit_prob = jnp.where(row["kind"] == KIND_INNER, params.visit_prob, params.final_visit_prob)
         s0, vsteps = _start_state(k_start, static, params, ens_cdf, n_valid, visit_prob, episode)
         task_env = env._replace(r=st.reward)
-        traj = truncate(rollout(k_roll, task_env, policy_cdf(pi), s0, static.max_horizon),
-                        row["horizon"])
+        traj = truncate(rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action,
+                                              noise.u_next), row["horizon"])
         est_params = params.estimator._replace(lambda_=row["lambda_"])
         grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
                                 static.max_horizon, static.spec, est_params)
@@ -260,9 +275,12 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         st = st._replace(theta=theta, critic=critic, counters=counters, ensemble=ensemble)
         return st, (_discounted_return(traj, env.gamma), traj.length)
 
-    # The schedule is shared by all runs, so this branch is a real branch under vmap.
-    state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
-                                        gradient_episode, state)
+    if static.explore:
+        # The schedule is shared by all runs, so this branch is a real branch under vmap.
+        state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
+                                            gradient_episode, state)
+    else:
+        state, (ret, length) = gradient_episode(state)
     return state, (ret, length), pi
 
 
@@ -273,9 +291,20 @@ def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array,
         nan = jnp.float32(jnp.nan)
         return nan, nan
     env = params.env
-    value, trunc = exact_values(env, env.r, pi, params.rho, horizon, static.max_horizon,
-                                static.doublings)
+    value, trunc = exact_values(params.P, env.r, env.gamma, pi, params.rho, horizon,
+                                static.max_horizon)
     return value, params.v_star - trunc
+
+
+# Uniforms are drawn for a block of episodes at once: one large threefry call runs about
+# 1.6x faster per number than one call per episode (CPU, benchmarks/README.md). The block
+# holds at most this many uniforms per array.
+NOISE_BLOCK_NUMBERS = 1 << 21
+
+
+def noise_block(n_rows: int, runs: int, horizon: int) -> int:
+    """Episodes per noise block: as many as fit NOISE_BLOCK_NUMBERS, between 1 and 64."""
+    return int(np.clip(NOISE_BLOCK_NUMBERS // max(runs * horizon, 1), 1, min(64, max(n_rows, 1))))
 
 
 def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_keys: jax.Array,
@@ -283,19 +312,31 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
     """Advance R runs (leading axis of ``states`` and ``run_keys``) over a chunk of rows.
 
     ``rows`` holds the chunk's schedule arrays plus ``active`` (padding rows leave the state
-    untouched); ``episodes`` are the global episode indices of the rows. Sampling and updates
-    are vmapped over runs; the exact metrics go through ``lax.map`` (one run at a time), so
-    their float32 bits do not depend on how many runs share the batch.
+    untouched); ``episodes`` are the global episode indices of the rows. Sampling, updates
+    and the exact metrics are vmapped over runs. Episode n of run i uses the key
+    fold_in(run_key_i, n) whatever the chunking, so a resumed run gets the same numbers.
     """
-    step = jax.vmap(lambda st, key, row, n: episode_step(static, params, st, row, key, n),
+    n_rows = episodes.shape[0]
+    runs = run_keys.shape[0]
+    block = noise_block(n_rows, runs, static.max_horizon)
+    pad = -n_rows % block
+    if pad:
+        rows = {k: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]) for k, v in rows.items()}
+        rows["active"] = rows["active"].at[n_rows:].set(False)
+        episodes = jnp.concatenate([episodes, jnp.repeat(episodes[-1:], pad)])
+    blocks = jax.tree.map(lambda x: x.reshape(-1, block, *x.shape[1:]), (rows, episodes))
+    step = jax.vmap(lambda st, noise, row, n: episode_step(static, params, st, row, noise, n),
                     in_axes=(0, 0, None, None))
 
-    def body(sts, x):
-        row, n = x
-        keys = jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys)
-        new, (ret, length), pis = step(sts, keys, row, n)
-        value, regret_term = jax.lax.map(lambda pi: episode_metrics(static, params, pi,
-                                                                    row["horizon"]), pis)
+    def draw(n):
+        return jax.vmap(lambda k: episode_noise(jax.random.fold_in(k, n), params.env,
+                                                static.max_horizon))(run_keys)
+
+    def episode(sts, x):
+        row, n, noise = x
+        new, (ret, length), pis = step(sts, noise, row, n)
+        value, regret_term = jax.vmap(lambda pi: episode_metrics(static, params, pi,
+                                                                 row["horizon"]))(pis)
         if static.track:
             new = new._replace(regret=new.regret + regret_term)
         keep = row["active"]
@@ -305,11 +346,17 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
                             params.v_star - value, new.regret, finite)
         return new, rec
 
-    states, rec = jax.lax.scan(body, states, (rows, episodes))
-    return states, jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
+    def block_body(sts, x):
+        rows_b, eps_b = x
+        return jax.lax.scan(episode, sts, (rows_b, eps_b, jax.vmap(draw)(eps_b)))
+
+    states, rec = jax.lax.scan(block_body, states, blocks)
+    rec = jax.tree.map(lambda x: jnp.swapaxes(x.reshape(-1, *x.shape[2:])[:n_rows], 0, 1), rec)
+    return states, rec
 
 
 run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
 
-__all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeRecord", "RunState", "episode_metrics",
-           "episode_step", "init_state", "run_chunk", "run_chunk_jit", "safe_theta", "truncate"]
+__all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "RunState",
+           "episode_metrics", "episode_noise", "episode_step", "init_state", "noise_block", "run_chunk",
+           "run_chunk_jit", "safe_theta", "truncate"]

@@ -23,16 +23,36 @@ def random_mdp(
     n_actions = require_int("n_actions", n_actions, 1)
     seed = require_int("seed", seed, 0)
     check_dense_size(n_states, n_actions)
-    rng = np.random.default_rng(seed)
-    if branching is None:
-        P = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
-    else:
-        k = require_int("branching", branching, 1, n_states)
+    gamma = require_gamma("gamma", gamma)
+    if branching is not None:
+        succ, prob, r = random_successors(n_states, n_actions, branching, seed)
         P = np.zeros((n_states, n_actions, n_states))
-        for s in range(n_states):
-            for a in range(n_actions):
-                succ = rng.choice(n_states, size=k, replace=False)
-                P[s, a, succ] = rng.dirichlet(np.ones(k))
+        np.put_along_axis(P, succ, prob, axis=-1)
+    else:
+        rng = np.random.default_rng(seed)
+        P = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
+        r = rng.uniform(size=(n_states, n_actions))
+    return FiniteMDP(P, r, start=np.full(n_states, 1.0 / n_states), gamma=gamma, name="random")
+
+
+def random_successors(
+    n_states: int, n_actions: int, branching: int, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sparse random MDP of ``random_mdp(..., branching=k)`` without a dense kernel.
+
+    Returns succ (S, A, k) distinct successors in increasing order, prob (S, A, k) ~
+    Dirichlet(1), and r (S, A) ~ Uniform[0, 1]. Memory is O(S A k), so S = 10,000 states with
+    10 actions take a few MB (``pgexplore.sampling.sparse_env_tables`` samples from them).
+    """
+    n_states = require_int("n_states", n_states, 1)
+    n_actions = require_int("n_actions", n_actions, 1)
+    k = require_int("branching", branching, 1, n_states)
+    rng = np.random.default_rng(require_int("seed", seed, 0))
+    succ = np.sort(rng.integers(0, n_states, size=(n_states, n_actions, k)), axis=-1)
+    # Redraw the (s, a) rows with a repeated successor until all are distinct.
+    while (dup := (np.diff(succ, axis=-1) == 0).any(axis=-1)).any():
+        redraw = rng.integers(0, n_states, size=(int(dup.sum()), k))
+        succ[dup] = np.sort(redraw, axis=-1)
+    prob = rng.dirichlet(np.ones(k), size=(n_states, n_actions))
     r = rng.uniform(size=(n_states, n_actions))
-    return FiniteMDP(P, r, start=np.full(n_states, 1.0 / n_states),
-                     gamma=require_gamma("gamma", gamma), name="random")
+    return succ.astype(np.int32), prob, r

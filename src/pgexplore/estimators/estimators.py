@@ -106,11 +106,18 @@ def init_critic(n_states: int, V: jax.Array | None = None) -> CriticState:
     return CriticState(v, jnp.zeros(n_states, jnp.float32))
 
 
+def scatter_add(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Array:
+    """x.at[idx].add(values) for indices known to be in range (states and actions of a
+    trajectory): skipping the bounds handling makes the scatter 2.5x faster on a CPU."""
+    return x.at[idx].add(values, mode="promise_in_bounds")
+
+
 def score_sum(traj: Trajectory, pi: jax.Array, weights: jax.Array) -> jax.Array:
     """sum_t weights_t (e_{s_t, a_t} - pi(.|s_t)), scattered into an (S, A) array."""
-    A = pi.shape[1]
-    rows = weights[:, None] * (jax.nn.one_hot(traj.actions, A, dtype=pi.dtype) - pi[traj.states])
-    return jnp.zeros_like(pi).at[traj.states].add(rows)
+    # One scatter of H scalars: sum_t w_t e_{s_t, a_t} = W, and sum_t w_t pi(.|s_t) = W 1 pi.
+    S, A = pi.shape
+    W = scatter_add(jnp.zeros(S * A, pi.dtype), traj.states * A + traj.actions, weights).reshape(S, A)
+    return W - W.sum(axis=1, keepdims=True) * pi
 
 
 def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
@@ -124,6 +131,13 @@ def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
     logp = log_softmax_policy(theta)
     H = -(pi * logp).sum(axis=1, keepdims=True)
     return -pi * (logp + H) / S
+
+
+def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array) -> jax.Array:
+    """lambda grad R(theta), skipped (a real branch) when lambda = 0: on a large table it is
+    a few full passes per episode for nothing."""
+    return jax.lax.cond(lambda_ != 0, lambda th: lambda_ * regularizer_gradient(th, kind),
+                        jnp.zeros_like, theta)
 
 
 def _targets_and_weights(
@@ -164,14 +178,14 @@ def _update_critic(
     if not spec.uses_critic:
         return critic
     m = mask.astype(critic.V.dtype)
-    n_new = jnp.zeros_like(critic.counts).at[states].add(m)
+    n_new = scatter_add(jnp.zeros_like(critic.counts), states, m)
     if spec.name == "reinforce-baseline" and spec.baseline == "running":
         # Exact running mean of Q-hat per state, as if updated one visit at a time.
-        total = critic.V * critic.counts + jnp.zeros_like(critic.V).at[states].add(m * targets)
+        total = critic.V * critic.counts + scatter_add(jnp.zeros_like(critic.V), states, m * targets)
         counts = critic.counts + n_new
         V = jnp.where(counts > 0, total / jnp.maximum(counts, 1.0), critic.V)
         return CriticState(V, counts)
-    delta = jnp.zeros_like(critic.V).at[states].add(m * (targets - critic.V[states]))
+    delta = scatter_add(jnp.zeros_like(critic.V), states, m * (targets - critic.V[states]))
     return CriticState(critic.V + params.critic_lr * delta, critic.counts + n_new)
 
 
@@ -186,7 +200,7 @@ def estimate(
     """
     pi = softmax_policy(theta)
     w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
-    grad = score_sum(traj, pi, w) + params.lambda_ * regularizer_gradient(theta, spec.regularizer)
+    grad = score_sum(traj, pi, w) + regularizer_term(theta, spec.regularizer, params.lambda_)
     return grad, _update_critic(critic, traj.states, target, mask, spec, params)
 
 
@@ -205,7 +219,7 @@ def estimate_minibatch(
         return score_sum(traj, pi, w), target, mask
 
     grads, targets, masks = jax.vmap(one)(trajs)
-    grad = grads.mean(axis=0) + params.lambda_ * regularizer_gradient(theta, spec.regularizer)
+    grad = grads.mean(axis=0) + regularizer_term(theta, spec.regularizer, params.lambda_)
     new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
                          masks.reshape(-1), spec, params)
     return grad, new

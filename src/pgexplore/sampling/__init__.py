@@ -13,7 +13,14 @@ from pgexplore.sampling.models import (
     visit_model,
 )
 from pgexplore.sampling.rollout import Trajectory, rollout, rollout_from_uniforms
-from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
+from pgexplore.sampling.tables import (
+    EnvTables,
+    env_tables,
+    exact_cdf,
+    next_state,
+    sparse_env_tables,
+    successor_lists,
+)
 
 __all__ = [
     "Counters",
@@ -23,6 +30,7 @@ __all__ = [
     "Trajectory",
     "env_tables",
     "exact_cdf",
+    "next_state",
     "reset",
     "reset_model",
     "rollout",
@@ -30,6 +38,8 @@ __all__ = [
     "sample_episode",
     "sample_episode_from",
     "sample_online_episode",
+    "sparse_env_tables",
+    "successor_lists",
     "visit",
     "visit_model",
 ]

@@ -22,7 +22,7 @@ import numpy as np
 
 from pgexplore.policies import policy_cdf, sample_from_cdf
 from pgexplore.sampling.rollout import Trajectory, rollout
-from pgexplore.sampling.tables import EnvTables, exact_cdf
+from pgexplore.sampling.tables import EnvTables, exact_cdf, next_state
 
 # Visit stops with probability 1 - gamma per step; this cap only guards the while loop
 # (it binds with probability gamma^cap: below 1e-40 for gamma <= 0.99).
@@ -91,7 +91,7 @@ def visit(
         k, k_stop, k_a, k_s = jax.random.split(k, 4)
         stop = jax.random.uniform(k_stop) < 1.0 - env.gamma
         a = sample_from_cdf(pi_cdf[s], jax.random.uniform(k_a))
-        s_next = sample_from_cdf(env.P_cdf[s, a], jax.random.uniform(k_s))
+        s_next = next_state(env, s, a, jax.random.uniform(k_s))
         return (i + jnp.where(stop, 0, 1), jnp.where(stop, s, s_next), stop, k)
 
     s0 = jnp.asarray(s0, jnp.int32)

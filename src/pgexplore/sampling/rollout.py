@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from pgexplore.policies import sample_from_cdf
-from pgexplore.sampling.tables import EnvTables
+from pgexplore.sampling.tables import EnvTables, is_deterministic, next_state
 
 
 class Trajectory(NamedTuple):
@@ -36,31 +36,31 @@ class Trajectory(NamedTuple):
 
 
 def rollout_from_uniforms(
-    env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, u_action: jax.Array, u_next: jax.Array
+    env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, u_action: jax.Array,
+    u_next: jax.Array | None,
 ) -> Trajectory:
     """Roll out from ``s0`` using the given uniforms (each of shape (H,)).
 
     Step t: a_t = inverse-CDF(pi(.|s_t), u_action[t]), s_{t+1} = inverse-CDF(P(.|s_t, a_t),
-    u_next[t]). The trajectory stops, before acting, at a terminal state.
+    u_next[t]). The trajectory stops, before acting, at a terminal state. ``u_next`` may be
+    None when the MDP is deterministic (``is_deterministic``): no draw picks s_{t+1} then.
     """
 
-    def step(carry, u):
-        s, done = carry
+    # Terminal states are absorbing in the tables (``sparse_env_tables``), so the loop only
+    # chains draws; whether step t happened is read off afterwards: the state is terminal from
+    # the first terminal visit on. Rewards are gathered after the loop, in one vector op.
+    def step(s, u):
         ua, us = u
-        done = done | env.terminal[s]
         a = sample_from_cdf(pi_cdf[s], ua)
-        s_next = sample_from_cdf(env.P_cdf[s, a], us)
-        out = (s, a, env.r[s, a], ~done)
-        return (jnp.where(done, s, s_next), done), out
+        return next_state(env, s, a, us), (s, a)
 
     s0 = jnp.asarray(s0, dtype=jnp.int32)
-    (last, done), (states, actions, rewards, valid) = jax.lax.scan(
-        step, (s0, jnp.asarray(False)), (u_action, u_next)
-    )
-    terminated = done | env.terminal[last]
+    last, (states, actions) = jax.lax.scan(step, s0, (u_action, u_next))
+    valid = ~env.terminal[states]
+    terminated = env.terminal[last]
     length = jnp.sum(valid).astype(jnp.int32)
-    return Trajectory(states, actions, jnp.where(valid, rewards, 0.0), valid, last, length,
-                      terminated, ~terminated)
+    rewards = jnp.where(valid, env.r[states, actions], 0.0)
+    return Trajectory(states, actions, rewards, valid, last, length, terminated, ~terminated)
 
 
 def rollout(key: jax.Array, env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, horizon: int) -> Trajectory:
@@ -70,7 +70,14 @@ def rollout(key: jax.Array, env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, ho
         key: PRNG key (consumed).  env: the MDP's tables.  pi_cdf: (S, A) ``policy_cdf(pi)``.
         s0: start state.  horizon: static maximum length H.
     """
+    u_a, u_s = rollout_uniforms(key, env, horizon)
+    return rollout_from_uniforms(env, pi_cdf, s0, u_a, u_s)
+
+
+def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.Array, jax.Array | None]:
+    """The uniforms ``rollout(key, ...)`` uses: (u_action, u_next), u_next None if deterministic.
+
+    Uniform draws are most of a CPU step's cost, so a deterministic MDP skips the second."""
     k_a, k_s = jax.random.split(key)
     u_a = jax.random.uniform(k_a, (horizon,))
-    u_s = jax.random.uniform(k_s, (horizon,))
-    return rollout_from_uniforms(env, pi_cdf, s0, u_a, u_s)
+    return u_a, (None if is_deterministic(env) else jax.random.uniform(k_s, (horizon,)))

@@ -1,4 +1,10 @@
-"""A FiniteMDP as JAX arrays for sampling: inverse-CDF transition tables and rewards."""
+"""An MDP as JAX arrays for sampling: sparse successor tables with inverse-CDF rows.
+
+The sampler never needs the dense S x A x S kernel: each (s, a) keeps its K successors (K =
+the largest branching of the MDP) and their cumulative probabilities. A step then reads K
+numbers instead of S, and an MDP with 10,000 states and a few successors per pair fits in a
+few MB (``sparse_env_tables``), where the dense kernel would need GBs.
+"""
 
 from __future__ import annotations
 
@@ -8,19 +14,23 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.errors import InvalidMDPError
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.policies import sample_from_cdf
 
 
 class EnvTables(NamedTuple):
     """Arrays the sampler reads. A pytree: pass it to jitted functions as an argument.
 
-    P_cdf: (S, A, S) cumulative transition probabilities, exactly 1 from each row's last
-        positive entry on (so inverse-CDF sampling never picks a zero-probability state).
+    succ: (S, A, K) int32 successor states of (s, a) in increasing order, padded by repeating
+        the last one.  succ_cdf: (S, A, K) their cumulative probabilities, exactly 1 from the
+        last positive entry on (padding included), so a draw never picks a zero-mass entry.
     r: (S, A) rewards.  terminal: (S,) bool, the original terminal states (episodes end there).
     start_cdf: (S,) cumulative start distribution.  gamma: scalar discount.
     """
 
-    P_cdf: jax.Array
+    succ: jax.Array
+    succ_cdf: jax.Array
     r: jax.Array
     terminal: jax.Array
     start_cdf: jax.Array
@@ -36,13 +46,80 @@ def exact_cdf(p: np.ndarray) -> np.ndarray:
     return np.where(idx >= last[..., None], 1.0, np.minimum(cdf, 1.0))
 
 
+def successor_lists(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense (S, A, S) kernel -> (succ (S, A, K) int32, prob (S, A, K)) with K = max branching.
+
+    Successors keep their increasing state order, so the inverse-CDF draw picks the same
+    state as a draw from the dense row with the same uniform.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    nz = P > 0
+    K = max(int(nz.sum(axis=-1).max()), 1)
+    # Stable sort puts the positive entries first, in state order.
+    order = np.argsort(~nz, axis=-1, kind="stable")[..., :K]
+    prob = np.take_along_axis(P, order, axis=-1)
+    count = nz.sum(axis=-1, keepdims=True)
+    k = np.arange(K)
+    last = np.take_along_axis(order, np.maximum(count - 1, 0), axis=-1)
+    succ = np.where(k < count, order, last)
+    return succ.astype(np.int32), np.where(k < count, prob, 0.0)
+
+
+def sparse_env_tables(
+    succ: np.ndarray, prob: np.ndarray, r: np.ndarray, terminal: np.ndarray, start: np.ndarray,
+    gamma: float, dtype: object = jnp.float32,
+) -> EnvTables:
+    """Tables straight from successor lists: succ (S, A, K) int, prob (S, A, K) >= 0 summing
+    to 1 per (s, a); terminal states are made absorbing. For MDPs too large for a dense
+    kernel (no exact solver runs on them)."""
+    succ = np.asarray(succ)
+    prob = np.asarray(prob, dtype=np.float64)
+    S = succ.shape[0]
+    if prob.shape != succ.shape:
+        raise InvalidMDPError(f"prob has shape {prob.shape}, succ has {succ.shape}")
+    if succ.min() < 0 or succ.max() >= S:
+        s, a, _ = np.argwhere((succ < 0) | (succ >= S))[0]
+        raise InvalidMDPError(f"succ[{s}, {a}] names a state outside 0..{S - 1}")
+    bad = np.abs(prob.sum(axis=-1) - 1.0) > 1e-6
+    if bad.any() or (prob < 0).any():
+        s, a = np.argwhere(bad | (prob < 0).any(axis=-1))[0]
+        raise InvalidMDPError(f"prob[{s}, {a}] is not a distribution: {prob[s, a].tolist()}")
+    terminal = np.asarray(terminal, bool)
+    # Episodes end at terminal states; making them absorbing lets the sampler skip the check.
+    succ = np.where(terminal[:, None, None], np.arange(S)[:, None, None], succ)
+    prob = np.where(terminal[:, None, None], np.eye(succ.shape[2])[0], prob)
+    order = np.argsort(succ, axis=-1, kind="stable")
+    succ = np.take_along_axis(succ, order, axis=-1)
+    prob = np.take_along_axis(prob, order, axis=-1)
+    return EnvTables(
+        succ=jnp.asarray(succ, jnp.int32), succ_cdf=jnp.asarray(exact_cdf(prob), dtype=dtype),
+        r=jnp.asarray(r, dtype=dtype), terminal=jnp.asarray(terminal, bool),
+        start_cdf=jnp.asarray(exact_cdf(start), dtype=dtype), gamma=jnp.asarray(gamma, dtype=dtype),
+    )
+
+
 def env_tables(mdp: FiniteMDP, gamma: float | None = None, dtype: object = jnp.float32) -> EnvTables:
     """Build the sampler's tables of ``mdp`` (float32 by default; float64 needs jax x64)."""
-    g = mdp.resolve_gamma(gamma)
-    return EnvTables(
-        P_cdf=jnp.asarray(exact_cdf(mdp.P), dtype=dtype),
-        r=jnp.asarray(mdp.r, dtype=dtype),
-        terminal=jnp.asarray(mdp.terminal),
-        start_cdf=jnp.asarray(exact_cdf(mdp.start), dtype=dtype),
-        gamma=jnp.asarray(g, dtype=dtype),
-    )
+    succ, prob = successor_lists(mdp.P)
+    return sparse_env_tables(succ, prob, mdp.r, mdp.terminal, mdp.start, mdp.resolve_gamma(gamma),
+                             dtype)
+
+
+def is_deterministic(env: EnvTables) -> bool:
+    """Whether every (s, a) has one successor (K = 1): static, read off the table's shape."""
+    return env.succ.shape[-1] == 1
+
+
+def next_state(env: EnvTables, s: jax.Array, a: jax.Array, u: jax.Array | None) -> jax.Array:
+    """s' ~ P(.|s, a) by inverse CDF over the successor list, with the uniform ``u``
+    (unused, and may be None, when the MDP is deterministic)."""
+    if is_deterministic(env):
+        return env.succ[s, a, 0]
+    return env.succ[s, a, sample_from_cdf(env.succ_cdf[s, a], u)]
+
+
+def dense_kernel(env: EnvTables) -> jax.Array:
+    """The (S, A, S) kernel the tables encode (for exact quantities on small MDPs)."""
+    S = env.succ.shape[0]
+    p = jnp.diff(env.succ_cdf, axis=-1, prepend=0.0)
+    return (jax.nn.one_hot(env.succ, S, dtype=p.dtype) * p[..., None]).sum(axis=2)

@@ -1,0 +1,159 @@
+"""Sparse successor tables, the large random MDP, and sampling-only programs."""
+
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pgexplore import reference
+from pgexplore.algorithms import RunConfig, prepare
+from pgexplore.algorithms.driver import advance, initial_states, prepare_tables, run_keys
+from pgexplore.algorithms.engine import noise_block, solve_dominant
+from pgexplore.envs import crossroads, random_mdp
+from pgexplore.envs.random_mdp import random_successors
+from pgexplore.errors import InvalidArgumentError, InvalidMDPError
+from pgexplore.policies import policy_cdf, softmax_policy
+from pgexplore.sampling import (
+    env_tables,
+    exact_cdf,
+    rollout,
+    rollout_from_uniforms,
+    sparse_env_tables,
+    successor_lists,
+)
+from pgexplore.sampling.rollout import rollout_uniforms
+from pgexplore.sampling.tables import dense_kernel, is_deterministic
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_successor_lists_encode_the_dense_kernel(seed):
+    m = random_mdp(n_states=9, n_actions=3, branching=1 + seed * 3, seed=seed)
+    env = env_tables(m)
+    assert env.succ.shape[-1] == 1 + seed * 3
+    np.testing.assert_allclose(np.asarray(dense_kernel(env)), m.P, atol=1e-6)
+    succ, prob = successor_lists(m.P)
+    assert (np.diff(succ, axis=-1) > 0).all(), "successors in increasing state order"
+    np.testing.assert_allclose(prob.sum(-1), 1.0)
+
+
+def test_sparse_rollout_equals_the_reference_on_successor_lists():
+    m = random_mdp(n_states=12, n_actions=4, branching=3, seed=5)
+    succ, prob = successor_lists(m.P)
+    cdf = exact_cdf(prob).astype(np.float32)
+    env = env_tables(m)
+    pi = softmax_policy(jnp.asarray(np.random.default_rng(0).normal(size=(12, 4)), jnp.float32))
+    pi_cdf = policy_cdf(pi)
+    roll = jax.jit(rollout_from_uniforms)
+    for i in range(50):
+        ka, ks = jax.random.split(jax.random.key(i))
+        ua, us = jax.random.uniform(ka, (25,)), jax.random.uniform(ks, (25,))
+        traj = roll(env, pi_cdf, i % 12, ua, us)
+        states, actions, *_ , last = reference.rollout(cdf, m.r, m.terminal, np.asarray(pi_cdf),
+                                                       i % 12, np.asarray(ua), np.asarray(us),
+                                                       succ=succ)
+        # and the dense-row reference picks the same states from the same uniforms
+        dense = reference.rollout(exact_cdf(m.P).astype(np.float32), m.r, m.terminal,
+                                  np.asarray(pi_cdf), i % 12, np.asarray(ua), np.asarray(us))
+        np.testing.assert_array_equal(np.asarray(traj.states), states)
+        np.testing.assert_array_equal(np.asarray(traj.actions), actions)
+        assert dense[0] == states and int(traj.last_state) == last == dense[-1]
+
+
+def test_deterministic_mdp_draws_no_next_state_uniforms():
+    m = crossroads(depth=6)
+    env = env_tables(m)
+    assert is_deterministic(env)
+    u_a, u_s = rollout_uniforms(jax.random.key(3), env, 40)
+    assert u_s is None
+    cdf = policy_cdf(jnp.full((m.n_states, m.n_actions), 0.25))
+    a = rollout(jax.random.key(3), env, cdf, 0, 40)
+    b = rollout_from_uniforms(env, cdf, 0, u_a, jnp.full(40, 0.5))  # u_next is ignored
+    np.testing.assert_array_equal(np.asarray(a.states), np.asarray(b.states))
+    # the chain moves forward exactly when the action is a0 (a plain loop, independently)
+    s, expect = 0, []
+    for u in np.asarray(u_a):
+        expect.append(s)
+        if s == m.n_states - 1:
+            continue
+        act = reference.sample_index(np.cumsum(np.full(4, 0.25, np.float32)), float(u))
+        s = s + 1 if act == 0 else 0
+    np.testing.assert_array_equal(np.asarray(a.states), expect)
+
+
+def test_sparse_tables_reject_bad_lists_naming_the_pair():
+    succ = np.array([[[0, 1]], [[1, 5]]])
+    prob = np.full((2, 1, 2), 0.5)
+    with pytest.raises(InvalidMDPError, match=r"succ\[1, 0\]"):
+        sparse_env_tables(succ, prob, np.zeros((2, 1)), np.zeros(2, bool), np.ones(2) / 2, 0.9)
+    succ[1, 0, 1] = 0
+    prob[0, 0] = [0.5, 0.6]
+    with pytest.raises(InvalidMDPError, match=r"prob\[0, 0\]"):
+        sparse_env_tables(succ, prob, np.zeros((2, 1)), np.zeros(2, bool), np.ones(2) / 2, 0.9)
+
+
+def test_terminal_states_become_absorbing_in_sparse_tables():
+    succ = np.array([[[1]], [[0]]])
+    env = sparse_env_tables(succ, np.ones((2, 1, 1)), np.zeros((2, 1)), np.array([False, True]),
+                            np.array([1.0, 0.0]), 0.9)
+    assert np.asarray(env.succ)[1, 0, 0] == 1
+
+
+def test_random_successors_are_distinct_and_match_random_mdp():
+    succ, prob, r = random_successors(300, 4, 6, seed=2)
+    assert succ.shape == (300, 4, 6) and (np.diff(succ, axis=-1) > 0).all()
+    np.testing.assert_allclose(prob.sum(-1), 1.0)
+    m = random_mdp(n_states=300, n_actions=4, branching=6, seed=2)
+    dense = np.zeros((300, 4, 300))
+    np.put_along_axis(dense, succ, prob, axis=-1)
+    np.testing.assert_allclose(m.P, dense, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(m.r, r)
+
+
+def test_large_random_successors_fit_in_megabytes():
+    succ, prob, r = random_successors(10_000, 10, 5, seed=0)
+    assert succ.dtype == np.int32 and succ.nbytes + prob.nbytes + r.nbytes < 8 * 2**20
+
+
+def test_solve_dominant_matches_numpy():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        P = rng.dirichlet(np.ones(15), size=15)
+        A = np.eye(15) - 0.95 * P
+        b = rng.random(15)
+        x = solve_dominant(jnp.asarray(A, jnp.float32), jnp.asarray(b, jnp.float32))
+        np.testing.assert_allclose(np.asarray(x), np.linalg.solve(A, b), rtol=2e-5, atol=1e-5)
+
+
+def test_noise_block_bounds():
+    assert noise_block(1000, 100, 200) == 64
+    assert noise_block(1000, 10_000, 200) == 1
+    assert noise_block(5, 1, 10) == 5
+
+
+def test_tables_program_samples_like_the_dense_program():
+    m = random_mdp(n_states=15, n_actions=3, branching=4, seed=7)
+    cfg = RunConfig(mdp="random", sampling="uniform", runs=4, episodes=120, lambda_=0.0,
+                    checkpoint_every=60)
+    dense = prepare(cfg, m)
+    sparse = prepare_tables(cfg, env_tables(m, dense.gamma), dense.gamma)
+    keys = run_keys(0, range(4))
+    a, _ = advance(dense, initial_states(dense, 4), keys, 0, 120)
+    b, rec = advance(sparse, initial_states(sparse, 4), keys, 0, 120)
+    np.testing.assert_array_equal(np.asarray(a.theta), np.asarray(b.theta))
+    assert np.isnan(rec["error"]).all()
+    with pytest.raises(InvalidArgumentError, match="explore"):
+        prepare_tables(cfg.replace(algorithm="explore"), env_tables(m))
+
+
+def test_metrics_run_finishes_on_two_host_devices():
+    """Regression: a LAPACK solve in the episode loop deadlocked two host devices."""
+    code = ("from pgexplore.algorithms import RunConfig, run;"
+            "run(RunConfig(mdp='crossroads:depth=5', sampling='uniform', runs=4, episodes=300,"
+            " checkpoint_every=100))")
+    env = {**os.environ, "PGEXPLORE_HOST_DEVICES": "2", "XLA_FLAGS": ""}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, timeout=240, capture_output=True)
+    assert proc.returncode == 0, proc.stderr[-500:]
