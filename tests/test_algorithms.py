@@ -158,19 +158,24 @@ def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
     assert p0.mismatch == float("inf") and p0.schedule.lambda_[0] == 0.0
 
 
-def test_the_engine_compiles_once_per_program_shape():
-    from pgexplore.algorithms.driver import advance, initial_states, run_keys
+@pytest.mark.parametrize("runs", [3, 4])  # 4: split over the two host devices (shard_map)
+def test_the_engine_compiles_once_per_program_shape(runs):
+    from pgexplore.algorithms.driver import _sharded_chunk, advance, initial_states, run_keys, run_mesh
     from pgexplore.algorithms.engine import run_chunk_jit
 
-    cfg = RunConfig(mdp="crossroads:depth=6", algorithm="phased", sampling="uniform", runs=3,
+    cfg = RunConfig(mdp="crossroads:depth=6", algorithm="phased", sampling="uniform", runs=runs,
                     episodes=300, checkpoint_every=100)
     program = prepare(cfg)
-    states = initial_states(program, 3)
-    keys = run_keys(0, range(3))
+    mesh = run_mesh(runs)
+    compiled = run_chunk_jit if mesh is None else _sharded_chunk(program.static, mesh)
+    states = initial_states(program, runs)
+    keys = run_keys(0, range(runs))
     states, _ = advance(program, states, keys, 0, 100)
-    size = run_chunk_jit._cache_size()
+    size = compiled._cache_size()
+    assert size >= 1
     for start in (100, 200):  # later chunks, and new numbers (another mu, rho, step size)
         states, _ = advance(program, states, keys, start, 100)
     other = prepare(cfg.replace(sampling="start", rho="uniform", step_size=3.0, lambda_=0.1))
-    advance(other, initial_states(other, 3), keys, 0, 100)
-    assert run_chunk_jit._cache_size() == size
+    assert other.static == program.static
+    advance(other, initial_states(other, runs), keys, 0, 100)
+    assert compiled._cache_size() == size

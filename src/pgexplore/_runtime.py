@@ -6,9 +6,9 @@ shard independent runs across them (measured 1.6x on 2 cores, benchmarks/RESULTS
 Set ``PGEXPLORE_HOST_DEVICES`` to a number to choose the count (1 turns it off); an
 ``XLA_FLAGS`` that already sets the count, or JAX imported earlier, is left alone.
 
-``--xla_backend_optimization_level=1`` (XLA's default is 3) compiled the engine 1.5x faster
-with the same run time on this project's workloads (benchmarks/README.md); an
-``XLA_FLAGS`` that sets the level keeps it.
+``--xla_backend_optimization_level=1`` (XLA's default is 3) compiled the engine 1.4-1.8x faster
+with the same run time on this project's CPU workloads (benchmarks/README.md); an
+``XLA_FLAGS`` that sets the level keeps it, and it is not set when a GPU plugin is installed.
 """
 
 from __future__ import annotations
@@ -20,10 +20,18 @@ FLAG = "--xla_force_host_platform_device_count"
 OPT_FLAG = "--xla_backend_optimization_level"
 
 
+def _has_gpu_plugin() -> bool:
+    """Whether a CUDA/ROCm JAX plugin is installed (the opt-level flag was measured on CPU)."""
+    from importlib.util import find_spec
+
+    return any(find_spec(name) is not None for name in
+               ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "jax_rocm7_plugin"))
+
+
 def configure_host_devices() -> None:
     if "jax" in sys.modules:
         return
-    if OPT_FLAG not in os.environ.get("XLA_FLAGS", ""):
+    if OPT_FLAG not in os.environ.get("XLA_FLAGS", "") and not _has_gpu_plugin():
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {OPT_FLAG}=1").strip()
     if FLAG in os.environ["XLA_FLAGS"]:
         return

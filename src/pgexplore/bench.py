@@ -35,6 +35,15 @@ RANDOM_GAMMA = 0.9
 
 
 def _peak_mb() -> float:
+    """Peak resident memory of this process in MB: Linux's VmHWM, which (unlike ru_maxrss)
+    starts afresh at exec, so a child process reports its own peak, not its parent's."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
@@ -122,7 +131,7 @@ def random_large_lists():
     return succ, exact_cdf(prob).astype(np.float32), r.astype(np.float32), terminal, RANDOM_GAMMA
 
 
-def random_large(runs: int = 10, episodes: int = 2000, horizon: int = 200,
+def random_large(runs: int = 10, episodes: int = 1000, horizon: int = 200,
                  ref_episodes: int = 20) -> dict:
     """Workload (d) in this process: engine on sparse tables, then the reference's slice."""
     from pgexplore.algorithms import RunConfig
@@ -169,6 +178,11 @@ def engine_explore(runs: int = 10, quick: bool = False) -> dict:
                 compile_s=float("nan"), peak_mb=_peak_mb())
 
 
+def _cold_env() -> dict:
+    """Environment for a child process with an empty on-disk compilation cache."""
+    return {**os.environ, "PGEXPLORE_CACHE_DIR": tempfile.mkdtemp()}
+
+
 def run_end_to_end(runs: int = 100, episodes: int = 20_000) -> dict:
     """``pgexplore run`` on crossroads depth 20, uniform resets, default schedules (H = 63),
     timed as a fresh process: start-up, compilation, metrics and files included."""
@@ -176,7 +190,7 @@ def run_end_to_end(runs: int = 100, episodes: int = 20_000) -> dict:
     cmd = [sys.executable, "-m", "pgexplore", "run", "crossroads:depth=20", "--sampling", "uniform",
            "--runs", str(runs), "--episodes", str(episodes), "--out", out]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_cold_env())
     wall = time.perf_counter() - t0
     if proc.returncode:
         return {"workload": "pgexplore run", "note": f"failed: {proc.stderr[-300:]}"}
@@ -212,8 +226,7 @@ def compile_times() -> list[dict]:
     processes: cold (empty on-disk cache), then again with the cache the first one filled."""
     rows = []
     for algorithm in ("pg", "phased", "explore"):
-        cache = tempfile.mkdtemp()
-        env = {**os.environ, "PGEXPLORE_CACHE_DIR": cache}
+        env = _cold_env()
         out = []
         for _ in range(2):
             proc = subprocess.run([sys.executable, "-c", _COMPILE_PROBE, algorithm], env=env,
@@ -230,13 +243,20 @@ def reproduce_quick() -> dict:
     out = tempfile.mkdtemp()
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "pgexplore", "reproduce", "--quick", "--out", out],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, env=_cold_env())
     wall = time.perf_counter() - t0
     return {"workload": "reproduce --quick", "seconds": wall, "rc": proc.returncode}
 
 
 def run_all(quick: bool = False) -> list[dict]:
-    """All workloads; ``quick`` shrinks the engine rows and skips (d), (e) and ``run``."""
+    """All workloads; ``quick`` shrinks the engine rows and skips (d), (e) and ``run``.
+
+    Every compile here is cold: the on-disk cache that the command line turns on is off in
+    this process, and child processes get an empty one (``compile_times`` shows both).
+    """
+    import jax
+
+    jax.config.update("jax_enable_compilation_cache", False)
     eps = 200 if quick else 2000
     rows = [engine_reinforce(R, eps) for R in ((1, 10, 100) if quick else (1, 10, 100, 1000))]
     lists = crossroads_lists()

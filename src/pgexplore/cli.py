@@ -364,24 +364,41 @@ def sweep(
 
 @app.command()
 def bench(
-    quick: Annotated[bool, Opt("--quick", help="smaller workloads, no end-to-end reproduce")] = False,
+    quick: Annotated[bool, Opt("--quick", help="smaller workloads, no end-to-end runs")] = False,
     as_json: Annotated[bool, Opt("--json", help="JSON on stdout")] = False,
+    from_json: Annotated[Path | None, Opt("--from-json", help="print a saved --json run")] = None,
+    markdown: Annotated[bool, Opt("--markdown", help="a Markdown table (for RESULTS.md)")] = False,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
     from pgexplore.bench import run_all
 
-    rows = run_all(quick)
+    if from_json is not None:
+        try:
+            rows = json.loads(from_json.read_text())
+        except (OSError, ValueError) as exc:
+            raise InvalidArgumentError(f"cannot read benchmark results {from_json}: {exc}") from exc
+    else:
+        rows = run_all(quick)
     if as_json:
         sys.stdout.write(json.dumps(rows) + "\n")
         return
-    table = Table(title="pgexplore bench" + (" (quick)" if quick else ""))
     cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
             "ratio_to_reference", "compile_s", "peak_mb", "note"]
+
+    def cell(row: dict, c: str) -> str:
+        v = row.get(c, "")
+        return "-" if isinstance(v, float) and v != v else f"{v:,.3g}" if isinstance(v, float) else str(v)
+
+    if markdown:
+        lines = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+        lines += ["| " + " | ".join(cell(row, c) for c in cols) + " |" for row in rows]
+        sys.stdout.write("\n".join(lines) + "\n")
+        return
+    table = Table(title="pgexplore bench" + (" (quick)" if quick else ""))
     for c in cols:
         table.add_column(c)
     for row in rows:
-        table.add_row(*[f"{row[c]:,.3g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
-                        for c in cols])
+        table.add_row(*[cell(row, c) for c in cols])
     Console(width=200).print(table)
 
 
