@@ -95,6 +95,20 @@ def test_sparse_tables_reject_bad_lists_naming_the_pair():
         sparse_env_tables(succ, prob, np.zeros((2, 1)), np.zeros(2, bool), np.ones(2) / 2, 0.9)
 
 
+def test_sparse_tables_reject_bad_shapes_naming_the_array():
+    succ, prob = np.zeros((3, 2, 1), int), np.ones((3, 2, 1))
+    ok = dict(r=np.zeros((3, 2)), terminal=np.zeros(3, bool), start=np.ones(3) / 3, gamma=0.9)
+    sparse_env_tables(succ, prob, **ok)
+    for key, bad in (("r", np.zeros((2, 3))), ("terminal", np.zeros(4, bool)),
+                     ("start", np.ones(2) / 2)):
+        with pytest.raises(InvalidMDPError, match=key):
+            sparse_env_tables(succ, prob, **{**ok, key: bad})
+    with pytest.raises(InvalidMDPError, match="start is not a distribution"):
+        sparse_env_tables(succ, prob, **{**ok, "start": np.ones(3)})
+    with pytest.raises(InvalidMDPError, match="integer"):
+        sparse_env_tables(succ.astype(float), prob, **ok)
+
+
 def test_terminal_states_become_absorbing_in_sparse_tables():
     succ = np.array([[[1]], [[0]]])
     env = sparse_env_tables(succ, np.ones((2, 1, 1)), np.zeros((2, 1)), np.array([False, True]),

@@ -74,9 +74,17 @@ def sparse_env_tables(
     kernel (no exact solver runs on them)."""
     succ = np.asarray(succ)
     prob = np.asarray(prob, dtype=np.float64)
-    S = succ.shape[0]
+    if succ.ndim != 3 or not np.issubdtype(succ.dtype, np.integer):
+        raise InvalidMDPError(f"succ must be an (S, A, K) integer array, got {succ.dtype} {succ.shape}")
+    S, A = succ.shape[:2]
     if prob.shape != succ.shape:
         raise InvalidMDPError(f"prob has shape {prob.shape}, succ has {succ.shape}")
+    for name, x, shape in (("r", r, (S, A)), ("terminal", terminal, (S,)), ("start", start, (S,))):
+        if np.shape(x) != shape:
+            raise InvalidMDPError(f"{name} has shape {np.shape(x)}, expected {shape}")
+    start = np.asarray(start, dtype=np.float64)
+    if (start < 0).any() or abs(start.sum() - 1.0) > 1e-6:
+        raise InvalidMDPError(f"start is not a distribution (sum {start.sum():.6g})")
     if succ.min() < 0 or succ.max() >= S:
         s, a, _ = np.argwhere((succ < 0) | (succ >= S))[0]
         raise InvalidMDPError(f"succ[{s}, {a}] names a state outside 0..{S - 1}")
