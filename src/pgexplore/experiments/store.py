@@ -59,16 +59,17 @@ def curves_table(curves: dict[str, np.ndarray], every: int = 1) -> pa.Table:
     any_curve = next(iter(curves.values()))
     R, K = any_curve.shape
     keep = np.unique(np.concatenate([np.arange(0, K, every), [K - 1]])) if K else np.arange(0)
-    runs, eps, metrics, values = [], [], [], []
-    for name in sorted(curves):
-        v = np.asarray(curves[name], dtype=np.float64)[:, keep]
-        runs.append(np.repeat(np.arange(R, dtype=np.int32), keep.size))
-        eps.append(np.tile(keep.astype(np.int32), R))
-        metrics.append(np.full(R * keep.size, name, dtype=object))
-        values.append(v.reshape(-1))
-    return pa.table({"run": np.concatenate(runs), "episode": np.concatenate(eps),
-                     "metric": pa.array(np.concatenate(metrics).tolist()).dictionary_encode(),
-                     "value": np.concatenate(values)})
+    names = sorted(curves)
+    n = R * keep.size
+    values = np.concatenate([np.asarray(curves[name], dtype=np.float64)[:, keep].reshape(-1)
+                             for name in names])
+    # The metric column is built dictionary-encoded: a per-row string list took GBs at
+    # 100 runs x 20,000 episodes.
+    metric = pa.DictionaryArray.from_arrays(np.repeat(np.arange(len(names), dtype=np.int32), n),
+                                            pa.array(names))
+    return pa.table({"run": np.tile(np.repeat(np.arange(R, dtype=np.int32), keep.size), len(names)),
+                     "episode": np.tile(keep.astype(np.int32), R * len(names)),
+                     "metric": metric, "value": values})
 
 
 def write_parquet(path: Path, table: pa.Table) -> None:
