@@ -111,24 +111,19 @@ def reference_reinforce(succ, cdf, r, terminal, gamma: float, runs: int, episode
     return _row(workload, runs, episodes, steps, wall, compile_s=0.0, peak_mb=_peak_mb())
 
 
+def _lists(env, gamma: float):
+    """(succ, cdf, r, terminal, gamma) of the engine's tables, as NumPy for the reference."""
+    return (np.asarray(env.succ), np.asarray(env.succ_cdf), np.asarray(env.r),
+            np.asarray(env.terminal), float(gamma))
+
+
 def crossroads_lists(depth: int = 20):
     """(succ, cdf, r, terminal, gamma) of crossroads traps for the reference."""
     from pgexplore.mdp.io import load_mdp
-    from pgexplore.sampling.tables import exact_cdf, successor_lists
+    from pgexplore.sampling.tables import env_tables
 
     m = load_mdp(f"crossroads:depth={depth}")
-    succ, prob = successor_lists(m.P)
-    return succ, exact_cdf(prob).astype(np.float32), m.r.astype(np.float32), m.terminal, float(m.gamma)
-
-
-def random_large_lists():
-    """(succ, cdf, r, terminal, gamma) of workload (d), generated (no dense kernel)."""
-    from pgexplore.envs.random_mdp import random_successors
-    from pgexplore.sampling.tables import exact_cdf
-
-    succ, prob, r = random_successors(**RANDOM_LARGE)
-    terminal = np.zeros(succ.shape[0], bool)
-    return succ, exact_cdf(prob).astype(np.float32), r.astype(np.float32), terminal, RANDOM_GAMMA
+    return _lists(env_tables(m), m.gamma)
 
 
 def random_large(runs: int = 10, episodes: int = 1000, horizon: int = 200,
@@ -136,19 +131,19 @@ def random_large(runs: int = 10, episodes: int = 1000, horizon: int = 200,
     """Workload (d) in this process: engine on sparse tables, then the reference's slice."""
     from pgexplore.algorithms import RunConfig
     from pgexplore.algorithms.driver import prepare_tables
+    from pgexplore.envs.random_mdp import random_successors
     from pgexplore.sampling.tables import sparse_env_tables
 
-    succ, cdf, r, terminal, gamma = random_large_lists()
-    prob = np.diff(cdf.astype(np.float64), axis=-1, prepend=0.0)
+    succ, prob, r = random_successors(**RANDOM_LARGE)
     S = succ.shape[0]
-    env = sparse_env_tables(succ, prob, r, terminal, np.full(S, 1.0 / S), gamma)
+    env = sparse_env_tables(succ, prob, r, np.zeros(S, bool), np.full(S, 1.0 / S), RANDOM_GAMMA)
     spec = ",".join(f"{k}={v}" for k, v in RANDOM_LARGE.items())
     cfg = RunConfig(mdp=f"random:{spec}", algorithm="pg", sampling="uniform", runs=runs,
                     episodes=episodes, horizon=horizon, checkpoint_every=episodes)
-    compile_s, wall, steps = _timed_engine(prepare_tables(cfg, env, gamma), runs, episodes)
+    compile_s, wall, steps = _timed_engine(prepare_tables(cfg, env, RANDOM_GAMMA), runs, episodes)
     row = _row(f"random {S}x{r.shape[1]} R={runs}", runs, episodes, steps, wall,
                compile_s=compile_s, peak_mb=_peak_mb())
-    ref = reference_reinforce(succ, cdf, r, terminal, gamma, 1, ref_episodes, horizon,
+    ref = reference_reinforce(*_lists(env, RANDOM_GAMMA), 1, ref_episodes, horizon,
                               "reference random R=1")
     row["ratio_to_reference"] = row["steps_per_s"] / ref["steps_per_s"]
     return {"engine": row, "reference": ref}

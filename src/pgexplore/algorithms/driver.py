@@ -75,45 +75,45 @@ def _mu(mdp: FiniteMDP, sampling: str) -> np.ndarray:
     return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
 
 
-def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
-    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params."""
-    mdp = load_mdp(config.mdp) if mdp is None else mdp
-    g = mdp.resolve_gamma(config.gamma)
-    sol = solve(mdp, g)
-    rho = as_distribution(mdp, config.rho)
-    mu = _mu(mdp, config.sampling)
-    pi_star = optimal_policy_uniform(sol.Q)
-    mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
-    S, A = mdp.n_states, mdp.n_actions
-    rule = StepRule(preset=config.preset, gamma=g, n_states=S, mismatch=mismatch,
+def _step_rule(config: RunConfig, gamma: float, n_states: int, mismatch: float,
+               lambda_: float | None) -> StepRule:
+    return StepRule(preset=config.preset, gamma=gamma, n_states=n_states, mismatch=mismatch,
                     step_size=config.step_size, constant_step=config.constant_step,
-                    horizon=config.horizon, lambda_=config.lambda_)
-    steps, ens = 0, 1
+                    horizon=config.horizon, lambda_=lambda_)
+
+
+def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
+    """(schedule, exploration steps N, iterates kept per step E) of ``config.algorithm``."""
     if config.algorithm == "pg":
-        schedule = pg_schedule(config.episodes, rule)
-    elif config.algorithm == "phased":
-        schedule = phased_schedule(config.episodes, rule, config.t0)
-    else:
-        shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
-                              config.estimate_episodes, config.ensemble_size)
-        # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant.
-        # Their lambda follows the rule with the original mismatch (0 without coverage) unless
-        # lambda is given.
-        inner = replace(rule, step_size=config.explore_step_size or INNER_STEP_SIZE,
-                        constant_step=False if config.explore_step_size is None else config.constant_step)
-        schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0)
-        steps, ens = shape.steps, int(schedule.slot.max()) + 1
+        return pg_schedule(config.episodes, rule), 0, 1
+    if config.algorithm == "phased":
+        return phased_schedule(config.episodes, rule, config.t0), 0, 1
+    shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
+                          config.estimate_episodes, config.ensemble_size)
+    # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant.
+    # Their lambda follows the rule with the original mismatch (0 without coverage) unless
+    # lambda is given.
+    inner = replace(rule, step_size=config.explore_step_size or INNER_STEP_SIZE,
+                    constant_step=False if config.explore_step_size is None else config.constant_step)
+    schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0)
+    return schedule, shape.steps, int(schedule.slot.max()) + 1
+
+
+def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, ens: int,
+            track: bool, P: np.ndarray, mu_cdf: jax.Array, rho: np.ndarray, v_star: float
+            ) -> tuple[EngineStatic, EngineParams]:
+    """The compiled-shape info and the traced numbers shared by ``prepare`` and
+    ``prepare_tables``."""
+    S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
     spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep)
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",
                           explore=config.algorithm == "explore", steps=steps, ensemble_size=ens,
-                          track=S <= TRACK_MAX_STATES)
+                          track=track)
     eps_pp = config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)
     params = EngineParams(
-        env=env_tables(mdp, g),
-        P=jnp.asarray(mdp.P if static.track else np.zeros((1, 1, 1)), jnp.float32),
-        mu_cdf=jnp.asarray(exact_cdf(mu), jnp.float32),
-        rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(rho @ sol.V),
+        env=env, P=jnp.asarray(P if track else np.zeros((1, 1, 1)), jnp.float32), mu_cdf=mu_cdf,
+        rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
                                   critic_lr=config.critic_lr),
         epsilon_pp=jnp.float32(eps_pp),
@@ -123,6 +123,23 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
         final_visit_prob=jnp.float32(config.final_visit_prob),
         estimate_episodes=jnp.float32(config.estimate_episodes),
     )
+    return static, params
+
+
+def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
+    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params."""
+    mdp = load_mdp(config.mdp) if mdp is None else mdp
+    g = mdp.resolve_gamma(config.gamma)
+    sol = solve(mdp, g)
+    rho = as_distribution(mdp, config.rho)
+    mu = _mu(mdp, config.sampling)
+    pi_star = optimal_policy_uniform(sol.Q)
+    mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
+    schedule, steps, ens = _schedule(config, _step_rule(config, g, mdp.n_states, mismatch,
+                                                        config.lambda_))
+    static, params = _engine(config, env_tables(mdp, g), schedule, steps, ens,
+                             mdp.n_states <= TRACK_MAX_STATES, mdp.P,
+                             jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ sol.V)
     return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch)
 
 
@@ -137,29 +154,15 @@ def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None
     """
     if config.algorithm == "explore":
         raise InvalidArgumentError("algorithm 'explore' needs an MDP with a dense kernel")
-    S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
+    S = int(env.succ.shape[0])
     g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
-    rule = StepRule(preset=config.preset, gamma=g, n_states=S, mismatch=float("nan"),
-                    step_size=config.step_size, constant_step=config.constant_step,
-                    horizon=config.horizon, lambda_=0.0 if config.lambda_ is None else config.lambda_)
-    schedule = (pg_schedule(config.episodes, rule) if config.algorithm == "pg"
-                else phased_schedule(config.episodes, rule, config.t0))
-    spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep)
-    static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
-                          sampling="generative" if config.sampling == "generative" else "reset",
-                          track=False)
+    lam = 0.0 if config.lambda_ is None else config.lambda_
+    schedule, steps, ens = _schedule(config, _step_rule(config, g, S, float("nan"), lam))
     uniform = np.full(S, 1.0 / S)
     mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
               if config.sampling in ("uniform", "generative") else env.start_cdf)
-    params = EngineParams(
-        env=env._replace(gamma=jnp.float32(g)), P=jnp.zeros((1, 1, 1), jnp.float32), mu_cdf=mu_cdf,
-        rho=jnp.asarray(uniform, jnp.float32), v_star=jnp.float32(jnp.nan),
-        estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
-                                  critic_lr=config.critic_lr),
-        epsilon_pp=jnp.float32(config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)),
-        explore_beta=jnp.float32(0.0), visit_prob=jnp.float32(0.0),
-        final_visit_prob=jnp.float32(0.0), estimate_episodes=jnp.float32(0.0),
-    )
+    static, params = _engine(config, env._replace(gamma=jnp.float32(g)), schedule, steps, ens,
+                             False, None, mu_cdf, uniform, float("nan"))
     return Program(config, None, g, schedule, static, params, None, uniform, float("nan"))
 
 
@@ -197,11 +200,8 @@ def run_sharding(runs: int):
 
 @lru_cache(maxsize=16)
 def _sharded_chunk(static: EngineStatic, mesh):
-    """``run_chunk`` under ``shard_map``: each device runs its runs with no communication.
-
-    (Left to the automatic partitioner, the LAPACK solve of the exact metrics made the
-    devices wait on each other forever inside the episode loop.)
-    """
+    """``run_chunk`` under ``shard_map``: each device runs its runs with no communication
+    (runs are independent, so nothing is left for a partitioner to decide)."""
     from jax.sharding import PartitionSpec as P
 
     runs = P("runs")
