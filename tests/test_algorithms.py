@@ -105,10 +105,14 @@ def test_crossroads_20_without_coverage_sees_no_reward_but_exploration_goes_deep
     assert np.all(curves["ret"] == 0.0)
     cfg = cfg.replace(algorithm="explore", estimator="reinforce-baseline", explore_step_size=300.0)
     program, states, _ = run(cfg)
-    mu = np.array(summarize(program, states)["exploration"]["mu_exact"]).mean(axis=0)[-1]
+    mu = np.array(summarize(program, states)["exploration"]["mu_exact"])[:, -1]   # (runs, S)
     uniform = state_visitation(program.mdp, np.full((22, 4), 0.25), rho=0)
     deep = slice(15, 21)
-    assert mu[deep].sum() > 1e4 * uniform[deep].sum()
+    ratio = mu[:, deep].sum(axis=1) / uniform[deep].sum()
+    # Per run the ratio is heavy-tailed (from about 1 to 3e5), so the test counts runs: over
+    # 60 runs (6 seeds) 48 exceeded 100; with p = 0.8 per run, fewer than 5 of 10 has
+    # probability 0.006.
+    assert (ratio > 100).sum() >= 5, ratio
 
 
 def test_run_i_does_not_depend_on_the_number_of_runs():

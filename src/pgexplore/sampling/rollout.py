@@ -14,6 +14,7 @@ import jax.numpy as jnp
 
 from pgexplore.policies import sample_from_cdf
 from pgexplore.sampling.tables import EnvTables, is_deterministic, next_state
+from pgexplore.sampling.uniforms import uniform
 
 
 class Trajectory(NamedTuple):
@@ -77,7 +78,9 @@ def rollout(key: jax.Array, env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, ho
 def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.Array, jax.Array | None]:
     """The uniforms ``rollout(key, ...)`` uses: (u_action, u_next), u_next None if deterministic.
 
-    Uniform draws are most of a CPU step's cost, so a deterministic MDP skips the second."""
+    Uniform draws are a large part of a CPU step's cost: they come from the unrolled Threefry
+    of ``sampling.uniforms`` (the bits of ``jax.random.uniform`` in JAX's original counter
+    layout), and a deterministic MDP skips the second."""
     k_a, k_s = jax.random.split(key)
-    u_a = jax.random.uniform(k_a, (horizon,))
-    return u_a, (None if is_deterministic(env) else jax.random.uniform(k_s, (horizon,)))
+    u_a = uniform(k_a, horizon)
+    return u_a, (None if is_deterministic(env) else uniform(k_s, horizon))

@@ -1,0 +1,69 @@
+"""The rollout's uniforms: Threefry-2x32 written out in jnp (sampling/uniforms.py)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.sampling.uniforms import random_bits, threefry2x32, uniform
+
+# Known-answer vectors of Threefry-2x32-20 from the Random123 distribution (kat_vectors):
+# (key, counter) -> output.
+KAT = [
+    ((0x00000000, 0x00000000), (0x00000000, 0x00000000), (0x6B200159, 0x99BA4EFE)),
+    ((0xFFFFFFFF, 0xFFFFFFFF), (0xFFFFFFFF, 0xFFFFFFFF), (0x1CB996FC, 0xBB002BE7)),
+    ((0x13198A2E, 0x03707344), (0x243F6A88, 0x85A308D3), (0xC4923A9C, 0x483DF7A0)),
+]
+
+
+@pytest.mark.parametrize("key,counter,expected", KAT)
+def test_threefry_matches_the_random123_known_answers(key, counter, expected):
+    words = [jnp.uint32(w) for w in (*key, *counter)]
+    out = jax.jit(threefry2x32)(*words)
+    assert tuple(int(x) for x in out) == expected
+
+
+@pytest.fixture
+def original_layout():
+    """JAX's original (non-partitionable) counter layout, restored afterwards."""
+    before = jax.config.jax_threefry_partitionable
+    jax.config.update("jax_threefry_partitionable", False)
+    yield
+    jax.config.update("jax_threefry_partitionable", before)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 200, 201])
+def test_uniform_is_jax_uniform_bit_for_bit(original_layout, n):
+    for seed in (0, 7):
+        key = jax.random.fold_in(jax.random.key(seed), 3)
+        expected = np.asarray(jax.random.uniform(key, (n,)))
+        np.testing.assert_array_equal(np.asarray(uniform(key, n)), expected)
+        np.testing.assert_array_equal(np.asarray(jax.jit(uniform, static_argnums=1)(key, n)), expected)
+        raw = jax.random.key_data(key)      # a legacy uint32 key gives the same numbers
+        np.testing.assert_array_equal(np.asarray(uniform(raw, n)), expected)
+
+
+def test_uniform_under_vmap_is_per_key(original_layout):
+    keys = jax.random.split(jax.random.key(1), 16)
+    got = jax.vmap(lambda k: uniform(k, 64))(keys)
+    expected = jax.vmap(lambda k: jax.random.uniform(k, (64,)))(keys)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
+    bits = jax.vmap(lambda k: random_bits(k, 64))(keys)
+    jax_bits = jax.vmap(lambda k: jax.random.bits(k, (64,)))(keys)
+    np.testing.assert_array_equal(np.asarray(bits), np.asarray(jax_bits))
+
+
+def test_uniform_is_uniform_on_the_unit_interval():
+    u = np.asarray(uniform(jax.random.key(3), 200_000))
+    assert u.min() >= 0.0 and u.max() < 1.0
+    # Kolmogorov-Smirnov at a fixed seed: a correct generator fails with probability 0.001.
+    assert stats.kstest(u, "uniform").pvalue > 1e-3
+
+
+def test_other_key_implementations_fall_back_and_random_bits_refuses_them():
+    key = jax.random.key(0, impl="rbg")
+    np.testing.assert_array_equal(np.asarray(uniform(key, 10)), np.asarray(jax.random.uniform(key, (10,))))
+    with pytest.raises(InvalidArgumentError, match="rbg"):
+        random_bits(key, 10)
