@@ -32,6 +32,7 @@ from pgexplore.sampling import (
     visit,
     visit_model,
 )
+from pgexplore.sampling.threefry import uniform
 
 
 def terminating_mdp(seed=0, S=6, A=3, p_end=0.25):
@@ -205,14 +206,15 @@ def test_visit_steps_match_an_eager_python_loop():
     for i in range(20):
         key = jax.random.key(100 + i)
         s_jit, steps_jit = visit_jit(key)
-        s, steps, k = 0, 0, key
+        s, steps = 0, 0
         while not bool(env.terminal[s]):
-            k, k_stop, k_a, k_s = jax.random.split(k, 4)
-            if float(jax.random.uniform(k_stop)) < 1 - 0.9:
+            # Step i's (stop, action, next-state) uniforms come from fold_in(key, i).
+            u_stop, u_a, u_s = (float(u) for u in uniform(jax.random.fold_in(key, steps), 3))
+            if u_stop < 1 - 0.9:
                 break
-            a = reference.sample_index(np.asarray(cdf[s]), float(jax.random.uniform(k_a)))
+            a = reference.sample_index(np.asarray(cdf[s]), u_a)
             row = exact_cdf(m.P[s, a]).astype(np.float32)
-            s = reference.sample_index(row, float(jax.random.uniform(k_s)))
+            s = reference.sample_index(row, u_s)
             steps += 1
         assert (int(s_jit), int(steps_jit)) == (s, steps)
 

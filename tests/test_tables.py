@@ -12,7 +12,7 @@ import pytest
 from pgexplore import reference
 from pgexplore.algorithms import RunConfig, prepare
 from pgexplore.algorithms.driver import advance, initial_states, prepare_tables, run_keys
-from pgexplore.algorithms.engine import noise_block, solve_dominant
+from pgexplore.algorithms.engine import solve_dominant
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.envs.random_mdp import random_successors
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
@@ -140,12 +140,6 @@ def test_solve_dominant_matches_numpy():
         b = rng.random(15)
         x = solve_dominant(jnp.asarray(A, jnp.float32), jnp.asarray(b, jnp.float32))
         np.testing.assert_allclose(np.asarray(x), np.linalg.solve(A, b), rtol=2e-5, atol=1e-5)
-
-
-def test_noise_block_bounds():
-    assert noise_block(1000, 100, 200) == 64
-    assert noise_block(1000, 10_000, 200) == 1
-    assert noise_block(5, 1, 10) == 5
 
 
 def test_tables_program_samples_like_the_dense_program():

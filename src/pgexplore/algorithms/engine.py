@@ -13,7 +13,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG
 from pgexplore.estimators.estimators import (
@@ -296,17 +295,6 @@ def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array,
     return value, params.v_star - trunc
 
 
-# Uniforms are drawn for a block of episodes at once: one large threefry call runs about
-# 1.6x faster per number than one call per episode (CPU, benchmarks/README.md). The block
-# holds at most this many uniforms per array.
-NOISE_BLOCK_NUMBERS = 1 << 21
-
-
-def noise_block(n_rows: int, runs: int, horizon: int) -> int:
-    """Episodes per noise block: as many as fit NOISE_BLOCK_NUMBERS, between 1 and 64."""
-    return int(np.clip(NOISE_BLOCK_NUMBERS // max(runs * horizon, 1), 1, min(64, max(n_rows, 1))))
-
-
 def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_keys: jax.Array,
               rows: dict, episodes: jax.Array) -> tuple[RunState, EpisodeRecord]:
     """Advance R runs (leading axis of ``states`` and ``run_keys``) over a chunk of rows.
@@ -316,24 +304,13 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
     and the exact metrics are vmapped over runs. Episode n of run i uses the key
     fold_in(run_key_i, n) whatever the chunking, so a resumed run gets the same numbers.
     """
-    n_rows = episodes.shape[0]
-    runs = run_keys.shape[0]
-    block = noise_block(n_rows, runs, static.max_horizon)
-    pad = -n_rows % block
-    if pad:
-        rows = {k: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]) for k, v in rows.items()}
-        rows["active"] = rows["active"].at[n_rows:].set(False)
-        episodes = jnp.concatenate([episodes, jnp.repeat(episodes[-1:], pad)])
-    blocks = jax.tree.map(lambda x: x.reshape(-1, block, *x.shape[1:]), (rows, episodes))
     step = jax.vmap(lambda st, noise, row, n: episode_step(static, params, st, row, noise, n),
                     in_axes=(0, 0, None, None))
 
-    def draw(n):
-        return jax.vmap(lambda k: episode_noise(jax.random.fold_in(k, n), params.env,
-                                                static.max_horizon))(run_keys)
-
     def episode(sts, x):
-        row, n, noise = x
+        row, n = x
+        noise = jax.vmap(lambda k: episode_noise(jax.random.fold_in(k, n), params.env,
+                                                 static.max_horizon))(run_keys)
         new, (ret, length), pis = step(sts, noise, row, n)
         value, regret_term = jax.vmap(lambda pi: episode_metrics(static, params, pi,
                                                                  row["horizon"]))(pis)
@@ -346,17 +323,12 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
                             params.v_star - value, new.regret, finite)
         return new, rec
 
-    def block_body(sts, x):
-        rows_b, eps_b = x
-        return jax.lax.scan(episode, sts, (rows_b, eps_b, jax.vmap(draw)(eps_b)))
-
-    states, rec = jax.lax.scan(block_body, states, blocks)
-    rec = jax.tree.map(lambda x: jnp.swapaxes(x.reshape(-1, *x.shape[2:])[:n_rows], 0, 1), rec)
-    return states, rec
+    states, rec = jax.lax.scan(episode, states, (rows, episodes))
+    return states, jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
 
 
 run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
 
 __all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "RunState",
-           "episode_metrics", "episode_noise", "episode_step", "init_state", "noise_block", "run_chunk",
+           "episode_metrics", "episode_noise", "episode_step", "init_state", "run_chunk",
            "run_chunk_jit", "safe_theta", "truncate"]

@@ -23,6 +23,7 @@ import numpy as np
 from pgexplore.policies import policy_cdf, sample_from_cdf
 from pgexplore.sampling.rollout import Trajectory, rollout
 from pgexplore.sampling.tables import EnvTables, exact_cdf, next_state
+from pgexplore.sampling.threefry import uniform
 
 # Visit stops with probability 1 - gamma per step; this cap only guards the while loop
 # (it binds with probability gamma^cap: below 1e-40 for gamma <= 0.99).
@@ -83,19 +84,21 @@ def visit(
     """
 
     def cond(c):
-        i, s, stopped, _ = c
+        i, s, stopped = c
         return (~stopped) & (i < max_steps) & (~env.terminal[s])
 
     def body(c):
-        i, s, _, k = c
-        k, k_stop, k_a, k_s = jax.random.split(k, 4)
-        stop = jax.random.uniform(k_stop) < 1.0 - env.gamma
-        a = sample_from_cdf(pi_cdf[s], jax.random.uniform(k_a))
-        s_next = next_state(env, s, a, jax.random.uniform(k_s))
-        return (i + jnp.where(stop, 0, 1), jnp.where(stop, s, s_next), stop, k)
+        i, s, _ = c
+        # Iteration i (each has its own i: the loop ends on the one that stops) draws its
+        # three uniforms from fold_in(key, i): two unrolled Threefry blocks, not seven.
+        u_stop, u_a, u_s = uniform(jax.random.fold_in(key, i), 3)
+        stop = u_stop < 1.0 - env.gamma
+        a = sample_from_cdf(pi_cdf[s], u_a)
+        s_next = next_state(env, s, a, u_s)
+        return (i + jnp.where(stop, 0, 1), jnp.where(stop, s, s_next), stop)
 
     s0 = jnp.asarray(s0, jnp.int32)
-    steps, s, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), s0, jnp.asarray(False), key))
+    steps, s, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), s0, jnp.asarray(False)))
     return s, steps
 
 

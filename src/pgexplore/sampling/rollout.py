@@ -14,7 +14,7 @@ import jax.numpy as jnp
 
 from pgexplore.policies import sample_from_cdf
 from pgexplore.sampling.tables import EnvTables, is_deterministic, next_state
-from pgexplore.sampling.uniforms import uniform
+from pgexplore.sampling.threefry import uniform
 
 
 class Trajectory(NamedTuple):
@@ -79,7 +79,7 @@ def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.
     """The uniforms ``rollout(key, ...)`` uses: (u_action, u_next), u_next None if deterministic.
 
     Uniform draws are a large part of a CPU step's cost: they come from the unrolled Threefry
-    of ``sampling.uniforms`` (the bits of ``jax.random.uniform`` in JAX's original counter
+    of ``sampling.threefry`` (the bits of ``jax.random.uniform`` in JAX's original counter
     layout), and a deterministic MDP skips the second."""
     k_a, k_s = jax.random.split(key)
     u_a = uniform(k_a, horizon)

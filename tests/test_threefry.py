@@ -1,4 +1,4 @@
-"""The rollout's uniforms: Threefry-2x32 written out in jnp (sampling/uniforms.py)."""
+"""The unrolled Threefry-2x32 of sampling/threefry.py: known answers, JAX's bits, uniformity."""
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.sampling.uniforms import random_bits, threefry2x32, uniform
+from pgexplore.sampling.threefry import random_bits, threefry2x32, uniform
 
 # Known-answer vectors of Threefry-2x32-20 from the Random123 distribution (kat_vectors):
 # (key, counter) -> output.

@@ -1,4 +1,4 @@
-"""Uniform draws for the rollouts: Threefry-2x32 (20 rounds) unrolled, two numbers per block.
+"""Uniform draws for rollouts and Visit: Threefry-2x32 (20 rounds) unrolled, two per block.
 
 ``uniform(key, n)`` returns the same bits as ``jax.random.uniform(key, (n,))`` under JAX's
 original counter layout (``jax_threefry_partitionable=False``: counters 0..n-1 split into
@@ -6,7 +6,8 @@ two halves, each Threefry block giving two words), tested bit for bit. JAX's def
 ("partitionable") layout spends one block per number, and its CPU lowering runs the rounds
 as a rolled loop; written out as plain jnp integer ops the block fuses and vectorizes
 (measured 12.9 -> about 5 ns per number on this project's CPU, benchmarks/README.md).
-Keys are ordinary JAX keys; only the rollout's bulk draws go through here.
+Keys are ordinary JAX keys; split and fold_in stay ``jax.random``'s (a few blocks per
+episode; written out the same way they compiled no faster), only bulk draws come here.
 """
 
 from __future__ import annotations
