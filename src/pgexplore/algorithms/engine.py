@@ -26,6 +26,7 @@ from pgexplore.policies import policy_cdf, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
 from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms, rollout_uniforms
 from pgexplore.sampling.tables import EnvTables
+from pgexplore.sampling.threefry import uniform
 
 
 @dataclass(frozen=True)
@@ -192,14 +193,17 @@ def _member_cdf(key: jax.Array, ens_cdf: jax.Array, n_valid: jax.Array) -> jax.A
 def _start_state(key, static: EngineStatic, params: EngineParams, ens_cdf, n_valid, visit_prob,
                  episode):
     """One call to the (possibly simulated) reset: (s0, Visit steps charged)."""
-    k_mu, k_member, k_visit, k_mix = jax.random.split(key, 4)
-    s = sample_from_cdf(params.mu_cdf, jax.random.uniform(k_mu))
+    # Without Visit the key draws one uniform and is not split (a Threefry call site less).
+    if static.explore:
+        key, k_member, k_visit, k_mix = jax.random.split(key, 4)
     if static.sampling == "generative":
         s = (episode % static.n_states).astype(jnp.int32)
+    else:
+        s = sample_from_cdf(params.mu_cdf, uniform(key, 1)[0])
     if not static.explore:
         return s, jnp.int32(0)
     s_v, steps = visit(k_visit, params.env, _member_cdf(k_member, ens_cdf, n_valid), s)
-    use = jax.random.uniform(k_mix) < visit_prob
+    use = uniform(k_mix, 1)[0] < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
 

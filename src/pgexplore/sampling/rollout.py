@@ -80,7 +80,9 @@ def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.
 
     Uniform draws are a large part of a CPU step's cost: they come from the unrolled Threefry
     of ``sampling.threefry`` (the bits of ``jax.random.uniform`` in JAX's original counter
-    layout), and a deterministic MDP skips the second."""
-    k_a, k_s = jax.random.split(key)
-    u_a = uniform(k_a, horizon)
-    return u_a, (None if is_deterministic(env) else uniform(k_s, horizon))
+    layout), one call of H or 2H numbers (each call site costs compile time), and a
+    deterministic MDP skips the second half."""
+    if is_deterministic(env):
+        return uniform(key, horizon), None
+    u = uniform(key, 2 * horizon)
+    return u[:horizon], u[horizon:]
