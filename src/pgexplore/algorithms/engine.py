@@ -24,8 +24,8 @@ from pgexplore.estimators.estimators import (
 )
 from pgexplore.policies import policy_cdf, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
-from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms, rollout_uniforms
-from pgexplore.sampling.tables import EnvTables
+from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms
+from pgexplore.sampling.tables import EnvTables, is_deterministic
 from pgexplore.sampling.threefry import uniform
 
 
@@ -190,35 +190,40 @@ def _member_cdf(key: jax.Array, ens_cdf: jax.Array, n_valid: jax.Array) -> jax.A
     return ens_cdf[step, slot]
 
 
-def _start_state(key, static: EngineStatic, params: EngineParams, ens_cdf, n_valid, visit_prob,
-                 episode):
+def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams, ens_cdf,
+                 n_valid, visit_prob, episode):
     """One call to the (possibly simulated) reset: (s0, Visit steps charged)."""
-    # Without Visit the key draws one uniform and is not split (a Threefry call site less).
-    if static.explore:
-        key, k_member, k_visit, k_mix = jax.random.split(key, 4)
     if static.sampling == "generative":
         s = (episode % static.n_states).astype(jnp.int32)
     else:
-        s = sample_from_cdf(params.mu_cdf, uniform(key, 1)[0])
+        s = sample_from_cdf(params.mu_cdf, noise.u_start)
     if not static.explore:
         return s, jnp.int32(0)
+    k_member, k_visit, k_mix = jax.random.split(noise.key, 3)
     s_v, steps = visit(k_visit, params.env, _member_cdf(k_member, ens_cdf, n_valid), s)
     use = uniform(k_mix, 1)[0] < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
 
 class EpisodeNoise(NamedTuple):
-    """One episode's randomness: a key for the reset (and Visit), the rollout's uniforms."""
+    """One episode's randomness: a key for Visit (Algorithm 5 only, else None), the reset's
+    uniform and the rollout's uniforms."""
 
-    key: jax.Array
+    key: jax.Array | None
+    u_start: jax.Array
     u_action: jax.Array
     u_next: jax.Array | None
 
 
-def episode_noise(key: jax.Array, env: EnvTables, horizon: int) -> EpisodeNoise:
-    """Split the episode key as ``rollout(k_roll, ...)`` would and draw its uniforms."""
-    k_start, k_roll = jax.random.split(key)
-    return EpisodeNoise(k_start, *rollout_uniforms(k_roll, env, horizon))
+def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> EpisodeNoise:
+    """The episode's numbers from its key. Without Visit one uniform call gives the reset's
+    number and the rollout's (each Threefry call site costs compile time, about 0.1 s)."""
+    H = static.max_horizon
+    k_visit = None
+    if static.explore:
+        k_visit, key = jax.random.split(key)
+    u = uniform(key, (1 if is_deterministic(env) else 2) * H + 1)
+    return EpisodeNoise(k_visit, u[0], u[1:H + 1], None if is_deterministic(env) else u[H + 1:])
 
 
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
@@ -249,18 +254,17 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
     # several full passes, and only restart rows need it.
     state = state._replace(theta=jax.lax.cond(row["restart"], safe_theta, lambda th, _: th,
                                               state.theta, params.epsilon_pp))
-    k_start = noise.key
     pi = softmax_policy(state.theta)
 
     def estimate_episode(st: RunState):
-        s0, steps = _start_state(k_start, static, params, ens_cdf, n_valid, 1.0, episode)
+        s0, steps = _start_state(noise, static, params, ens_cdf, n_valid, 1.0, episode)
         counters = Counters(st.counters.resets + 1, st.counters.steps + steps)
         st = st._replace(d_counts=st.d_counts.at[s0].add(1.0), counters=counters)
         return st, (jnp.float32(jnp.nan), jnp.int32(0))
 
     def gradient_episode(st: RunState):
         visit_prob = jnp.where(row["kind"] == KIND_INNER, params.visit_prob, params.final_visit_prob)
-        s0, vsteps = _start_state(k_start, static, params, ens_cdf, n_valid, visit_prob, episode)
+        s0, vsteps = _start_state(noise, static, params, ens_cdf, n_valid, visit_prob, episode)
         task_env = env._replace(r=st.reward)
         traj = truncate(rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action,
                                               noise.u_next), row["horizon"])
@@ -313,8 +317,8 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
 
     def episode(sts, x):
         row, n = x
-        noise = jax.vmap(lambda k: episode_noise(jax.random.fold_in(k, n), params.env,
-                                                 static.max_horizon))(run_keys)
+        noise = jax.vmap(lambda k: episode_noise(static, jax.random.fold_in(k, n),
+                                                 params.env))(run_keys)
         new, (ret, length), pis = step(sts, noise, row, n)
         value, regret_term = jax.vmap(lambda pi: episode_metrics(static, params, pi,
                                                                  row["horizon"]))(pis)
