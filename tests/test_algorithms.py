@@ -186,3 +186,26 @@ def test_the_engine_compiles_once_per_program_shape(runs):
     assert other.static == program.static
     advance(other, initial_states(other, runs), keys, 0, 100)
     assert compiled._cache_size() == size
+
+
+@pytest.mark.parametrize("algorithm", ["pg", "phased"])
+def test_branches_left_out_of_the_program_change_no_number(algorithm):
+    """The restart mixing and the lambda = 0 test are compiled in only where the schedule can
+    take them; compiled in anyway, they give the same iterates."""
+    import dataclasses
+
+    from pgexplore.algorithms.driver import advance, initial_states, run_keys
+
+    cfg = RunConfig(mdp="crossroads:depth=4", algorithm=algorithm, sampling="uniform", runs=3,
+                    episodes=200, checkpoint_every=200)
+    lean = prepare(cfg)
+    assert lean.static.restarts == (algorithm == "phased")
+    assert not lean.static.spec.skip_zero_lambda
+    full_static = dataclasses.replace(
+        lean.static, restarts=True, spec=dataclasses.replace(lean.static.spec, skip_zero_lambda=True))
+    full = dataclasses.replace(lean, static=full_static)
+    keys = run_keys(0, range(3))
+    a, _ = advance(lean, initial_states(lean, 3), keys, 0, 200)
+    b, _ = advance(full, initial_states(full, 3), keys, 0, 200)
+    np.testing.assert_allclose(np.asarray(a.theta), np.asarray(b.theta), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(a.counters.steps), np.asarray(b.counters.steps))

@@ -36,6 +36,7 @@ class EngineStatic:
     sampling: "reset" (mu-reset, mu = start or uniform) or "generative" (reset to state
     n mod S, round robin).  explore: Algorithm 5 (Visit-simulated resets).  steps: N.
     ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
+    restarts: the schedule has restart rows (the epsilon_pp mixing is compiled in).
     """
 
     n_states: int
@@ -47,6 +48,7 @@ class EngineStatic:
     steps: int = 0
     ensemble_size: int = 1
     track: bool = True
+    restarts: bool = True
 
 
 class EngineParams(NamedTuple):
@@ -252,8 +254,9 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         state = jax.lax.cond(row["final_start"], begin_final, lambda st: st, state)
     # A real branch (the schedule is shared by all runs): on a large table the mixing costs
     # several full passes, and only restart rows need it.
-    state = state._replace(theta=jax.lax.cond(row["restart"], safe_theta, lambda th, _: th,
-                                              state.theta, params.epsilon_pp))
+    if static.restarts:
+        state = state._replace(theta=jax.lax.cond(row["restart"], safe_theta, lambda th, _: th,
+                                                  state.theta, params.epsilon_pp))
     pi = softmax_policy(state.theta)
 
     def estimate_episode(st: RunState):

@@ -51,6 +51,8 @@ class EstimatorSpec:
     name: one of ESTIMATORS.  baseline: for reinforce-baseline, one of BASELINES.
     n: the n of ``nstep``.  discount_weight: keep the gamma^t factor (unbiased; False is the
     thesis' literal, biased form).  regularizer: the exact term added, one of REGULARIZERS.
+    skip_zero_lambda: test lambda = 0 at run time and skip the term then (a real branch);
+    False always computes it (one branch less to compile, for schedules without lambda = 0).
     """
 
     name: str = "reinforce"
@@ -58,6 +60,7 @@ class EstimatorSpec:
     n: int = 3
     discount_weight: bool = True
     regularizer: str = "log-barrier"
+    skip_zero_lambda: bool = True
 
     def __post_init__(self) -> None:
         if self.name not in ESTIMATORS:
@@ -133,9 +136,12 @@ def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
     return -pi * (logp + H) / S
 
 
-def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array) -> jax.Array:
-    """lambda grad R(theta), skipped (a real branch) when lambda = 0: on a large table it is
-    a few full passes per episode for nothing."""
+def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array,
+                     skip_zero: bool = True) -> jax.Array:
+    """lambda grad R(theta), skipped (a real branch) when lambda = 0 and ``skip_zero``: on a
+    large table it is a few full passes per episode for nothing."""
+    if not skip_zero:
+        return lambda_ * regularizer_gradient(theta, kind)
     return jax.lax.cond(lambda_ != 0, lambda th: lambda_ * regularizer_gradient(th, kind),
                         jnp.zeros_like, theta)
 
@@ -200,7 +206,8 @@ def estimate(
     """
     pi = softmax_policy(theta)
     w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
-    grad = score_sum(traj, pi, w) + regularizer_term(theta, spec.regularizer, params.lambda_)
+    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda)
+    grad = score_sum(traj, pi, w) + reg
     return grad, _update_critic(critic, traj.states, target, mask, spec, params)
 
 
@@ -219,7 +226,8 @@ def estimate_minibatch(
         return score_sum(traj, pi, w), target, mask
 
     grads, targets, masks = jax.vmap(one)(trajs)
-    grad = grads.mean(axis=0) + regularizer_term(theta, spec.regularizer, params.lambda_)
+    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda)
+    grad = grads.mean(axis=0) + reg
     new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
                          masks.reshape(-1), spec, params)
     return grad, new
