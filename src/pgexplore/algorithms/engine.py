@@ -183,49 +183,58 @@ def _discounted_return(traj: Trajectory, gamma: jax.Array) -> jax.Array:
     return (1.0 - gamma) * jnp.sum(gamma**t * traj.rewards)
 
 
-def _member_cdf(key: jax.Array, ens_cdf: jax.Array, n_valid: jax.Array) -> jax.Array:
+def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
+    """floor(u n) in {0, ..., n - 1}: each index within 2^-23 of probability 1/n (a float32
+    uniform has 2^23 levels)."""
+    return jnp.minimum((u * n).astype(jnp.int32), n - 1)
+
+
+def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ens_cdf: jax.Array,
+                n_valid: jax.Array) -> jax.Array:
     """An ensemble member of pi~^n: a step uniformly among the first n_valid, then an
     iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5 line 15)."""
-    k1, k2 = jax.random.split(key)
-    step = jax.random.randint(k1, (), 0, n_valid)
-    slot = jax.random.randint(k2, (), 0, ens_cdf.shape[1])
-    return ens_cdf[step, slot]
+    return ens_cdf[_uniform_index(u_step, n_valid), _uniform_index(u_slot, ens_cdf.shape[1])]
 
 
 def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams, ens_cdf,
                  n_valid, visit_prob, episode):
     """One call to the (possibly simulated) reset: (s0, Visit steps charged)."""
+    u_mu, u_step, u_slot, u_mix = noise.u_reset
     if static.sampling == "generative":
         s = (episode % static.n_states).astype(jnp.int32)
     else:
-        s = sample_from_cdf(params.mu_cdf, noise.u_start)
+        s = sample_from_cdf(params.mu_cdf, u_mu)
     if not static.explore:
         return s, jnp.int32(0)
-    k_member, k_visit, k_mix = jax.random.split(noise.key, 3)
-    s_v, steps = visit(k_visit, params.env, _member_cdf(k_member, ens_cdf, n_valid), s)
-    use = uniform(k_mix, 1)[0] < visit_prob
+    s_v, steps = visit(noise.key, params.env, _member_cdf(u_step, u_slot, ens_cdf, n_valid), s)
+    use = u_mix < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
 
 class EpisodeNoise(NamedTuple):
-    """One episode's randomness: a key for Visit (Algorithm 5 only, else None), the reset's
-    uniform and the rollout's uniforms."""
+    """One episode's randomness: the key of its Visit (Algorithm 5 only, else None), the
+    reset's uniforms (start state; Visit's ensemble step and member, and whether to Visit)
+    and the rollout's uniforms."""
 
     key: jax.Array | None
-    u_start: jax.Array
+    u_reset: jax.Array
     u_action: jax.Array
     u_next: jax.Array | None
 
 
+RESET_UNIFORMS = 4
+
+
 def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> EpisodeNoise:
-    """The episode's numbers from its key. Without Visit one uniform call gives the reset's
-    number and the rollout's (each Threefry call site costs compile time, about 0.1 s)."""
-    H = static.max_horizon
+    """The episode's numbers from its key, in one uniform call (each Threefry call site costs
+    compile time, about 0.1 s); Algorithm 5 first splits off a key for Visit."""
+    H, n0 = static.max_horizon, RESET_UNIFORMS
     k_visit = None
     if static.explore:
         k_visit, key = jax.random.split(key)
-    u = uniform(key, (1 if is_deterministic(env) else 2) * H + 1)
-    return EpisodeNoise(k_visit, u[0], u[1:H + 1], None if is_deterministic(env) else u[H + 1:])
+    u = uniform(key, n0 + (1 if is_deterministic(env) else 2) * H)
+    return EpisodeNoise(k_visit, u[:n0], u[n0:n0 + H],
+                        None if is_deterministic(env) else u[n0 + H:])
 
 
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
