@@ -251,3 +251,28 @@ def test_online_model_resets_only_at_termination():
         starts.append(int(traj.states[0]))
     assert starts == [0, 2, 0, 2]
     assert int(counters.resets) == 2 and int(counters.steps) == 6
+
+
+@pytest.mark.parametrize("n_actions", [1, 2, 4, 16, 17, 40])
+def test_row_operations_match_numpy_on_both_sides_of_the_unroll_limit(n_actions):
+    """policies.row_* unroll rows of up to ROW_UNROLL actions; both paths against NumPy."""
+    from pgexplore.policies import ROW_UNROLL, row_cumsum, row_max, row_sum
+
+    assert ROW_UNROLL == 16
+    rng = np.random.default_rng(n_actions)
+    x = rng.normal(size=(3, 5, n_actions)).astype(np.float32) * 10
+    x64 = x.astype(np.float64)
+    np.testing.assert_array_equal(np.asarray(row_max(jnp.asarray(x))), x.max(-1, keepdims=True))
+    np.testing.assert_allclose(np.asarray(row_sum(jnp.asarray(x))), x64.sum(-1, keepdims=True),
+                               rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(row_cumsum(jnp.asarray(x))), np.cumsum(x64, -1),
+                               rtol=1e-5, atol=1e-4)
+    theta = x.copy()
+    theta[0, 0, -1] = 1e30                      # one huge logit: that row is one-hot
+    z = np.exp(theta.astype(np.float64) - theta.max(-1, keepdims=True))
+    pi = z / z.sum(-1, keepdims=True)
+    np.testing.assert_allclose(np.asarray(softmax_policy(jnp.asarray(theta))), pi, rtol=1e-5, atol=1e-7)
+    cdf = np.cumsum(pi, -1).astype(np.float32)
+    u = rng.random((3, 5)).astype(np.float32)
+    expected = [[reference.sample_index(cdf[i, j], float(u[i, j])) for j in range(5)] for i in range(3)]
+    np.testing.assert_array_equal(np.asarray(sample_from_cdf(jnp.asarray(cdf), jnp.asarray(u))), expected)

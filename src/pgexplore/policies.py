@@ -9,10 +9,47 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+# XLA's CPU backend runs a reduction over a short last axis (a row of A actions) as a scalar
+# loop, about 10 ns per element; up to ROW_UNROLL actions the row operations below are A
+# elementwise operations over the (..., S) slices instead, in a fixed order, so a run's bits
+# do not depend on the batch. Measured in a loop on (50, 22, 4): softmax 42 -> 18 us.
+ROW_UNROLL = 16
+
+
+def row_max(x: jax.Array) -> jax.Array:
+    """max over the last axis, keepdims."""
+    if x.shape[-1] > ROW_UNROLL:
+        return x.max(axis=-1, keepdims=True)
+    m = x[..., 0]
+    for a in range(1, x.shape[-1]):
+        m = jnp.maximum(m, x[..., a])
+    return m[..., None]
+
+
+def row_sum(x: jax.Array) -> jax.Array:
+    """sum over the last axis, keepdims (left to right)."""
+    if x.shape[-1] > ROW_UNROLL:
+        return x.sum(axis=-1, keepdims=True)
+    z = x[..., 0]
+    for a in range(1, x.shape[-1]):
+        z = z + x[..., a]
+    return z[..., None]
+
+
+def row_cumsum(x: jax.Array) -> jax.Array:
+    """Running sums over the last axis (``jnp.cumsum``, whose CPU lowering is quadratic in A)."""
+    if x.shape[-1] > ROW_UNROLL:
+        return jnp.cumsum(x, axis=-1)
+    cols = [x[..., 0]]
+    for a in range(1, x.shape[-1]):
+        cols.append(cols[-1] + x[..., a])
+    return jnp.stack(cols, axis=-1)
+
 
 def softmax_policy(theta: jax.Array) -> jax.Array:
     """pi_theta(a|s) = exp(theta_{s,a}) / sum_b exp(theta_{s,b}); stable for huge logits."""
-    return jax.nn.softmax(theta, axis=-1)
+    e = jnp.exp(theta - jax.lax.stop_gradient(row_max(theta)))
+    return e / row_sum(e)
 
 
 def log_softmax_policy(theta: jax.Array) -> jax.Array:
@@ -48,7 +85,7 @@ def deterministic_policy(actions: jax.Array, n_actions: int) -> jax.Array:
 
 def policy_cdf(pi: jax.Array) -> jax.Array:
     """Row-wise cumulative sums of ``pi``: the inverse-CDF table the rollout samples from."""
-    return jnp.cumsum(pi, axis=-1)
+    return row_cumsum(pi)
 
 
 def sample_from_cdf(cdf_row: jax.Array, u: jax.Array) -> jax.Array:
@@ -58,5 +95,11 @@ def sample_from_cdf(cdf_row: jax.Array, u: jax.Array) -> jax.Array:
     Counting the entries <= x is ``searchsorted(side="right")`` on a sorted row, as one fused
     compare-and-sum: no binary-search loop, which matters for the short rows sampled here.
     """
-    x = jnp.asarray(u)[..., None] * cdf_row[..., -1:]
-    return jnp.sum(cdf_row[..., :-1] <= x, axis=-1, dtype=jnp.int32)
+    x = jnp.asarray(u) * cdf_row[..., -1]
+    n = cdf_row.shape[-1]
+    if n > ROW_UNROLL:
+        return jnp.sum(cdf_row[..., :-1] <= x[..., None], axis=-1, dtype=jnp.int32)
+    i = jnp.zeros(x.shape, jnp.int32)
+    for a in range(n - 1):
+        i = i + (cdf_row[..., a] <= x).astype(jnp.int32)
+    return i

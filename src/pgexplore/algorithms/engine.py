@@ -22,7 +22,7 @@ from pgexplore.estimators.estimators import (
     estimate,
     init_critic,
 )
-from pgexplore.policies import policy_cdf, sample_from_cdf, softmax_policy
+from pgexplore.policies import policy_cdf, row_max, row_sum, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
 from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms
 from pgexplore.sampling.tables import EnvTables, is_deterministic
@@ -118,11 +118,11 @@ def safe_theta(theta: jax.Array, epsilon_pp: jax.Array) -> jax.Array:
     """
     A = theta.shape[1]
     pi = softmax_policy(theta)
-    low = pi.min(axis=1, keepdims=True)
+    low = -row_max(-pi)
     eta = jnp.clip((epsilon_pp - low) / jnp.maximum(1.0 / A - low, 1e-30), 0.0, 1.0)
     mixed = (1.0 - eta) * pi + eta / A
     out = jnp.log(mixed)
-    return out - out.mean(axis=1, keepdims=True)
+    return out - row_sum(out) / A
 
 
 def truncate(traj: Trajectory, horizon: jax.Array) -> Trajectory:
@@ -169,7 +169,7 @@ def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size
     # (measured: run 0's curves changed with R), and run i's curves must not depend on R.
     M = gamma * (pi[:, :, None] * P).sum(axis=1)
-    r_pi = (pi * reward).sum(axis=1)
+    r_pi = row_sum(pi * reward)[:, 0]
     V = solve_dominant(jnp.eye(S, dtype=M.dtype) - M, (1.0 - gamma) * r_pi)
     tail = V
     for k in range(max(int(max_horizon).bit_length(), 1)):

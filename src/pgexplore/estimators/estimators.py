@@ -36,7 +36,7 @@ from pgexplore.estimators.returns import (
     nstep_targets,
     td_targets,
 )
-from pgexplore.policies import log_softmax_policy, softmax_policy
+from pgexplore.policies import log_softmax_policy, row_sum, softmax_policy
 from pgexplore.sampling.rollout import Trajectory
 
 ESTIMATORS = ("reinforce", "reinforce-baseline", "actor-critic", "nstep", "td-lambda")
@@ -120,7 +120,7 @@ def score_sum(traj: Trajectory, pi: jax.Array, weights: jax.Array) -> jax.Array:
     # One scatter of H scalars: sum_t w_t e_{s_t, a_t} = W, and sum_t w_t pi(.|s_t) = W 1 pi.
     S, A = pi.shape
     W = scatter_add(jnp.zeros(S * A, pi.dtype), traj.states * A + traj.actions, weights).reshape(S, A)
-    return W - W.sum(axis=1, keepdims=True) * pi
+    return W - row_sum(W) * pi
 
 
 def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
