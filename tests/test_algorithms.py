@@ -190,8 +190,8 @@ def test_the_engine_compiles_once_per_program_shape(runs):
 
 @pytest.mark.parametrize("algorithm", ["pg", "phased"])
 def test_branches_left_out_of_the_program_change_no_number(algorithm):
-    """The restart mixing and the lambda = 0 test are compiled in only where the schedule can
-    take them; compiled in anyway, they give the same iterates."""
+    """The restart mixing, the lambda = 0 test and the cut to H^k are compiled in only where
+    the schedule can take them; compiled in anyway, they give the same iterates."""
     import dataclasses
 
     from pgexplore.algorithms.driver import advance, initial_states, run_keys
@@ -200,9 +200,10 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
                     episodes=200, checkpoint_every=200)
     lean = prepare(cfg)
     assert lean.static.restarts == (algorithm == "phased")
-    assert not lean.static.spec.skip_zero_lambda
+    assert not lean.static.spec.skip_zero_lambda and not lean.static.truncates
     full_static = dataclasses.replace(
-        lean.static, restarts=True, spec=dataclasses.replace(lean.static.spec, skip_zero_lambda=True))
+        lean.static, restarts=True, truncates=True,
+        spec=dataclasses.replace(lean.static.spec, skip_zero_lambda=True))
     full = dataclasses.replace(lean, static=full_static)
     keys = run_keys(0, range(3))
     a, _ = advance(lean, initial_states(lean, 3), keys, 0, 200)

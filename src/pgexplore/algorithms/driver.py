@@ -107,13 +107,15 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
     # Branches the schedule never takes are left out of the program (compile time): the
     # lambda = 0 test when no row has lambda = 0, the restart mixing when only row 0 (where
-    # theta = 0, which the mixing leaves as it is) restarts.
+    # theta = 0, which the mixing leaves as it is) restarts, the cut to H^k when every row
+    # samples the full max_horizon.
     spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep,
                          skip_zero_lambda=bool((schedule.lambda_ == 0).any()))
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",
                           explore=config.algorithm == "explore", steps=steps, ensemble_size=ens,
-                          track=track, restarts=bool(schedule.restart[1:].any()))
+                          track=track, restarts=bool(schedule.restart[1:].any()),
+                          truncates=bool((schedule.horizon < schedule.max_horizon).any()))
     eps_pp = config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)
     params = EngineParams(
         env=env, P=jnp.asarray(P if track else np.zeros((1, 1, 1)), jnp.float32), mu_cdf=mu_cdf,

@@ -37,6 +37,7 @@ class EngineStatic:
     n mod S, round robin).  explore: Algorithm 5 (Visit-simulated resets).  steps: N.
     ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
     restarts: the schedule has restart rows (the epsilon_pp mixing is compiled in).
+    truncates: some row's horizon H^k is below max_horizon (trajectories are cut to it).
     """
 
     n_states: int
@@ -49,6 +50,7 @@ class EngineStatic:
     ensemble_size: int = 1
     track: bool = True
     restarts: bool = True
+    truncates: bool = True
 
 
 class EngineParams(NamedTuple):
@@ -278,8 +280,9 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         visit_prob = jnp.where(row["kind"] == KIND_INNER, params.visit_prob, params.final_visit_prob)
         s0, vsteps = _start_state(noise, static, params, ens_cdf, n_valid, visit_prob, episode)
         task_env = env._replace(r=st.reward)
-        traj = truncate(rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action,
-                                              noise.u_next), row["horizon"])
+        traj = rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action, noise.u_next)
+        if static.truncates:
+            traj = truncate(traj, row["horizon"])
         est_params = params.estimator._replace(lambda_=row["lambda_"])
         grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
                                 static.max_horizon, static.spec, est_params)
