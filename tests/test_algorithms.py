@@ -76,9 +76,9 @@ def test_recycling_phased_error_goes_to_zero_with_sublinear_regret():
     cfg = RunConfig(mdp="recycling-levels", algorithm="phased", sampling="uniform", runs=10,
                     episodes=8000, step_size=10.0, checkpoint_every=4000)
     _, _, curves = run(cfg)
-    # The median run: a run can sit near a poor deterministic policy for all 8000 episodes
-    # (seen: 1 of 10 runs at err 0.75 while the other nine ended below 0.14), which moves
-    # the mean but is not what "goes to zero" is about.
+    # The median run: a single run can end far from the optimum (seen with one random stream:
+    # 1 of 10 runs averaged err 0.75 over its last 100 episodes while the other nine ended
+    # below 0.14), which moves the mean but is not what "goes to zero" is about.
     final = curves["error"][:, -100:].mean(axis=1)
     assert np.median(final) < 0.15 * curves["error"][:, 0].mean()
     # Fit: least squares of log regret(k) on log k at k = 500, 1000, 2000, 4000, 7999.
