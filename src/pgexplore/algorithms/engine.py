@@ -24,9 +24,8 @@ from pgexplore.estimators.estimators import (
 )
 from pgexplore.policies import policy_cdf, row_max, row_sum, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
-from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms
-from pgexplore.sampling.tables import EnvTables, is_deterministic
-from pgexplore.sampling.threefry import uniform
+from pgexplore.sampling.rollout import Trajectory, draw_uniforms, rollout_from_uniforms
+from pgexplore.sampling.tables import EnvTables
 
 
 @dataclass(frozen=True)
@@ -230,13 +229,10 @@ RESET_UNIFORMS = 4
 def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> EpisodeNoise:
     """The episode's numbers from its key, in one uniform call (each Threefry call site costs
     compile time, about 0.1 s); Algorithm 5 first splits off a key for Visit."""
-    H, n0 = static.max_horizon, RESET_UNIFORMS
     k_visit = None
     if static.explore:
         k_visit, key = jax.random.split(key)
-    u = uniform(key, n0 + (1 if is_deterministic(env) else 2) * H)
-    return EpisodeNoise(k_visit, u[:n0], u[n0:n0 + H],
-                        None if is_deterministic(env) else u[n0 + H:])
+    return EpisodeNoise(k_visit, *draw_uniforms(key, env, static.max_horizon, RESET_UNIFORMS))
 
 
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
