@@ -123,7 +123,13 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
                      estimate_episodes=10, runs=1, episodes=300, checkpoint_every=100)
     _, s1, c1 = run(base)
     _, s4, c4 = run(base.replace(runs=4, checkpoint_every=70))
-    np.testing.assert_array_equal(np.asarray(s1.theta)[0], np.asarray(s4.theta)[0])
+    import jax
+
+    # Every leaf of run 0's state (the ensemble included), not only theta.
+    for path, leaf in jax.tree_util.tree_leaves_with_path(s1):
+        other = jax.tree_util.tree_leaves_with_path(s4)
+        np.testing.assert_array_equal(np.asarray(leaf)[0], np.asarray(dict(other)[path])[0],
+                                      err_msg=jax.tree_util.keystr(path))
     for k in c1:  # ret is NaN on Visit-only estimate episodes
         np.testing.assert_array_equal(c1[k][0], c4[k][0], err_msg=k)
     assert not np.array_equal(np.asarray(s4.theta)[0], np.asarray(s4.theta)[1])

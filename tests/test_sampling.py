@@ -32,7 +32,7 @@ from pgexplore.sampling import (
     visit,
     visit_model,
 )
-from pgexplore.sampling.threefry import uniform
+from pgexplore.sampling.threefry import counter_uniform
 
 
 def terminating_mdp(seed=0, S=6, A=3, p_end=0.25):
@@ -208,8 +208,8 @@ def test_visit_steps_match_an_eager_python_loop():
         s_jit, steps_jit = visit_jit(key)
         s, steps = 0, 0
         while not bool(env.terminal[s]):
-            # Step i's (stop, action, next-state) uniforms come from fold_in(key, i).
-            u_stop, u_a, u_s = (float(u) for u in uniform(jax.random.fold_in(key, steps), 3))
+            # Step i's (stop, action, next-state) uniforms: counter i of the key.
+            u_stop, u_a, u_s = (float(u) for u in counter_uniform(key, steps, 3))
             if u_stop < 1 - 0.9:
                 break
             a = reference.sample_index(np.asarray(cdf[s]), u_a)

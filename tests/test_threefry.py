@@ -1,13 +1,14 @@
 """The unrolled Threefry-2x32 of sampling/threefry.py: known answers, JAX's bits, uniformity."""
 
 import jax
+import jax.extend
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats
 
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.sampling.threefry import random_bits, threefry2x32, uniform
+from pgexplore.sampling.threefry import COUNTER_TAG, counter_uniform, random_bits, threefry2x32, uniform
 
 # Known-answer vectors of Threefry-2x32-20 from the Random123 distribution (kat_vectors):
 # (key, counter) -> output.
@@ -67,3 +68,34 @@ def test_other_key_implementations_fall_back_and_random_bits_refuses_them():
     np.testing.assert_array_equal(np.asarray(uniform(key, 10)), np.asarray(jax.random.uniform(key, (10,))))
     with pytest.raises(InvalidArgumentError, match="rbg"):
         random_bits(key, 10)
+
+
+def _jax_words(key, x0, x1):
+    """JAX's own Threefry-2x32 on explicit counter words (an independent implementation)."""
+    count = jnp.concatenate([jnp.asarray(x0, jnp.uint32), jnp.asarray(x1, jnp.uint32)])
+    return np.asarray(jax.extend.random.threefry_2x32(jax.random.key_data(key), count))
+
+
+def _unit(bits):
+    return (np.asarray(bits, np.uint32) >> 9).astype(np.float64) / 2.0**23
+
+
+@pytest.mark.parametrize("n", [1, 3, 4])
+def test_counter_uniform_is_threefry_on_its_stated_blocks(n):
+    key = jax.random.fold_in(jax.random.key(5), 2)
+    b = -(-n // 2)
+    for counter, stream in ((0, 0), (7, 0), (123_456, 3)):
+        tag = int(COUNTER_TAG) - stream
+        words = _jax_words(key, [counter * b + j for j in range(b)], [tag] * b)[:n]
+        got = jax.jit(counter_uniform, static_argnums=(2, 3))(key, jnp.int32(counter), n, stream)
+        np.testing.assert_array_equal(np.asarray(got, np.float64), _unit(words))
+
+
+def test_counter_uniform_is_uniform_and_checks_its_stream():
+    u = np.asarray(jax.vmap(lambda i: counter_uniform(jax.random.key(2), i, 3))(jnp.arange(70_000)))
+    assert stats.kstest(u.ravel(), "uniform").pvalue > 1e-3   # fails w.p. 0.001 if correct
+    with pytest.raises(InvalidArgumentError, match="stream"):
+        counter_uniform(jax.random.key(0), 0, 3, stream=-1)
+    rbg = jax.random.key(0, impl="rbg")
+    expected = jax.random.uniform(jax.random.fold_in(jax.random.fold_in(rbg, 0), 4), (3,))
+    np.testing.assert_array_equal(np.asarray(counter_uniform(rbg, 4, 3)), np.asarray(expected))

@@ -147,11 +147,15 @@ def solve_dominant(A: jax.Array, b: jax.Array) -> jax.Array:
     inside the episode loop on two host devices at once, left both waiting forever.
     """
     n = A.shape[0]
+    rows = jnp.arange(n)
 
+    # Row k written by a select, not a scatter: same bits, and 5.5 -> 4.9 us per 22 x 22
+    # solve under vmap (12.1 -> 4.9 us with XLA CPU's older emitters), less to compile.
     def eliminate(k, Ab):
+        is_k = rows == k
         pivot_row = Ab[k] / Ab[k, k]
-        factors = Ab[:, k].at[k].set(0.0)
-        return (Ab - factors[:, None] * pivot_row[None, :]).at[k].set(pivot_row)
+        factors = jnp.where(is_k, 0.0, Ab[:, k])
+        return jnp.where(is_k[:, None], pivot_row[None, :], Ab - factors[:, None] * pivot_row[None, :])
 
     Ab = jax.lax.fori_loop(0, n, eliminate, jnp.concatenate([A, b[:, None]], axis=1))
     return Ab[:, n]
@@ -190,24 +194,29 @@ def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
     return jnp.minimum((u * n).astype(jnp.int32), n - 1)
 
 
-def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ens_cdf: jax.Array,
+def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ensemble: jax.Array,
                 n_valid: jax.Array) -> jax.Array:
-    """An ensemble member of pi~^n: a step uniformly among the first n_valid, then an
-    iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5 line 15)."""
-    return ens_cdf[_uniform_index(u_step, n_valid), _uniform_index(u_slot, ens_cdf.shape[1])]
+    """The CDF of an ensemble member of pi~^n: a step uniformly among the first n_valid, then
+    an iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5 line 15).
+
+    The CDF is taken of the chosen (S, A) table only, not of the whole (N + 1, E, S, A)
+    ensemble (row by row, so the same bits)."""
+    member = ensemble[_uniform_index(u_step, n_valid), _uniform_index(u_slot, ensemble.shape[1])]
+    return policy_cdf(member)
 
 
-def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams, ens_cdf,
-                 n_valid, visit_prob, episode):
-    """One call to the (possibly simulated) reset: (s0, Visit steps charged)."""
-    u_mu, u_step, u_slot, u_mix = noise.u_reset
+def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams,
+                 member_cdf: jax.Array | None, visit_prob, episode):
+    """One call to the (possibly simulated) reset: (s0, Visit steps charged); Algorithm 5's
+    Visit follows the ensemble member with CDF ``member_cdf``."""
+    u_mu, _, _, u_mix = noise.u_reset
     if static.sampling == "generative":
         s = (episode % static.n_states).astype(jnp.int32)
     else:
         s = sample_from_cdf(params.mu_cdf, u_mu)
     if not static.explore:
         return s, jnp.int32(0)
-    s_v, steps = visit(noise.key, params.env, _member_cdf(u_step, u_slot, ens_cdf, n_valid), s)
+    s_v, steps = visit(noise.key, params.env, member_cdf, s)
     use = u_mix < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
@@ -228,10 +237,9 @@ RESET_UNIFORMS = 4
 
 def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> EpisodeNoise:
     """The episode's numbers from its key, in one uniform call (each Threefry call site costs
-    compile time, about 0.1 s); Algorithm 5 first splits off a key for Visit."""
-    k_visit = None
-    if static.explore:
-        k_visit, key = jax.random.split(key)
+    compile time, about 0.1 s). Algorithm 5's Visit draws from the same key: its
+    ``counter_uniform`` blocks are disjoint from the ones ``uniform`` uses, so no split."""
+    k_visit = key if static.explore else None
     return EpisodeNoise(k_visit, *draw_uniforms(key, env, static.max_horizon, RESET_UNIFORMS))
 
 
@@ -241,7 +249,6 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
     S = static.n_states
     env = params.env
     n_valid = jnp.minimum(row["phase"], static.steps) + 1
-    ens_cdf = policy_cdf(state.ensemble)
 
     # Algorithm 5 lines 6-7 and 18: a new exploration step or the final optimization.
     def begin_step(st: RunState) -> RunState:
@@ -257,8 +264,12 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S), reward=env.r)
 
     if static.explore:
+        # The ensemble stays out of the branches (a branch copies what passes through it).
+        ensemble = state.ensemble
+        state = state._replace(ensemble=None)
         state = jax.lax.cond(row["step_start"], begin_step, lambda st: st, state)
         state = jax.lax.cond(row["final_start"], begin_final, lambda st: st, state)
+        state = state._replace(ensemble=ensemble)
     # A real branch (the schedule is shared by all runs): on a large table the mixing costs
     # several full passes, and only restart rows need it.
     if static.restarts:
@@ -266,15 +277,23 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
                                                   state.theta, params.epsilon_pp))
     pi = softmax_policy(state.theta)
 
+    # One reset per row, outside the estimate/gradient branch, so that Visit (a loop with two
+    # Threefry call sites) is compiled once: estimate rows always Visit (q = 1).
+    visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
+                           jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
+                                     params.final_visit_prob))
+    member_cdf = None
+    if static.explore:
+        _, u_step, u_slot, _ = noise.u_reset
+        member_cdf = _member_cdf(u_step, u_slot, state.ensemble, n_valid)
+    s0, vsteps = _start_state(noise, static, params, member_cdf, visit_prob, episode)
+
     def estimate_episode(st: RunState):
-        s0, steps = _start_state(noise, static, params, ens_cdf, n_valid, 1.0, episode)
-        counters = Counters(st.counters.resets + 1, st.counters.steps + steps)
+        counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps)
         st = st._replace(d_counts=st.d_counts.at[s0].add(1.0), counters=counters)
         return st, (jnp.float32(jnp.nan), jnp.int32(0))
 
     def gradient_episode(st: RunState):
-        visit_prob = jnp.where(row["kind"] == KIND_INNER, params.visit_prob, params.final_visit_prob)
-        s0, vsteps = _start_state(noise, static, params, ens_cdf, n_valid, visit_prob, episode)
         task_env = env._replace(r=st.reward)
         traj = rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action, noise.u_next)
         if static.truncates:
@@ -283,23 +302,28 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
                                 static.max_horizon, static.spec, est_params)
         theta = st.theta + row["alpha"] * grad
-        ensemble = st.ensemble
-        if static.explore:
-            slot = jnp.maximum(row["slot"], 0)
-            step = jnp.minimum(row["phase"] + 1, static.steps)
-            stored = ensemble.at[step, slot].set(pi)
-            ensemble = jnp.where((row["kind"] == KIND_INNER) & (row["slot"] >= 0), stored, ensemble)
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps + traj.length)
-        st = st._replace(theta=theta, critic=critic, counters=counters, ensemble=ensemble)
+        st = st._replace(theta=theta, critic=critic, counters=counters)
         return st, (_discounted_return(traj, env.gamma), traj.length)
 
-    if static.explore:
-        # The schedule is shared by all runs, so this branch is a real branch under vmap.
-        state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
-                                            gradient_episode, state)
-    else:
+    if not static.explore:
         state, (ret, length) = gradient_episode(state)
-    return state, (ret, length), pi
+        return state, (ret, length), pi
+    # The schedule is shared by all runs, so this branch is a real branch under vmap; the
+    # ensemble (N + 1, E, S, A) stays out of it, as above.
+    ensemble = state.ensemble
+    state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
+                                        gradient_episode, state._replace(ensemble=None))
+    # Algorithm 5 line 15: pi_k joins the ensemble, one (S, A) table written in place; the
+    # padding rows of a chunk (not active) leave it as it was (``run_chunk`` does not).
+    slot = jnp.maximum(row["slot"], 0)
+    step = jnp.minimum(row["phase"] + 1, static.steps)
+    # ``s0 >= 0`` (always true) makes the write depend on Visit, hence on the member's read
+    # of the ensemble: without that order XLA copied the whole ensemble twice per episode to
+    # keep the read safe from the in-place write (measured: explore chunk 3.7 -> x s).
+    store = (row["kind"] == KIND_INNER) & (row["slot"] >= 0) & row["active"] & (s0 >= 0)
+    ensemble = ensemble.at[step, slot].set(jnp.where(store, pi, ensemble[step, slot]))
+    return state._replace(ensemble=ensemble), (ret, length), pi
 
 
 def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array,
@@ -336,7 +360,10 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         if static.track:
             new = new._replace(regret=new.regret + regret_term)
         keep = row["active"]
-        new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new, sts)
+        # Padding rows leave the state as it was; the ensemble (N + 1, E, S, A), too large to
+        # select per episode, is guarded where it is written (``episode_step``).
+        new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new._replace(ensemble=None),
+                           sts._replace(ensemble=None))._replace(ensemble=new.ensemble)
         finite = jnp.all(jnp.isfinite(new.theta), axis=(1, 2))
         rec = EpisodeRecord(ret, length, new.counters.resets, new.counters.steps, value,
                             params.v_star - value, new.regret, finite)

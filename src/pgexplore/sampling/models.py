@@ -23,7 +23,7 @@ import numpy as np
 from pgexplore.policies import policy_cdf, sample_from_cdf
 from pgexplore.sampling.rollout import Trajectory, rollout
 from pgexplore.sampling.tables import EnvTables, exact_cdf, next_state
-from pgexplore.sampling.threefry import uniform
+from pgexplore.sampling.threefry import counter_uniform
 
 # Visit stops with probability 1 - gamma per step; this cap only guards the while loop
 # (it binds with probability gamma^cap: below 1e-40 for gamma <= 0.99).
@@ -90,8 +90,9 @@ def visit(
     def body(c):
         i, s, _ = c
         # Iteration i (each has its own i: the loop ends on the one that stops) draws its
-        # three uniforms from fold_in(key, i): two unrolled Threefry blocks, not seven.
-        u_stop, u_a, u_s = uniform(jax.random.fold_in(key, i), 3)
+        # three uniforms from counter i of the key: two Threefry blocks that ``uniform(key, .)``
+        # never uses, so the engine hands Visit the episode key without a split.
+        u_stop, u_a, u_s = counter_uniform(key, i, 3)
         stop = u_stop < 1.0 - env.gamma
         a = sample_from_cdf(pi_cdf[s], u_a)
         s_next = next_state(env, s, a, u_s)

@@ -8,6 +8,8 @@ as a rolled loop; written out as plain jnp integer ops the block fuses and vecto
 (measured 12.9 -> about 5 ns per number on this project's CPU, benchmarks/README.md).
 Keys are ordinary JAX keys; split and fold_in stay ``jax.random``'s (a few blocks per
 episode; written out the same way they compiled no faster), only bulk draws come here.
+``counter_uniform(key, i, n)`` gives the numbers of step i of a loop (Visit) from blocks that
+``uniform`` never uses, so one key serves both without a split (one Threefry call site each).
 """
 
 from __future__ import annotations
@@ -60,16 +62,46 @@ def random_bits(key: jax.Array, n: int) -> jax.Array:
 
 
 def uniform(key: jax.Array, n: int) -> jax.Array:
-    """n float32 uniforms in [0, 1): the 23 high bits as a mantissa in [1, 2), minus 1.
+    """n float32 uniforms in [0, 1) from ``random_bits(key, n)``.
 
     A key of another implementation (e.g. ``jax_default_prng_impl=rbg``) is passed on to
     ``jax.random.uniform``.
     """
     if not _is_threefry(key):
         return jax.random.uniform(key, (n,))
-    bits = random_bits(key, n)
+    return _to_unit(random_bits(key, n))
+
+
+def _to_unit(bits: jax.Array) -> jax.Array:
+    """uint32 words to float32 in [0, 1): the 23 high bits as a mantissa in [1, 2), minus 1."""
     return jax.lax.bitcast_convert_type((bits >> np.uint32(9)) | np.uint32(0x3F800000),
                                         jnp.float32) - 1.0
 
 
-__all__ = ["random_bits", "threefry2x32", "uniform"]
+# Counter word x1 of ``counter_uniform``'s blocks. ``uniform(key, n)`` uses x1 in
+# [ceil(n/2), 2 ceil(n/2)), so its blocks and these never meet for n < 2^31 - 2^16.
+COUNTER_TAG = np.uint32(0xFFFFFFFF)
+MAX_STREAMS = 1 << 16
+
+
+def counter_uniform(key: jax.Array, counter: jax.Array, n: int, stream: int = 0) -> jax.Array:
+    """n float32 uniforms for step ``counter`` of a loop, from the Threefry blocks
+    (x0 = counter * b + j, x1 = 2^32 - 1 - stream), j < b = ceil(n / 2), of a threefry ``key``.
+
+    Words are ordered as ``random_bits`` orders them (all first words, then all second ones).
+    ``uniform(key, m)`` never uses these blocks (m < 2^31 - 2^16), so a loop can draw from the
+    key that also gave its caller's bulk numbers. ``counter`` < 2^32 / b. A key of another
+    implementation gets ``jax.random.uniform(fold_in(fold_in(key, stream), counter), (n,))``.
+    """
+    if not 0 <= stream < MAX_STREAMS:
+        raise InvalidArgumentError(f"stream must be in [0, {MAX_STREAMS}), got {stream}")
+    if not _is_threefry(key):
+        return jax.random.uniform(jax.random.fold_in(jax.random.fold_in(key, stream), counter), (n,))
+    k = jax.random.key_data(key)
+    b = -(-n // 2)
+    x0 = jnp.asarray(counter).astype(jnp.uint32) * np.uint32(b) + jnp.arange(b, dtype=jnp.uint32)
+    y0, y1 = threefry2x32(k[0], k[1], x0, COUNTER_TAG - np.uint32(stream))
+    return _to_unit(jnp.concatenate([y0, y1])[:n])
+
+
+__all__ = ["COUNTER_TAG", "counter_uniform", "random_bits", "threefry2x32", "uniform"]
