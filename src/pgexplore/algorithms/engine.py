@@ -176,10 +176,15 @@ def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     M = gamma * (pi[:, :, None] * P).sum(axis=1)
     r_pi = row_sum(pi * reward)[:, 0]
     V = solve_dominant(jnp.eye(S, dtype=M.dtype) - M, (1.0 - gamma) * r_pi)
-    tail = V
-    for k in range(max(int(max_horizon).bit_length(), 1)):
+
+    # A loop over the bits rather than written out: one squaring to compile instead of
+    # log2(H) (measured 0.15 s less compile, about 6% more run time with the metrics on).
+    def apply_bit(k, carry):
+        tail, M = carry
         tail = jnp.where((horizon >> k) & 1, (M * tail[None, :]).sum(axis=1), tail)
-        M = (M[:, :, None] * M[None, :, :]).sum(axis=1)
+        return tail, (M[:, :, None] * M[None, :, :]).sum(axis=1)
+
+    tail, _ = jax.lax.fori_loop(0, max(int(max_horizon).bit_length(), 1), apply_bit, (V, M))
     return (rho * V).sum(), (rho * (V - tail)).sum()
 
 
