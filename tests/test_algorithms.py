@@ -194,6 +194,28 @@ def test_the_engine_compiles_once_per_program_shape(runs):
     assert compiled._cache_size() == size
 
 
+def test_algorithm_5_program_does_not_copy_the_ensemble_per_episode():
+    """A structural check on the compiled program (not a timing): the (N + 1, E, S, A)
+    ensemble is copied once on entry, never inside the episode loop. Copies inside the loop
+    (once per branch it passed through, and two to order Visit's read before the in-place
+    write) made an explore chunk 5x slower (benchmarks/README.md)."""
+    import re
+
+    from pgexplore.algorithms.driver import chunk_rows, initial_states, run_keys
+    from pgexplore.algorithms.engine import run_chunk_jit
+
+    program = prepare(RunConfig(mdp="crossroads:depth=6", algorithm="explore", runs=3,
+                                explore_steps=2, estimate_episodes=10, episodes=400,
+                                checkpoint_every=100))
+    states, keys = initial_states(program, 3), run_keys(0, range(3))
+    rows, episodes = chunk_rows(program, 0, 100)
+    text = run_chunk_jit.lower(program.static, program.params, states, keys, rows,
+                               episodes).compile().as_text()
+    shape = "f32[3,{}]".format(",".join(str(n) for n in states.ensemble.shape[1:]))
+    copies = re.findall(re.escape(shape) + r"\{[0-9,]*\} copy\(", text)
+    assert text.count(shape) > 0 and len(copies) <= 1, copies
+
+
 @pytest.mark.parametrize("algorithm", ["pg", "phased"])
 def test_branches_left_out_of_the_program_change_no_number(algorithm):
     """The restart mixing, the lambda = 0 test and the cut to H^k are compiled in only where
