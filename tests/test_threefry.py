@@ -84,18 +84,15 @@ def _unit(bits):
 def test_counter_uniform_is_threefry_on_its_stated_blocks(n):
     key = jax.random.fold_in(jax.random.key(5), 2)
     b = -(-n // 2)
-    for counter, stream in ((0, 0), (7, 0), (123_456, 3)):
-        tag = int(COUNTER_TAG) - stream
-        words = _jax_words(key, [counter * b + j for j in range(b)], [tag] * b)[:n]
-        got = jax.jit(counter_uniform, static_argnums=(2, 3))(key, jnp.int32(counter), n, stream)
+    for counter in (0, 7, 123_456):
+        words = _jax_words(key, [counter * b + j for j in range(b)], [int(COUNTER_TAG)] * b)[:n]
+        got = jax.jit(counter_uniform, static_argnums=2)(key, jnp.int32(counter), n)
         np.testing.assert_array_equal(np.asarray(got, np.float64), _unit(words))
 
 
-def test_counter_uniform_is_uniform_and_checks_its_stream():
+def test_counter_uniform_is_uniform_and_falls_back_for_other_keys():
     u = np.asarray(jax.vmap(lambda i: counter_uniform(jax.random.key(2), i, 3))(jnp.arange(70_000)))
     assert stats.kstest(u.ravel(), "uniform").pvalue > 1e-3   # fails w.p. 0.001 if correct
-    with pytest.raises(InvalidArgumentError, match="stream"):
-        counter_uniform(jax.random.key(0), 0, 3, stream=-1)
     rbg = jax.random.key(0, impl="rbg")
-    expected = jax.random.uniform(jax.random.fold_in(jax.random.fold_in(rbg, 0), 4), (3,))
+    expected = jax.random.uniform(jax.random.fold_in(rbg, 4), (3,))
     np.testing.assert_array_equal(np.asarray(counter_uniform(rbg, 4, 3)), np.asarray(expected))

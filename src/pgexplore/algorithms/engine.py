@@ -282,13 +282,13 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
                                                   state.theta, params.epsilon_pp))
     pi = softmax_policy(state.theta)
 
-    # One reset per row, outside the estimate/gradient branch, so that Visit (a loop with two
-    # Threefry call sites) is compiled once: estimate rows always Visit (q = 1).
-    visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
-                           jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
-                                     params.final_visit_prob))
-    member_cdf = None
+    member_cdf = visit_prob = None
     if static.explore:
+        # One reset per row, outside the estimate/gradient branch, so that Visit (a loop) is
+        # compiled once: estimate rows always Visit (q = 1).
+        visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
+                               jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
+                                         params.final_visit_prob))
         _, u_step, u_slot, _ = noise.u_reset
         member_cdf = _member_cdf(u_step, u_slot, state.ensemble, n_valid)
     s0, vsteps = _start_state(noise, static, params, member_cdf, visit_prob, episode)

@@ -79,28 +79,25 @@ def _to_unit(bits: jax.Array) -> jax.Array:
 
 
 # Counter word x1 of ``counter_uniform``'s blocks. ``uniform(key, n)`` uses x1 in
-# [ceil(n/2), 2 ceil(n/2)), so its blocks and these never meet for n < 2^31 - 2^16.
+# [ceil(n/2), 2 ceil(n/2)), so its blocks and these never meet for n < 2^32 - 2.
 COUNTER_TAG = np.uint32(0xFFFFFFFF)
-MAX_STREAMS = 1 << 16
 
 
-def counter_uniform(key: jax.Array, counter: jax.Array, n: int, stream: int = 0) -> jax.Array:
+def counter_uniform(key: jax.Array, counter: jax.Array, n: int) -> jax.Array:
     """n float32 uniforms for step ``counter`` of a loop, from the Threefry blocks
-    (x0 = counter * b + j, x1 = 2^32 - 1 - stream), j < b = ceil(n / 2), of a threefry ``key``.
+    (x0 = counter * b + j, x1 = 2^32 - 1), j < b = ceil(n / 2), of a threefry ``key``.
 
     Words are ordered as ``random_bits`` orders them (all first words, then all second ones).
-    ``uniform(key, m)`` never uses these blocks (m < 2^31 - 2^16), so a loop can draw from the
-    key that also gave its caller's bulk numbers. ``counter`` < 2^32 / b. A key of another
-    implementation gets ``jax.random.uniform(fold_in(fold_in(key, stream), counter), (n,))``.
+    ``uniform(key, m)`` never uses these blocks, so a loop can draw from the key that also gave
+    its caller's bulk numbers. ``counter`` < 2^32 / b. A key of another implementation gets
+    ``jax.random.uniform(fold_in(key, counter), (n,))``.
     """
-    if not 0 <= stream < MAX_STREAMS:
-        raise InvalidArgumentError(f"stream must be in [0, {MAX_STREAMS}), got {stream}")
     if not _is_threefry(key):
-        return jax.random.uniform(jax.random.fold_in(jax.random.fold_in(key, stream), counter), (n,))
+        return jax.random.uniform(jax.random.fold_in(key, counter), (n,))
     k = jax.random.key_data(key)
     b = -(-n // 2)
     x0 = jnp.asarray(counter).astype(jnp.uint32) * np.uint32(b) + jnp.arange(b, dtype=jnp.uint32)
-    y0, y1 = threefry2x32(k[0], k[1], x0, COUNTER_TAG - np.uint32(stream))
+    y0, y1 = threefry2x32(k[0], k[1], x0, COUNTER_TAG)
     return _to_unit(jnp.concatenate([y0, y1])[:n])
 
 
