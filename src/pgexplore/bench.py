@@ -9,10 +9,11 @@ successors per pair, R = 10, in its own process (so its peak memory is its own);
 exact per-episode metrics and result files included).
 
 Engine rows (a), (b), (d) time ``pgexplore.algorithms`` with exact per-episode metrics off
-(sampling + estimate + update): a first call compiles, a second identical call is timed, and
-compile seconds are the difference. The reference is ``pgexplore.reference`` (scalar loops,
-each episode's policy table computed once, inverse-CDF sampling over successor lists) doing
-the same per-episode work on the same MDP, timed on a slice of it; ratios compare steps/s.
+(sampling + estimate + update): a first call compiles, a second identical call (same initial
+states, built before both) is timed, and compile seconds are the difference. The reference is
+``pgexplore.reference`` (scalar loops, each episode's policy table computed once, inverse-CDF
+sampling over successor lists) doing the same per-episode work on the same MDP, timed on a
+slice of it; ratios compare steps/s.
 """
 
 from __future__ import annotations
@@ -55,13 +56,19 @@ def _row(workload: str, runs: int, episodes: int, steps: float, wall: float, **e
 
 def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, float]:
     """(compile seconds, run seconds, env steps) of ``episodes`` episodes in one chunk."""
+    import jax
+
     from pgexplore.algorithms.driver import advance, initial_states, run_keys
 
     keys = run_keys(0, range(runs))
+    # Built once, outside both calls (the engine does not consume its input states), so that
+    # the first call's extra time is the chunk's compilation, as in ``compile_times``.
+    start = initial_states(program, runs)
+    jax.block_until_ready(start)
 
     def once() -> tuple[float, object]:
         t0 = time.perf_counter()
-        states, _ = advance(program, initial_states(program, runs), keys, 0, episodes)
+        states, _ = advance(program, start, keys, 0, episodes)
         states.theta.block_until_ready()
         return time.perf_counter() - t0, states
 
