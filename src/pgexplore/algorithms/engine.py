@@ -210,18 +210,23 @@ def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ensemble: jax.Array,
     return policy_cdf(member)
 
 
-def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams,
-                 member_cdf: jax.Array | None, visit_prob, episode):
-    """One call to the (possibly simulated) reset: (s0, Visit steps charged); Algorithm 5's
-    Visit follows the ensemble member with CDF ``member_cdf``."""
-    u_mu, _, _, u_mix = noise.u_reset
+def _start_state(noise: EpisodeNoise, static: EngineStatic, params: EngineParams, row: dict,
+                 ensemble: jax.Array, episode):
+    """One call to the (possibly simulated) reset: (s0, Visit steps charged). Algorithm 5
+    Visits with a member of pi~^n: always on estimate rows (q = 1), else with q of the row."""
+    u_mu, u_step, u_slot, u_mix = noise.u_reset
     if static.sampling == "generative":
         s = (episode % static.n_states).astype(jnp.int32)
     else:
         s = sample_from_cdf(params.mu_cdf, u_mu)
     if not static.explore:
         return s, jnp.int32(0)
+    n_valid = jnp.minimum(row["phase"], static.steps) + 1
+    member_cdf = _member_cdf(u_step, u_slot, ensemble, n_valid)
     s_v, steps = visit(noise.key, params.env, member_cdf, s)
+    visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
+                           jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
+                                     params.final_visit_prob))
     use = u_mix < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
 
@@ -249,11 +254,17 @@ def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> Episo
 
 
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
-                 noise: EpisodeNoise, episode: jax.Array) -> tuple[RunState, EpisodeRecord]:
-    """One row of the schedule: one call to the real sampling model."""
+                 noise: EpisodeNoise, episode: jax.Array
+                 ) -> tuple[RunState, tuple[jax.Array, jax.Array], jax.Array]:
+    """One row of the schedule: one call to the real sampling model. Returns the new state,
+    (return, length) of the episode and pi_k, the policy it sampled with."""
     S = static.n_states
     env = params.env
-    n_valid = jnp.minimum(row["phase"], static.steps) + 1
+    # Algorithm 5's ensemble (N + 1, E, S, A) stays out of every branch below (a branch copies
+    # what passes through it); it is read for the reset and written at the end.
+    ensemble = state.ensemble
+    if static.explore:
+        state = state._replace(ensemble=None)
 
     # Algorithm 5 lines 6-7 and 18: a new exploration step or the final optimization.
     def begin_step(st: RunState) -> RunState:
@@ -269,12 +280,8 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S), reward=env.r)
 
     if static.explore:
-        # The ensemble stays out of the branches (a branch copies what passes through it).
-        ensemble = state.ensemble
-        state = state._replace(ensemble=None)
         state = jax.lax.cond(row["step_start"], begin_step, lambda st: st, state)
         state = jax.lax.cond(row["final_start"], begin_final, lambda st: st, state)
-        state = state._replace(ensemble=ensemble)
     # A real branch (the schedule is shared by all runs): on a large table the mixing costs
     # several full passes, and only restart rows need it.
     if static.restarts:
@@ -282,16 +289,9 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
                                                   state.theta, params.epsilon_pp))
     pi = softmax_policy(state.theta)
 
-    member_cdf = visit_prob = None
-    if static.explore:
-        # One reset per row, outside the estimate/gradient branch, so that Visit (a loop) is
-        # compiled once: estimate rows always Visit (q = 1).
-        visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
-                               jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
-                                         params.final_visit_prob))
-        _, u_step, u_slot, _ = noise.u_reset
-        member_cdf = _member_cdf(u_step, u_slot, state.ensemble, n_valid)
-    s0, vsteps = _start_state(noise, static, params, member_cdf, visit_prob, episode)
+    # One reset per row, outside the estimate/gradient branch, so that Visit (a loop) is
+    # compiled once.
+    s0, vsteps = _start_state(noise, static, params, row, ensemble, episode)
 
     def estimate_episode(st: RunState):
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps)
@@ -314,11 +314,9 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
     if not static.explore:
         state, (ret, length) = gradient_episode(state)
         return state, (ret, length), pi
-    # The schedule is shared by all runs, so this branch is a real branch under vmap; the
-    # ensemble (N + 1, E, S, A) stays out of it, as above.
-    ensemble = state.ensemble
+    # The schedule is shared by all runs, so this branch is a real branch under vmap.
     state, (ret, length) = jax.lax.cond(row["kind"] == KIND_ESTIMATE, estimate_episode,
-                                        gradient_episode, state._replace(ensemble=None))
+                                        gradient_episode, state)
     # Algorithm 5 line 15: pi_k joins the ensemble, one (S, A) table written in place; the
     # padding rows of a chunk (not active) leave it as it was (``run_chunk`` does not).
     slot = jnp.maximum(row["slot"], 0)
