@@ -256,7 +256,7 @@ def test_online_model_resets_only_at_termination():
 @pytest.mark.parametrize("n_actions", [1, 2, 4, 16, 17, 40])
 def test_row_operations_match_numpy_on_both_sides_of_the_unroll_limit(n_actions):
     """policies.row_* unroll rows of up to ROW_UNROLL actions; both paths against NumPy."""
-    from pgexplore.policies import ROW_UNROLL, row_cumsum, row_max, row_sum
+    from pgexplore.policies import ROW_UNROLL, pick, row_cumsum, row_max, row_sum
 
     assert ROW_UNROLL == 16
     rng = np.random.default_rng(n_actions)
@@ -267,6 +267,9 @@ def test_row_operations_match_numpy_on_both_sides_of_the_unroll_limit(n_actions)
                                rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(np.asarray(row_cumsum(jnp.asarray(x))), np.cumsum(x64, -1),
                                rtol=1e-5, atol=1e-4)
+    idx = rng.integers(0, n_actions, size=(3, 5))
+    np.testing.assert_array_equal(np.asarray(pick(jnp.asarray(x), jnp.asarray(idx))),
+                                  np.take_along_axis(x, idx[..., None], -1)[..., 0])
     theta = x.copy()
     theta[0, 0, -1] = 1e30                      # one huge logit: that row is one-hot
     z = np.exp(theta.astype(np.float64) - theta.max(-1, keepdims=True))

@@ -1,5 +1,6 @@
 """Sparse successor tables, the large random MDP, and sampling-only programs."""
 
+import importlib
 import os
 import subprocess
 import sys
@@ -16,6 +17,7 @@ from pgexplore.algorithms.engine import solve_dominant
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.envs.random_mdp import random_successors
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
+from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling import (
     env_tables,
@@ -82,6 +84,56 @@ def test_deterministic_mdp_draws_no_next_state_uniforms():
         act = reference.sample_index(np.cumsum(np.full(4, 0.25, np.float32)), float(u))
         s = s + 1 if act == 0 else 0
     np.testing.assert_array_equal(np.asarray(a.states), expect)
+
+
+@pytest.mark.parametrize("joint", [True, False])
+@pytest.mark.parametrize("n_actions", [4, 20])
+def test_deterministic_rollout_equals_the_reference_with_and_without_joint_rows(
+        n_actions, joint, monkeypatch):
+    """A deterministic MDP takes the joint-row loop (policy CDF, successors, rewards and
+    terminal flag in one row; a select chain up to ROW_UNROLL actions, a gather above) unless
+    the rows are large against the horizon or a state index does not fit the CDF's float
+    type: either loop gives the NumPy loop's states, actions, rewards and lengths on the
+    dense rows, from the same uniforms, with a terminal state that cuts trajectories short."""
+    rollout_module = importlib.import_module("pgexplore.sampling.rollout")
+
+    base = random_mdp(n_states=15, n_actions=n_actions, branching=1, seed=n_actions)
+    m = FiniteMDP(base.P, base.r, start=base.start, gamma=0.9, terminal=[14])
+    env = env_tables(m)
+    pi = softmax_policy(jnp.asarray(np.random.default_rng(1).normal(size=(15, n_actions)) * 2,
+                                    jnp.float32))
+    pi_cdf = policy_cdf(pi)
+    joint_rows = rollout_module._joint_rows
+    assert is_deterministic(env) and joint_rows(env, pi_cdf, 120)
+    # not when the rows would hold more entries than JOINT_ROW_ENTRIES_PER_STEP per step
+    per_step = rollout_module.JOINT_ROW_ENTRIES_PER_STEP
+    entries = 15 * (3 * n_actions + 1)
+    assert joint_rows(env, pi_cdf, -(-entries // per_step))
+    assert not joint_rows(env, pi_cdf, entries // per_step - 1)
+    # nor when a state index does not fit the CDF's float type (float16: 11 significant bits)
+    half = jnp.zeros((2 ** 11, 1), jnp.float16)
+    for S, fits in ((2 ** 11, True), (2 ** 11 + 1, False)):
+        wide = env._replace(succ=jnp.zeros((S, 1, 1), jnp.int32))
+        assert joint_rows(wide, half[:1].repeat(S, 0), 10 ** 6) == fits
+    if not joint:
+        monkeypatch.setattr(rollout_module, "_joint_rows", lambda env, pi_cdf, horizon: False)
+    # a fresh function: jit's cache would otherwise hand back the other loop's trace
+    roll = jax.jit(lambda *args: rollout_from_uniforms(*args))
+    cut = 0
+    for i in range(30):
+        ua = jax.random.uniform(jax.random.key(i), (120,))
+        traj = roll(env, pi_cdf, i % 15, ua, None)
+        states, actions, rewards, length, terminated, last = reference.rollout(
+            exact_cdf(m.P).astype(np.float32), m.r, m.terminal, np.asarray(pi_cdf), i % 15,
+            np.asarray(ua), np.zeros(120, np.float32))
+        assert int(traj.length) == length and int(traj.last_state) == last
+        assert bool(traj.terminated) == terminated
+        cut += terminated and length < 120
+        np.testing.assert_array_equal(np.asarray(traj.states)[:length], states)
+        np.testing.assert_array_equal(np.asarray(traj.actions)[:length], actions)
+        np.testing.assert_allclose(np.asarray(traj.rewards)[:length], rewards, rtol=1e-6)
+        assert not np.asarray(traj.rewards)[length:].any()
+    assert cut > 0, "some trajectory ends at the terminal state"
 
 
 def test_sparse_tables_reject_bad_lists_naming_the_pair():

@@ -46,6 +46,16 @@ def row_cumsum(x: jax.Array) -> jax.Array:
     return jnp.stack(cols, axis=-1)
 
 
+def pick(x: jax.Array, i: jax.Array) -> jax.Array:
+    """x[..., i] for an index array ``i`` of x's leading shape (a select chain for short rows)."""
+    if x.shape[-1] > ROW_UNROLL:
+        return jnp.take_along_axis(x, i[..., None], axis=-1)[..., 0]
+    out = x[..., 0]
+    for a in range(1, x.shape[-1]):
+        out = jnp.where(i == a, x[..., a], out)
+    return out
+
+
 def softmax_policy(theta: jax.Array) -> jax.Array:
     """pi_theta(a|s) = exp(theta_{s,a}) / sum_b exp(theta_{s,b}); stable for huge logits."""
     e = jnp.exp(theta - jax.lax.stop_gradient(row_max(theta)))
