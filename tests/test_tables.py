@@ -42,27 +42,43 @@ def test_successor_lists_encode_the_dense_kernel(seed):
     np.testing.assert_allclose(prob.sum(-1), 1.0)
 
 
-def test_sparse_rollout_equals_the_reference_on_successor_lists():
-    m = random_mdp(n_states=12, n_actions=4, branching=3, seed=5)
-    succ, prob = successor_lists(m.P)
-    cdf = exact_cdf(prob).astype(np.float32)
+@pytest.mark.parametrize("joint", [True, False])
+def test_sparse_rollout_equals_the_reference_on_successor_lists(joint, monkeypatch):
+    """Both loops of a stochastic MDP (a joint row of policy CDF, rewards and terminal flag,
+    or the rewards gathered after the loop) against the NumPy loop, on the successor lists
+    and on the dense rows, with a terminal state that cuts trajectories short."""
+    rollout_module = importlib.import_module("pgexplore.sampling.rollout")
+    if not joint:
+        monkeypatch.setattr(rollout_module, "_joint_rows", lambda env, pi_cdf, horizon: False)
+    base = random_mdp(n_states=12, n_actions=4, branching=3, seed=5)
+    m = FiniteMDP(base.P, base.r, start=base.start, gamma=0.9, terminal=[11])
     env = env_tables(m)
+    succ, prob = successor_lists(np.asarray(dense_kernel(env), np.float64))
+    cdf = exact_cdf(prob).astype(np.float32)
     pi = softmax_policy(jnp.asarray(np.random.default_rng(0).normal(size=(12, 4)), jnp.float32))
     pi_cdf = policy_cdf(pi)
-    roll = jax.jit(rollout_from_uniforms)
+    assert rollout_module._joint_rows(env, pi_cdf, 25) == joint
+    # a fresh function: jit's cache would otherwise hand back the other loop's trace
+    roll = jax.jit(lambda *args: rollout_from_uniforms(*args))
+    cut = 0
     for i in range(50):
         ka, ks = jax.random.split(jax.random.key(i))
         ua, us = jax.random.uniform(ka, (25,)), jax.random.uniform(ks, (25,))
-        traj = roll(env, pi_cdf, i % 12, ua, us)
-        states, actions, *_ , last = reference.rollout(cdf, m.r, m.terminal, np.asarray(pi_cdf),
-                                                       i % 12, np.asarray(ua), np.asarray(us),
-                                                       succ=succ)
+        traj = roll(env, pi_cdf, i % 11, ua, us)
+        states, actions, rewards, length, terminated, last = reference.rollout(
+            cdf, m.r, m.terminal, np.asarray(pi_cdf), i % 11, np.asarray(ua), np.asarray(us),
+            succ=succ)
         # and the dense-row reference picks the same states from the same uniforms
         dense = reference.rollout(exact_cdf(m.P).astype(np.float32), m.r, m.terminal,
-                                  np.asarray(pi_cdf), i % 12, np.asarray(ua), np.asarray(us))
-        np.testing.assert_array_equal(np.asarray(traj.states), states)
-        np.testing.assert_array_equal(np.asarray(traj.actions), actions)
+                                  np.asarray(pi_cdf), i % 11, np.asarray(ua), np.asarray(us))
+        assert int(traj.length) == length and bool(traj.terminated) == terminated
+        np.testing.assert_array_equal(np.asarray(traj.states)[:length], states)
+        np.testing.assert_array_equal(np.asarray(traj.actions)[:length], actions)
+        np.testing.assert_allclose(np.asarray(traj.rewards)[:length], rewards, rtol=1e-6)
+        assert not np.asarray(traj.rewards)[length:].any()
         assert dense[0] == states and int(traj.last_state) == last == dense[-1]
+        cut += terminated and length < 25
+    assert cut > 0, "some trajectory ends at the terminal state"
 
 
 def test_deterministic_mdp_draws_no_next_state_uniforms():

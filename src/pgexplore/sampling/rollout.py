@@ -51,26 +51,31 @@ def rollout_from_uniforms(
     # chains draws; whether step t happened is read off afterwards: the state is terminal from
     # the first terminal visit on. On XLA's CPU backend gathers dominate (measured: about 5 ns
     # per element for the rewards and terminal flags gathered after the loop, about 0.5 ns per
-    # entry of a row read inside it), so a deterministic MDP reads one row per step (policy
-    # CDF, successors, rewards and terminal flag of s side by side) and emits s_t A + a_t
-    # (+ S A at a terminal state) and r_t; states, actions and validity are split off after
-    # the loop by arithmetic. Otherwise the loop draws a_t and s_{t+1} and the rewards and
-    # flags are gathered after it. Both give the same numbers (tested).
+    # entry of a row read inside it), so while the table is small against H the loop reads one
+    # joint row per step (policy CDF, rewards and terminal flag of s, and on a deterministic
+    # MDP its successors, side by side) and emits s_t A + a_t (+ S A at a terminal state) and
+    # r_t; states, actions and validity are split off after the loop by arithmetic. Otherwise
+    # the rewards and flags are gathered after the loop. Both give the same numbers (tested).
     S, A = pi_cdf.shape
     s0 = jnp.asarray(s0, dtype=jnp.int32)
+    deterministic = is_deterministic(env)
     if _joint_rows(env, pi_cdf, u_action.shape[0]):
         term = env.terminal[:, None]
-        rows = jnp.concatenate([pi_cdf, env.succ[..., 0].astype(pi_cdf.dtype),
-                                jnp.where(term, 0.0, env.r).astype(pi_cdf.dtype),
-                                term.astype(pi_cdf.dtype)], axis=-1)
+        parts = [pi_cdf, jnp.where(term, 0.0, env.r).astype(pi_cdf.dtype), term.astype(pi_cdf.dtype)]
+        if deterministic:
+            parts.append(env.succ[..., 0].astype(pi_cdf.dtype))
+        rows = jnp.concatenate(parts, axis=-1)
 
         def step(s, u):
+            ua, us = u
             row = rows[s]
-            a = sample_from_cdf(row[:A], u)
-            code = s * A + a + row[3 * A].astype(jnp.int32) * (S * A)
-            return pick(row[A:2 * A], a).astype(jnp.int32), (code, pick(row[2 * A:3 * A], a))
+            a = sample_from_cdf(row[:A], ua)
+            code = s * A + a + row[2 * A].astype(jnp.int32) * (S * A)
+            nxt = (pick(row[2 * A + 1:], a).astype(jnp.int32) if deterministic
+                   else next_state(env, s, a, us))
+            return nxt, (code, pick(row[A:2 * A], a))
 
-        last, (code, rewards) = jax.lax.scan(step, s0, u_action)
+        last, (code, rewards) = jax.lax.scan(step, s0, (u_action, u_next))
         valid = code < S * A
         sa = jnp.where(valid, code, code - S * A)
     else:
@@ -90,19 +95,19 @@ def rollout_from_uniforms(
 
 
 # Building the joint rows costs about 1 ns per entry and episode; reading one row per step
-# saves about 12 ns per step (measured: crossroads depth 20 gains 35%, a deterministic
-# 10,000 x 10 MDP at H = 200 lost 27%). Rows are built when they hold at most this many
-# entries per step of the horizon.
+# saves about 12 ns per step (measured: crossroads depth 20 gains 35%, the recycling robot
+# 18%, a deterministic 10,000 x 10 MDP at H = 200 lost 27%). Rows are built when they hold at
+# most this many entries per step of the horizon.
 JOINT_ROW_ENTRIES_PER_STEP = 8
 
 
 def _joint_rows(env: EnvTables, pi_cdf: jax.Array, horizon: int) -> bool:
-    """Whether the rollout reads one joint row per state (policy CDF, successors, rewards,
-    terminal flag): on a deterministic MDP whose state indices the CDF's float type holds,
-    with a table small against the horizon."""
+    """Whether the rollout reads one joint row per state: S (2A + 1) entries (3A + 1 on a
+    deterministic MDP) at most JOINT_ROW_ENTRIES_PER_STEP per step of the horizon, and state
+    indices that the CDF's float type holds exactly."""
     n_states, n_actions = pi_cdf.shape
-    entries = n_states * (3 * n_actions + 1)
-    return (is_deterministic(env) and n_states <= 2 ** (jnp.finfo(pi_cdf.dtype).nmant + 1)
+    entries = n_states * ((3 if is_deterministic(env) else 2) * n_actions + 1)
+    return (n_states <= 2 ** (jnp.finfo(pi_cdf.dtype).nmant + 1)
             and entries <= JOINT_ROW_ENTRIES_PER_STEP * horizon)
 
 
