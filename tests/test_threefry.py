@@ -8,7 +8,14 @@ import pytest
 from scipy import stats
 
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.sampling.threefry import COUNTER_TAG, counter_uniform, random_bits, threefry2x32, uniform
+from pgexplore.sampling.threefry import (
+    COUNTER_TAG,
+    counter_uniform,
+    random_bits,
+    threefry2x32,
+    uniform,
+    uniform_columns,
+)
 
 # Known-answer vectors of Threefry-2x32-20 from the Random123 distribution (kat_vectors):
 # (key, counter) -> output.
@@ -54,6 +61,21 @@ def test_uniform_under_vmap_is_per_key(original_layout):
     bits = jax.vmap(lambda k: random_bits(k, 64))(keys)
     jax_bits = jax.vmap(lambda k: jax.random.bits(k, (64,)))(keys)
     np.testing.assert_array_equal(np.asarray(bits), np.asarray(jax_bits))
+
+
+@pytest.mark.parametrize("n", [1, 4, 5, 204])
+def test_uniform_columns_are_jax_uniform_per_key(original_layout, n):
+    """Column i of uniform_columns(keys, n) is jax.random.uniform(keys[i], (n,)), jitted too;
+    other key implementations fall back to the same per-key numbers."""
+    keys = jax.random.split(jax.random.key(5), 7)
+    expected = np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (n,)))(keys)).T
+    np.testing.assert_array_equal(np.asarray(uniform_columns(keys, n)), expected)
+    jitted = jax.jit(uniform_columns, static_argnums=1)(keys, n)
+    np.testing.assert_array_equal(np.asarray(jitted), expected)
+    rbg = jax.vmap(lambda i: jax.random.key(i, impl="rbg"))(jnp.arange(3))
+    np.testing.assert_array_equal(
+        np.asarray(uniform_columns(rbg, n)),
+        np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (n,)))(rbg)).T)
 
 
 def test_uniform_is_uniform_on_the_unit_interval():

@@ -24,8 +24,9 @@ from pgexplore.estimators.estimators import (
 )
 from pgexplore.policies import policy_cdf, row_max, row_sum, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit
-from pgexplore.sampling.rollout import Trajectory, draw_uniforms, rollout_from_uniforms
-from pgexplore.sampling.tables import EnvTables
+from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms
+from pgexplore.sampling.tables import EnvTables, is_deterministic
+from pgexplore.sampling.threefry import uniform_columns
 
 
 @dataclass(frozen=True)
@@ -245,12 +246,19 @@ class EpisodeNoise(NamedTuple):
 RESET_UNIFORMS = 4
 
 
-def episode_noise(static: EngineStatic, key: jax.Array, env: EnvTables) -> EpisodeNoise:
-    """The episode's numbers from its key, in one uniform call (each Threefry call site costs
-    compile time, about 0.1 s). Algorithm 5's Visit draws from the same key: its
-    ``counter_uniform`` blocks are disjoint from the ones ``uniform`` uses, so no split."""
-    k_visit = key if static.explore else None
-    return EpisodeNoise(k_visit, *draw_uniforms(key, env, static.max_horizon, RESET_UNIFORMS))
+def episode_noises(static: EngineStatic, keys: jax.Array, env: EnvTables) -> EpisodeNoise:
+    """The numbers of one episode of R runs from their keys (R,), in one uniform call (each
+    Threefry call site costs compile time, about 0.1 s): the reset's RESET_UNIFORMS, then H
+    for the actions and, unless the MDP is deterministic, H for the next states. Arrays are
+    runs-minor, (n, R), column i the numbers ``uniform(keys[i], n)`` in that order:
+    Threefry on counters-major blocks runs faster than a vmap of it (4.5 -> 3.0 ns per
+    number) and the rollout's loop over t reads row t as it is. Algorithm 5's Visit draws from
+    the same keys: its ``counter_uniform`` blocks are disjoint from these, so no split."""
+    H, lead = static.max_horizon, RESET_UNIFORMS
+    deterministic = is_deterministic(env)
+    u = uniform_columns(keys, lead + (H if deterministic else 2 * H))
+    u_next = None if deterministic else u[lead + H:]
+    return EpisodeNoise(keys if static.explore else None, u[:lead], u[lead:lead + H], u_next)
 
 
 def episode_step(static: EngineStatic, params: EngineParams, state: RunState, row: dict,
@@ -350,13 +358,14 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
     and the exact metrics are vmapped over runs. Episode n of run i uses the key
     fold_in(run_key_i, n) whatever the chunking, so a resumed run gets the same numbers.
     """
+    # The noise arrives runs-minor (``episode_noises``): column i is run i's numbers.
     step = jax.vmap(lambda st, noise, row, n: episode_step(static, params, st, row, noise, n),
-                    in_axes=(0, 0, None, None))
+                    in_axes=(0, EpisodeNoise(0, 1, 1, 1), None, None))
 
     def episode(sts, x):
         row, n = x
-        noise = jax.vmap(lambda k: episode_noise(static, jax.random.fold_in(k, n),
-                                                 params.env))(run_keys)
+        noise = episode_noises(static, jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys),
+                               params.env)
         new, (ret, length), pis = step(sts, noise, row, n)
         value, regret_term = jax.vmap(lambda pi: episode_metrics(static, params, pi,
                                                                  row["horizon"]))(pis)
@@ -379,5 +388,5 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
 run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
 
 __all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "RunState",
-           "episode_metrics", "episode_noise", "episode_step", "init_state", "run_chunk",
+           "episode_metrics", "episode_noises", "episode_step", "init_state", "run_chunk",
            "run_chunk_jit", "safe_theta", "truncate"]

@@ -123,21 +123,13 @@ def rollout(key: jax.Array, env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, ho
 
 
 def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.Array, jax.Array | None]:
-    """The uniforms ``rollout(key, ...)`` uses: (u_action, u_next), u_next None if deterministic."""
-    _, u_a, u_s = draw_uniforms(key, env, horizon)
-    return u_a, u_s
+    """The uniforms ``rollout(key, ...)`` uses: (u_action, u_next), u_next None if deterministic.
 
-
-def draw_uniforms(key: jax.Array, env: EnvTables, horizon: int, lead: int = 0
-                  ) -> tuple[jax.Array, jax.Array, jax.Array | None]:
-    """(``lead`` extra numbers, u_action, u_next) from one call of the unrolled Threefry of
-    ``sampling.threefry`` (the bits of ``jax.random.uniform`` in JAX's original counter layout).
-
-    Uniform draws are a large part of a CPU step's cost and each call site costs compile
-    time, so a caller that needs a few more numbers per episode (the engine's reset) takes
-    them here; a deterministic MDP skips the H next-state numbers (u_next None)."""
+    One call of the unrolled Threefry of ``sampling.threefry`` (the bits of
+    ``jax.random.uniform`` in JAX's original counter layout); a deterministic MDP skips the H
+    next-state numbers. The engine draws a whole episode of R runs at once instead
+    (``algorithms.engine.episode_noises``)."""
     if is_deterministic(env):
-        u = uniform(key, lead + horizon)
-        return u[:lead], u[lead:], None
-    u = uniform(key, lead + 2 * horizon)
-    return u[:lead], u[lead:lead + horizon], u[lead + horizon:]
+        return uniform(key, horizon), None
+    u = uniform(key, 2 * horizon)
+    return u[:horizon], u[horizon:]
