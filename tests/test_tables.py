@@ -44,9 +44,10 @@ def test_successor_lists_encode_the_dense_kernel(seed):
 
 @pytest.mark.parametrize("joint", [True, False])
 def test_sparse_rollout_equals_the_reference_on_successor_lists(joint, monkeypatch):
-    """Both loops of a stochastic MDP (a joint row of policy CDF, rewards and terminal flag,
-    or the rewards gathered after the loop) against the NumPy loop, on the successor lists
-    and on the dense rows, with a terminal state that cuts trajectories short."""
+    """Both loops of a stochastic MDP (rows of the policy CDF, then of the reward, successors
+    and their CDF; or the rewards gathered after the loop) against the NumPy loop, on the
+    successor lists and on the dense rows, with a terminal state that cuts trajectories
+    short."""
     rollout_module = importlib.import_module("pgexplore.sampling.rollout")
     if not joint:
         monkeypatch.setattr(rollout_module, "_joint_rows", lambda env, pi_cdf, horizon: False)
@@ -57,13 +58,13 @@ def test_sparse_rollout_equals_the_reference_on_successor_lists(joint, monkeypat
     cdf = exact_cdf(prob).astype(np.float32)
     pi = softmax_policy(jnp.asarray(np.random.default_rng(0).normal(size=(12, 4)), jnp.float32))
     pi_cdf = policy_cdf(pi)
-    assert rollout_module._joint_rows(env, pi_cdf, 25) == joint
+    assert rollout_module._joint_rows(env, pi_cdf, 60) == joint
     # a fresh function: jit's cache would otherwise hand back the other loop's trace
     roll = jax.jit(lambda *args: rollout_from_uniforms(*args))
     cut = 0
     for i in range(50):
         ka, ks = jax.random.split(jax.random.key(i))
-        ua, us = jax.random.uniform(ka, (25,)), jax.random.uniform(ks, (25,))
+        ua, us = jax.random.uniform(ka, (60,)), jax.random.uniform(ks, (60,))
         traj = roll(env, pi_cdf, i % 11, ua, us)
         states, actions, rewards, length, terminated, last = reference.rollout(
             cdf, m.r, m.terminal, np.asarray(pi_cdf), i % 11, np.asarray(ua), np.asarray(us),
@@ -77,7 +78,7 @@ def test_sparse_rollout_equals_the_reference_on_successor_lists(joint, monkeypat
         np.testing.assert_allclose(np.asarray(traj.rewards)[:length], rewards, rtol=1e-6)
         assert not np.asarray(traj.rewards)[length:].any()
         assert dense[0] == states and int(traj.last_state) == last == dense[-1]
-        cut += terminated and length < 25
+        cut += terminated and length < 60
     assert cut > 0, "some trajectory ends at the terminal state"
 
 
@@ -106,11 +107,11 @@ def test_deterministic_mdp_draws_no_next_state_uniforms():
 @pytest.mark.parametrize("n_actions", [4, 20])
 def test_deterministic_rollout_equals_the_reference_with_and_without_joint_rows(
         n_actions, joint, monkeypatch):
-    """A deterministic MDP takes the joint-row loop (policy CDF, successors, rewards and
-    terminal flag in one row; a select chain up to ROW_UNROLL actions, a gather above) unless
-    the rows are large against the horizon or a state index does not fit the CDF's float
-    type: either loop gives the NumPy loop's states, actions, rewards and lengths on the
-    dense rows, from the same uniforms, with a terminal state that cuts trajectories short."""
+    """A deterministic MDP reads rows in its loop (the policy CDF with the state's code, then
+    the reward and successor of (s, a)) unless they are large against the horizon or do not
+    fit the CDF's float type: either loop gives the NumPy loop's states, actions, rewards and
+    lengths on the dense rows, from the same uniforms, with a terminal state that cuts
+    trajectories short. Up to ROW_UNROLL actions and above."""
     rollout_module = importlib.import_module("pgexplore.sampling.rollout")
 
     base = random_mdp(n_states=15, n_actions=n_actions, branching=1, seed=n_actions)
@@ -123,14 +124,16 @@ def test_deterministic_rollout_equals_the_reference_with_and_without_joint_rows(
     assert is_deterministic(env) and joint_rows(env, pi_cdf, 120)
     # not when the rows would hold more entries than JOINT_ROW_ENTRIES_PER_STEP per step
     per_step = rollout_module.JOINT_ROW_ENTRIES_PER_STEP
-    entries = 15 * (3 * n_actions + 1)
+    entries = 15 * (n_actions + 1) + 15 * n_actions * 2
     assert joint_rows(env, pi_cdf, -(-entries // per_step))
     assert not joint_rows(env, pi_cdf, entries // per_step - 1)
-    # nor when a state index does not fit the CDF's float type (float16: 11 significant bits)
-    half = jnp.zeros((2 ** 11, 1), jnp.float16)
-    for S, fits in ((2 ** 11, True), (2 ** 11 + 1, False)):
-        wide = env._replace(succ=jnp.zeros((S, 1, 1), jnp.int32))
-        assert joint_rows(wide, half[:1].repeat(S, 0), 10 ** 6) == fits
+    # nor when the successor CDFs have another float type than the policy's
+    assert not joint_rows(env, pi_cdf.astype(jnp.float16), 10 ** 6)
+    # nor when a code 2 S A does not fit the float type (float16: 11 significant bits)
+    for S, fits in ((2 ** 10, True), (2 ** 10 + 1, False)):
+        wide = env._replace(succ=jnp.zeros((S, 1, 1), jnp.int32),
+                            succ_cdf=jnp.ones((S, 1, 1), jnp.float16))
+        assert joint_rows(wide, jnp.ones((S, 1), jnp.float16), 10 ** 6) == fits
     if not joint:
         monkeypatch.setattr(rollout_module, "_joint_rows", lambda env, pi_cdf, horizon: False)
     # a fresh function: jit's cache would otherwise hand back the other loop's trace

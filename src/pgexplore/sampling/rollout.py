@@ -50,30 +50,31 @@ def rollout_from_uniforms(
     # Terminal states are absorbing in the tables (``sparse_env_tables``), so the loop only
     # chains draws; whether step t happened is read off afterwards: the state is terminal from
     # the first terminal visit on. On XLA's CPU backend gathers dominate (measured: about 5 ns
-    # per element for the rewards and terminal flags gathered after the loop, about 0.5 ns per
-    # entry of a row read inside it), so while the table is small against H the loop reads one
-    # joint row per step (policy CDF, rewards and terminal flag of s, and on a deterministic
-    # MDP its successors, side by side) and emits s_t A + a_t (+ S A at a terminal state) and
-    # r_t; states, actions and validity are split off after the loop by arithmetic. Otherwise
-    # the rewards and flags are gathered after the loop. Both give the same numbers (tested).
+    # per element gathered after the loop, about 0.5 ns per entry of a row read inside it),
+    # so while the tables are small against H a step reads two short rows: the policy CDF of
+    # s with the code s A (+ S A when s is terminal), then, at s A + a, the reward, the
+    # successors and (stochastic MDPs) their CDF. The loop emits the code plus a_t and r_t;
+    # states, actions and validity follow by arithmetic. Otherwise the rewards and flags are
+    # gathered after the loop. Both give the same numbers (tested).
     S, A = pi_cdf.shape
     s0 = jnp.asarray(s0, dtype=jnp.int32)
-    deterministic = is_deterministic(env)
     if _joint_rows(env, pi_cdf, u_action.shape[0]):
+        K, dtype = env.succ.shape[-1], pi_cdf.dtype
         term = env.terminal[:, None]
-        parts = [pi_cdf, jnp.where(term, 0.0, env.r).astype(pi_cdf.dtype), term.astype(pi_cdf.dtype)]
-        if deterministic:
-            parts.append(env.succ[..., 0].astype(pi_cdf.dtype))
-        rows = jnp.concatenate(parts, axis=-1)
+        rows = jnp.concatenate([pi_cdf, (jnp.arange(S)[:, None] * A + term * (S * A)).astype(dtype)],
+                               axis=-1)
+        parts = [jnp.where(term, 0.0, env.r)[..., None], env.succ]
+        if K > 1:
+            parts.append(env.succ_cdf)
+        pairs = jnp.concatenate([x.astype(dtype) for x in parts], axis=-1).reshape(S * A, -1)
 
         def step(s, u):
             ua, us = u
             row = rows[s]
             a = sample_from_cdf(row[:A], ua)
-            code = s * A + a + row[2 * A].astype(jnp.int32) * (S * A)
-            nxt = (pick(row[2 * A + 1:], a).astype(jnp.int32) if deterministic
-                   else next_state(env, s, a, us))
-            return nxt, (code, pick(row[A:2 * A], a))
+            pair = pairs[s * A + a]
+            nxt = pair[1] if K == 1 else pick(pair[1:K + 1], sample_from_cdf(pair[K + 1:], us))
+            return nxt.astype(jnp.int32), (row[A].astype(jnp.int32) + a, pair[0])
 
         last, (code, rewards) = jax.lax.scan(step, s0, (u_action, u_next))
         valid = code < S * A
@@ -94,20 +95,23 @@ def rollout_from_uniforms(
     return Trajectory(states, actions, rewards, valid, last, length, terminated, ~terminated)
 
 
-# Building the joint rows costs about 1 ns per entry and episode; reading one row per step
-# saves about 12 ns per step (measured: crossroads depth 20 gains 35%, the recycling robot
-# 18%, a deterministic 10,000 x 10 MDP at H = 200 lost 27%). Rows are built when they hold at
-# most this many entries per step of the horizon.
+# Building the rows costs about 1 ns per entry and episode; reading them instead of
+# gathering saves about 12 ns per step (measured: REINFORCE on crossroads depth 20 47 -> 70
+# million steps/s at R = 100, a deterministic 10,000 x 10 MDP at H = 200 lost 27% with rows
+# of 3A + 1 entries). Rows are built when they hold at most this many entries per step.
 JOINT_ROW_ENTRIES_PER_STEP = 8
 
 
 def _joint_rows(env: EnvTables, pi_cdf: jax.Array, horizon: int) -> bool:
-    """Whether the rollout reads one joint row per state: S (2A + 1) entries (3A + 1 on a
-    deterministic MDP) at most JOINT_ROW_ENTRIES_PER_STEP per step of the horizon, and state
-    indices that the CDF's float type holds exactly."""
+    """Whether the rollout reads its rows (see ``rollout_from_uniforms``): the S (A + 1) +
+    S A (1 + K) entries (1 + 2K when K > 1) at most JOINT_ROW_ENTRIES_PER_STEP per step of
+    the horizon, codes up to 2 S A and states that the CDF's float type holds exactly, and
+    successor CDFs of that type (so that no draw is rounded differently)."""
     n_states, n_actions = pi_cdf.shape
-    entries = n_states * ((3 if is_deterministic(env) else 2) * n_actions + 1)
-    return (n_states <= 2 ** (jnp.finfo(pi_cdf.dtype).nmant + 1)
+    k = env.succ.shape[-1]
+    entries = n_states * (n_actions + 1) + n_states * n_actions * (1 + k + (k if k > 1 else 0))
+    return (2 * n_states * n_actions <= 2 ** (jnp.finfo(pi_cdf.dtype).nmant + 1)
+            and env.succ_cdf.dtype == pi_cdf.dtype
             and entries <= JOINT_ROW_ENTRIES_PER_STEP * horizon)
 
 
