@@ -8,6 +8,7 @@ as a rolled loop; written out as plain jnp integer ops the block fuses and vecto
 (measured 12.9 -> about 5 ns per number on this project's CPU, benchmarks/README.md).
 Keys are ordinary JAX keys; split and fold_in stay ``jax.random``'s (a few blocks per
 episode; written out the same way they compiled no faster), only bulk draws come here.
+``uniform_columns(keys, n)`` draws the same numbers for R keys at once, laid out (n, R).
 ``counter_uniform(key, i, n)`` gives the numbers of step i of a loop (Visit) from blocks that
 ``uniform`` never uses, so one key serves both without a split (one Threefry call site each).
 """
@@ -54,10 +55,18 @@ def random_bits(key: jax.Array, n: int) -> jax.Array:
     if not _is_threefry(key):
         raise InvalidArgumentError(f"random_bits needs a threefry2x32 key, got {jax.random.key_impl(key)}")
     k = jax.random.key_data(key)
+    return _original_layout(k[0], k[1], n)
+
+
+def _original_layout(k0: jax.Array, k1: jax.Array, n: int) -> jax.Array:
+    """Words 0..n-1 of JAX's original layout for key words k0, k1 of shape () or (R,): the
+    counters split into two halves, block j giving words j and ceil(n/2) + j. Shape (n,) or
+    (n, R) (counters along the leading axis, keys along the last)."""
     half = -(-n // 2)
     # Odd n: a zero padding word ends the second half (its output is dropped), as in JAX.
     counters = jnp.concatenate([jnp.arange(n, dtype=jnp.uint32), jnp.zeros(2 * half - n, jnp.uint32)])
-    y0, y1 = threefry2x32(k[0], k[1], counters[:half], counters[half:])
+    counters = counters.reshape((2 * half,) + (1,) * jnp.ndim(k0))
+    y0, y1 = threefry2x32(k0, k1, counters[:half], counters[half:])
     return jnp.concatenate([y0, y1])[:n]
 
 
@@ -81,10 +90,7 @@ def uniform_columns(keys: jax.Array, n: int) -> jax.Array:
     if not _is_threefry(keys):
         return jax.vmap(lambda k: jax.random.uniform(k, (n,)))(keys).T
     k = jax.random.key_data(keys)
-    half = -(-n // 2)
-    counters = jnp.concatenate([jnp.arange(n, dtype=jnp.uint32), jnp.zeros(2 * half - n, jnp.uint32)])
-    y0, y1 = threefry2x32(k[None, :, 0], k[None, :, 1], counters[:half, None], counters[half:, None])
-    return _to_unit(jnp.concatenate([y0, y1])[:n])
+    return _to_unit(_original_layout(k[:, 0], k[:, 1], n))
 
 
 def _to_unit(bits: jax.Array) -> jax.Array:
