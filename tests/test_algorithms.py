@@ -122,17 +122,37 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
     base = RunConfig(mdp="crossroads:depth=3", algorithm="explore", explore_steps=2,
                      estimate_episodes=10, runs=1, episodes=300, checkpoint_every=100)
     _, s1, c1 = run(base)
-    _, s4, c4 = run(base.replace(runs=4, checkpoint_every=70))
     import jax
 
-    # Every leaf of run 0's state (the ensemble included), not only theta.
-    for path, leaf in jax.tree_util.tree_leaves_with_path(s1):
-        other = jax.tree_util.tree_leaves_with_path(s4)
-        np.testing.assert_array_equal(np.asarray(leaf)[0], np.asarray(dict(other)[path])[0],
-                                      err_msg=jax.tree_util.keystr(path))
-    for k in c1:  # ret is NaN on Visit-only estimate episodes
-        np.testing.assert_array_equal(c1[k][0], c4[k][0], err_msg=k)
-    assert not np.array_equal(np.asarray(s4.theta)[0], np.asarray(s4.theta)[1])
+    # 1 run: one device; 4: two per host device; 3: padded to 4 for each call, cut back after.
+    for runs in (4, 3):
+        _, s, c = run(base.replace(runs=runs, checkpoint_every=70))
+        assert np.asarray(s.theta).shape[0] == runs and c["error"].shape[0] == runs
+        # Every leaf of run 0's state (the ensemble included), not only theta.
+        for path, leaf in jax.tree_util.tree_leaves_with_path(s1):
+            other = jax.tree_util.tree_leaves_with_path(s)
+            np.testing.assert_array_equal(np.asarray(leaf)[0], np.asarray(dict(other)[path])[0],
+                                          err_msg=f"runs={runs} {jax.tree_util.keystr(path)}")
+        for k in c1:  # ret is NaN on Visit-only estimate episodes
+            np.testing.assert_array_equal(c1[k][0], c[k][0], err_msg=f"runs={runs} {k}")
+        assert not np.array_equal(np.asarray(s.theta)[0], np.asarray(s.theta)[runs - 1])
+
+
+@pytest.mark.parametrize("runs, devices, expected", [
+    (1, 2, (1, 1)), (2, 1, (1, 2)), (2, 2, (2, 2)), (3, 2, (2, 4)), (25, 2, (2, 26)),
+    (100, 2, (2, 100)), (10, 8, (5, 10)), (100, 8, (8, 104)), (3, 8, (3, 3)), (9, 4, (3, 9)),
+])
+def test_device_split_gives_each_device_at_most_its_share(runs, devices, expected):
+    from pgexplore.algorithms.driver import device_split
+
+    d, padded = device_split(runs, devices)
+    assert (d, padded) == expected
+    # Independently of the rule's arithmetic: no device holds more than ceil(R / devices),
+    # the padding is below one device's share, and every device used holds as many.
+    share = padded // d
+    assert padded % d == 0 and d <= max(devices, 1) and padded >= runs
+    assert share == -(-runs // devices) or d == 1
+    assert padded - runs < share
 
 
 def test_config_errors_name_the_key(tmp_path):
@@ -171,7 +191,8 @@ def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
     assert p0.mismatch == float("inf") and p0.schedule.lambda_[0] == 0.0
 
 
-@pytest.mark.parametrize("runs", [3, 4])  # 4: split over the two host devices (shard_map)
+# 1: one device; 4: two per host device (shard_map); 3: padded to 4 on the host per call.
+@pytest.mark.parametrize("runs", [1, 3, 4])
 def test_the_engine_compiles_once_per_program_shape(runs):
     from pgexplore.algorithms.driver import _sharded_chunk, advance, initial_states, run_keys, run_mesh
     from pgexplore.algorithms.engine import run_chunk_jit

@@ -180,25 +180,45 @@ def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     return place(keys, idx.size)
 
 
+def device_split(runs: int, n_devices: int) -> tuple[int, int]:
+    """(devices d, padded runs) that spread ``runs`` over at most ``n_devices``: each device
+    gets ceil(runs / n_devices) runs, the fewest devices that still hold them all are used,
+    and the last device's share is topped up with copies (their numbers are dropped).
+
+    E.g. 25 runs on 2 devices: (2, 26); 10 on 8: (5, 10); 100 on 8: (8, 104); 1 run: (1, 1).
+    """
+    if runs < 2 or n_devices < 2:
+        return 1, runs
+    per = -(-runs // n_devices)
+    d = -(-runs // per)
+    return d, d * per
+
+
 def run_mesh(runs: int):
-    """A 1-D mesh of the local devices over the run axis when they divide it (else None)."""
+    """A 1-D mesh over the run axis of the local devices ``device_split`` picks (None: one)."""
     devices = jax.local_devices()
-    if len(devices) < 2 or runs % len(devices):
+    d, _ = device_split(runs, len(devices))
+    if d < 2:
         return None
     from jax.sharding import Mesh
 
-    return Mesh(np.array(devices), ("runs",))
+    return Mesh(np.array(devices[:d]), ("runs",))
 
 
 def run_sharding(runs: int):
     """Shard the run axis over the local devices when they divide it (else None).
 
     Runs are independent, so each device advances its share; run i's numbers stay the same
-    bits (tests check R = 1 against R = 4 and 9).
+    bits (tests check R = 1 against R = 3 and 4). A run count they do not divide is padded
+    per chunk instead (``run_chunk_placed``).
     """
     mesh = run_mesh(runs)
-    if mesh is None:
+    if mesh is None or runs % mesh.devices.size:
         return None
+    return _over_runs(mesh)
+
+
+def _over_runs(mesh):
     from jax.sharding import NamedSharding, PartitionSpec
 
     return NamedSharding(mesh, PartitionSpec("runs"))
@@ -219,11 +239,32 @@ def _sharded_chunk(static: EngineStatic, mesh):
 
 def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunState,
                      keys: jax.Array, rows: dict, episodes: jax.Array):
-    """``run_chunk`` on the run sharding of ``place`` (one device: the plain jitted call)."""
-    mesh = run_mesh(keys.shape[0])
+    """``run_chunk`` with the runs split over the devices of ``run_mesh`` (one device: the
+    plain jitted call).
+
+    A run count the devices do not divide (25 on 2) is padded with copies of the last run on
+    the host, for the call only, and cut back after it: the same compiled program as for the
+    padded count, no extra operations to compile, and run i's numbers unchanged.
+    """
+    runs = keys.shape[0]
+    mesh = run_mesh(runs)
     if mesh is None:
         return run_chunk_jit(static, params, states, keys, rows, episodes)
-    return _sharded_chunk(static, mesh)(params, states, keys, rows, episodes)
+    extra = -runs % mesh.devices.size
+    if not extra:
+        return _sharded_chunk(static, mesh)(params, states, keys, rows, episodes)
+    sharding = _over_runs(mesh)
+
+    def grow(x):
+        x = np.asarray(x)
+        return jax.device_put(np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]), sharding)
+
+    impl = jax.random.key_impl(keys)
+    keys = jax.random.wrap_key_data(grow(jax.random.key_data(keys)), impl=impl)
+    states, rec = _sharded_chunk(static, mesh)(params, jax.tree.map(grow, states), keys, rows,
+                                               episodes)
+    cut = lambda x: jnp.asarray(np.asarray(x)[:runs])  # noqa: E731
+    return jax.tree.map(cut, states), jax.tree.map(cut, rec)
 
 
 def place(tree, runs: int):
