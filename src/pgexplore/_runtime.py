@@ -9,6 +9,13 @@ Set ``PGEXPLORE_HOST_DEVICES`` to a number to choose the count (1 turns it off);
 ``--xla_backend_optimization_level=1`` (XLA's default is 3) compiled the engine 1.4-1.8x faster
 with the same run time on this project's CPU workloads (benchmarks/README.md); an
 ``XLA_FLAGS`` that sets the level keeps it, and it is not set when a GPU plugin is installed.
+
+``--xla_cpu_experimental_ynn_fusion_type=`` (empty: no reduction handed to YNNPACK) keeps the
+exact per-episode metrics the same bits for any number of runs per device (YNNPACK picks its
+kernels by shape, so run i's err/regret changed in the last bits between R = 4 and R = 13 on
+the gridworld) and ran them 14-17% faster. The flag is XLA's, marked experimental, and an
+unknown flag stops XLA at start-up, so it is set only for the jaxlib releases it was tested on
+(``YNN_FLAG_JAXLIB``) and when ``XLA_FLAGS`` does not mention it.
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ import sys
 
 FLAG = "--xla_force_host_platform_device_count"
 OPT_FLAG = "--xla_backend_optimization_level"
+YNN_FLAG = "--xla_cpu_experimental_ynn_fusion_type"
+YNN_FLAG_JAXLIB = ("0.10.",)  # jaxlib versions (prefixes) where YNN_FLAG exists and was tested
 
 
 def _has_gpu_plugin() -> bool:
@@ -28,12 +37,30 @@ def _has_gpu_plugin() -> bool:
                ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "jax_rocm7_plugin"))
 
 
+def ynn_flag_applies() -> bool:
+    """Whether the installed jaxlib is one ``YNN_FLAG`` was tested on (read without importing
+    it, which would start XLA)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        installed = version("jaxlib")
+    except PackageNotFoundError:
+        return False
+    return installed.startswith(YNN_FLAG_JAXLIB)
+
+
+def _add_flag(flag: str) -> None:
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {flag}").strip()
+
+
 def configure_host_devices() -> None:
     if "jax" in sys.modules:
         return
     if OPT_FLAG not in os.environ.get("XLA_FLAGS", "") and not _has_gpu_plugin():
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {OPT_FLAG}=1").strip()
-    if FLAG in os.environ["XLA_FLAGS"]:
+        _add_flag(f"{OPT_FLAG}=1")
+    if YNN_FLAG not in os.environ.get("XLA_FLAGS", "") and ynn_flag_applies():
+        _add_flag(f"{YNN_FLAG}=")
+    if FLAG in os.environ.get("XLA_FLAGS", ""):
         return
     wanted = os.environ.get("PGEXPLORE_HOST_DEVICES")
     try:
@@ -41,7 +68,7 @@ def configure_host_devices() -> None:
     except ValueError:
         count = 1
     if count > 1:
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {FLAG}={count}").strip()
+        _add_flag(f"{FLAG}={count}")
 
 
 def enable_compilation_cache() -> str | None:

@@ -180,16 +180,19 @@ def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     return place(keys, idx.size)
 
 
+# A device never advances a single run: XLA compiles a batch of one differently (its
+# reductions then run in another order), and run i's exact err/regret changed in the last bits.
+MIN_RUNS_PER_DEVICE = 2
+
+
 def device_split(runs: int, n_devices: int) -> tuple[int, int]:
     """(devices d, padded runs) that spread ``runs`` over at most ``n_devices``: each device
-    gets ceil(runs / n_devices) runs, the fewest devices that still hold them all are used,
-    and the last device's share is topped up with copies (their numbers are dropped).
+    gets max(2, ceil(runs / n_devices)) runs, the fewest devices that still hold them all are
+    used, and the last device's share is topped up with copies (their numbers are dropped).
 
-    E.g. 25 runs on 2 devices: (2, 26); 10 on 8: (5, 10); 100 on 8: (8, 104); 1 run: (1, 1).
+    E.g. 25 runs on 2 devices: (2, 26); 10 on 8: (5, 10); 100 on 8: (8, 104); 1 run: (1, 2).
     """
-    if runs < 2 or n_devices < 2:
-        return 1, runs
-    per = -(-runs // n_devices)
+    per = max(MIN_RUNS_PER_DEVICE, -(-runs // max(n_devices, 1)))
     d = -(-runs // per)
     return d, d * per
 
@@ -206,11 +209,11 @@ def run_mesh(runs: int):
 
 
 def run_sharding(runs: int):
-    """Shard the run axis over the local devices when they divide it (else None).
+    """Shard the run axis over the devices of ``run_mesh`` when they divide it (else None).
 
     Runs are independent, so each device advances its share; run i's numbers stay the same
-    bits (tests check R = 1 against R = 3 and 4). A run count they do not divide is padded
-    per chunk instead (``run_chunk_placed``).
+    bits (tests check R = 1 against R = 3, 4 and 13). A run count ``device_split`` pads is
+    padded per chunk instead (``run_chunk_placed``).
     """
     mesh = run_mesh(runs)
     if mesh is None or runs % mesh.devices.size:
@@ -242,27 +245,31 @@ def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunStat
     """``run_chunk`` with the runs split over the devices of ``run_mesh`` (one device: the
     plain jitted call).
 
-    A run count the devices do not divide (25 on 2) is padded with copies of the last run on
-    the host, for the call only, and cut back after it: the same compiled program as for the
-    padded count, no extra operations to compile, and run i's numbers unchanged.
+    A run count ``device_split`` pads (25 on 2 devices, or a single run) gets copies of the
+    last run on the host, for the call only, cut back after it: the same compiled program as
+    for the padded count, no extra operations to compile, and run i's numbers unchanged.
     """
     runs = keys.shape[0]
     mesh = run_mesh(runs)
-    if mesh is None:
-        return run_chunk_jit(static, params, states, keys, rows, episodes)
-    extra = -runs % mesh.devices.size
-    if not extra:
+
+    def call(states, keys):
+        if mesh is None:
+            return run_chunk_jit(static, params, states, keys, rows, episodes)
         return _sharded_chunk(static, mesh)(params, states, keys, rows, episodes)
-    sharding = _over_runs(mesh)
+
+    _, padded = device_split(runs, len(jax.local_devices()))
+    if padded == runs:
+        return call(states, keys)
+    sharding = None if mesh is None else _over_runs(mesh)
 
     def grow(x):
         x = np.asarray(x)
-        return jax.device_put(np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]), sharding)
+        return jax.device_put(np.concatenate([x, np.repeat(x[-1:], padded - runs, axis=0)]),
+                              sharding)
 
     impl = jax.random.key_impl(keys)
     keys = jax.random.wrap_key_data(grow(jax.random.key_data(keys)), impl=impl)
-    states, rec = _sharded_chunk(static, mesh)(params, jax.tree.map(grow, states), keys, rows,
-                                               episodes)
+    states, rec = call(jax.tree.map(grow, states), keys)
     cut = lambda x: jnp.asarray(np.asarray(x)[:runs])  # noqa: E731
     return jax.tree.map(cut, states), jax.tree.map(cut, rec)
 

@@ -180,12 +180,18 @@ def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
 
     # A loop over the bits rather than written out: one squaring to compile instead of
     # log2(H) (measured 0.15 s less compile, about 6% more run time with the metrics on).
-    def apply_bit(k, carry):
-        tail, M = carry
-        tail = jnp.where((horizon >> k) & 1, (M * tail[None, :]).sum(axis=1), tail)
-        return tail, (M[:, :, None] * M[None, :, :]).sum(axis=1)
+    def apply_bit(k, tail, M):
+        return jnp.where((horizon >> k) & 1, (M * tail[None, :]).sum(axis=1), tail)
 
-    tail, _ = jax.lax.fori_loop(0, max(int(max_horizon).bit_length(), 1), apply_bit, (V, M))
+    def bit_and_square(k, carry):
+        tail, M = carry
+        return apply_bit(k, tail, M), (M[:, :, None] * M[None, :, :]).sum(axis=1)
+
+    # The top bit's power is applied after the loop: squaring it once more was wasted work
+    # (a sixth of the metrics' time at H = 63).
+    top = max(int(max_horizon).bit_length(), 1) - 1
+    tail, M = jax.lax.fori_loop(0, top, bit_and_square, (V, M))
+    tail = apply_bit(top, tail, M)
     return (rho * V).sum(), (rho * (V - tail)).sum()
 
 

@@ -1,0 +1,38 @@
+"""Process set-up of ``pgexplore._runtime``: the XLA flags it adds and the ones it leaves."""
+
+import os
+import subprocess
+import sys
+
+from pgexplore._runtime import YNN_FLAG, ynn_flag_applies
+
+
+def _flags_after_import(xla_flags: str) -> str:
+    env = {**os.environ, "XLA_FLAGS": xla_flags, "PGEXPLORE_HOST_DEVICES": "2"}
+    code = "import os, pgexplore; print(os.environ['XLA_FLAGS'])"
+    return subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
+def test_the_ynn_flag_is_added_only_where_tested_and_never_over_the_users():
+    flags = _flags_after_import("").split()
+    assert (f"{YNN_FLAG}=" in flags) == ynn_flag_applies()
+    assert "--xla_force_host_platform_device_count=2" in flags
+    mine = f"{YNN_FLAG}=dot"
+    flags = _flags_after_import(mine).split()
+    assert flags.count(mine) == 1 and f"{YNN_FLAG}=" not in flags
+
+
+def test_ynn_flag_applies_reads_the_installed_jaxlib(monkeypatch):
+    import importlib.metadata as md
+
+    monkeypatch.setattr(md, "version", lambda name: "0.10.2")
+    assert ynn_flag_applies()
+    monkeypatch.setattr(md, "version", lambda name: "0.11.0")
+    assert not ynn_flag_applies()
+
+    def missing(name):
+        raise md.PackageNotFoundError(name)
+
+    monkeypatch.setattr(md, "version", missing)
+    assert not ynn_flag_applies()
