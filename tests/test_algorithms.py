@@ -18,6 +18,26 @@ from pgexplore.exact import policy_value, softmax, truncated_value
 FAST = dict(runs=4, episodes=300, checkpoint_every=100)
 
 
+@pytest.mark.parametrize("estimator", ["reinforce", "reinforce-baseline", "actor-critic"])
+def test_the_return_record_is_the_normalized_discounted_return(estimator):
+    import jax.numpy as jnp
+
+    from pgexplore.algorithms.engine import _discounted_return
+    from pgexplore.estimators.estimators import EstimatorSpec
+    from pgexplore.sampling.rollout import Trajectory
+
+    rng = np.random.default_rng(3)
+    H, g = 63, 0.95
+    r = (rng.random(H) * (rng.random(H) < 0.4)).astype(np.float32)
+    r[40:] = 0.0  # ended at t = 40
+    traj = Trajectory(jnp.zeros(H, jnp.int32), jnp.zeros(H, jnp.int32), jnp.asarray(r),
+                      jnp.arange(H) < 40, jnp.int32(0), jnp.int32(40), jnp.bool_(True),
+                      jnp.bool_(False))
+    want = (1 - g) * sum(g**t * float(r[t]) for t in range(H))
+    got = float(_discounted_return(traj, jnp.float32(g), EstimatorSpec(name=estimator)))
+    assert got == pytest.approx(want, rel=1e-6)
+
+
 def test_theory_constants_and_schedule_shapes():
     g = 20 / 21
     c = theory_step_constant(g, 0.0, 22)
