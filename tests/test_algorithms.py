@@ -159,33 +159,35 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
 
 
 @pytest.mark.parametrize("runs, devices, expected", [
-    (1, 2, (1, 2)), (2, 1, (1, 2)), (2, 2, (1, 2)), (3, 2, (2, 4)), (25, 2, (2, 26)),
-    (100, 2, (2, 100)), (10, 8, (5, 10)), (100, 8, (8, 104)), (3, 8, (2, 4)), (9, 4, (3, 9)),
+    (1, 2, (1, 1)), (2, 1, (1, 2)), (2, 2, (2, 2)), (3, 2, (2, 4)), (25, 2, (2, 26)),
+    (100, 2, (2, 100)), (10, 8, (5, 10)), (100, 8, (8, 104)), (3, 8, (3, 3)), (9, 4, (3, 9)),
 ])
 def test_device_split_gives_each_device_at_most_its_share(runs, devices, expected):
     from pgexplore.algorithms.driver import device_split
 
     d, padded = device_split(runs, devices)
     assert (d, padded) == expected
-    # Independently of the rule's arithmetic: every device used holds the same share, at
-    # least two runs and no more than ceil(R / devices), and the padding is below one share.
+    # Independently of the rule's arithmetic: every device used holds the same share, no more
+    # than ceil(R / devices), and the padding is below one share.
     share = padded // d
     assert padded % d == 0 and 1 <= d <= devices and padded >= runs
-    assert share == max(2, -(-runs // devices))
+    assert share == -(-runs // devices)
     assert padded - runs < share
 
 
-def test_exact_metrics_do_not_depend_on_the_number_of_runs():
-    """Run i's err/regret curves are the same bits for R = 1, 4 and 13 on the gridworld (with
-    YNNPACK's reductions, or one run per device, they changed in the last bits)."""
+# Each MDP failed one way before: the gridworld with YNNPACK's reductions (R <= 8 against 13),
+# the random MDP with a lone run's metrics compiled as a batch of one (R = 1 and 2).
+@pytest.mark.parametrize("mdp", ["gridworld", "random:n_states=40,n_actions=3"])
+def test_exact_metrics_do_not_depend_on_the_number_of_runs(mdp):
+    """Run i's err/regret curves are the same bits for R = 1, 2, 4 and 13 (last bits changed)."""
     from pgexplore._runtime import ynn_flag_applies
 
     if not ynn_flag_applies():
         pytest.skip("the bit-for-bit claim is made for the jaxlib releases _runtime knows")
-    base = RunConfig(mdp="gridworld", algorithm="pg", sampling="uniform", runs=1, episodes=60,
+    base = RunConfig(mdp=mdp, algorithm="pg", sampling="uniform", runs=1, episodes=60,
                      checkpoint_every=60)
-    curves = {R: run(base.replace(runs=R))[2] for R in (1, 4, 13)}
-    for R in (4, 13):
+    curves = {R: run(base.replace(runs=R))[2] for R in (1, 2, 4, 13)}
+    for R in (2, 4, 13):
         for k in ("value", "error", "regret"):
             np.testing.assert_array_equal(curves[1][k][0], curves[R][k][0], err_msg=f"R={R} {k}")
     for k in ("value", "error", "regret"):

@@ -180,19 +180,16 @@ def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     return place(keys, idx.size)
 
 
-# A device never advances a single run: XLA compiles a batch of one differently (its
-# reductions then run in another order), and run i's exact err/regret changed in the last bits.
-MIN_RUNS_PER_DEVICE = 2
 
 
 def device_split(runs: int, n_devices: int) -> tuple[int, int]:
     """(devices d, padded runs) that spread ``runs`` over at most ``n_devices``: each device
-    gets max(2, ceil(runs / n_devices)) runs, the fewest devices that still hold them all are
-    used, and the last device's share is topped up with copies (their numbers are dropped).
+    gets ceil(runs / n_devices) runs, the fewest devices that still hold them all are used,
+    and the last device's share is topped up with copies (their numbers are dropped).
 
-    E.g. 25 runs on 2 devices: (2, 26); 10 on 8: (5, 10); 100 on 8: (8, 104); 1 run: (1, 2).
+    E.g. 25 runs on 2 devices: (2, 26); 10 on 8: (5, 10); 100 on 8: (8, 104); 1 run: (1, 1).
     """
-    per = max(MIN_RUNS_PER_DEVICE, -(-runs // max(n_devices, 1)))
+    per = -(-runs // max(n_devices, 1))
     d = -(-runs // per)
     return d, d * per
 
@@ -245,31 +242,26 @@ def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunStat
     """``run_chunk`` with the runs split over the devices of ``run_mesh`` (one device: the
     plain jitted call).
 
-    A run count ``device_split`` pads (25 on 2 devices, or a single run) gets copies of the
-    last run on the host, for the call only, cut back after it: the same compiled program as
-    for the padded count, no extra operations to compile, and run i's numbers unchanged.
+    A run count the devices do not divide (25 on 2) is padded with copies of the last run on
+    the host, for the call only, and cut back after it: the same compiled program as for the
+    padded count, no extra operations to compile, and run i's numbers unchanged.
     """
     runs = keys.shape[0]
     mesh = run_mesh(runs)
-
-    def call(states, keys):
-        if mesh is None:
-            return run_chunk_jit(static, params, states, keys, rows, episodes)
-        return _sharded_chunk(static, mesh)(params, states, keys, rows, episodes)
-
-    _, padded = device_split(runs, len(jax.local_devices()))
-    if padded == runs:
-        return call(states, keys)
-    sharding = None if mesh is None else _over_runs(mesh)
+    if mesh is None:
+        return run_chunk_jit(static, params, states, keys, rows, episodes)
+    chunk = _sharded_chunk(static, mesh)
+    extra = -runs % mesh.devices.size
+    if not extra:
+        return chunk(params, states, keys, rows, episodes)
+    sharding = _over_runs(mesh)
 
     def grow(x):
         x = np.asarray(x)
-        return jax.device_put(np.concatenate([x, np.repeat(x[-1:], padded - runs, axis=0)]),
-                              sharding)
+        return jax.device_put(np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]), sharding)
 
-    impl = jax.random.key_impl(keys)
-    keys = jax.random.wrap_key_data(grow(jax.random.key_data(keys)), impl=impl)
-    states, rec = call(jax.tree.map(grow, states), keys)
+    keys = jax.random.wrap_key_data(grow(jax.random.key_data(keys)), impl=jax.random.key_impl(keys))
+    states, rec = chunk(params, jax.tree.map(grow, states), keys, rows, episodes)
     cut = lambda x: jnp.asarray(np.asarray(x)[:runs])  # noqa: E731
     return jax.tree.map(cut, states), jax.tree.map(cut, rec)
 

@@ -382,8 +382,13 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         noise = episode_noises(static, jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys),
                                params.env)
         new, (ret, length), pis = step(sts, noise, row, n)
-        value, regret_term = jax.vmap(lambda pi: episode_metrics(static, params, pi,
-                                                                 row["horizon"]))(pis)
+        metrics = jax.vmap(lambda pi: episode_metrics(static, params, pi, row["horizon"]))
+        if static.track and pis.shape[0] == 1:
+            # XLA compiles a batch of one differently (the other runs' numbers changed in the
+            # last bits); two copies keep a lone run's curves those of any R.
+            value, regret_term = jax.tree.map(lambda x: x[:1], metrics(jnp.concatenate([pis, pis])))
+        else:
+            value, regret_term = metrics(pis)
         if static.track:
             new = new._replace(regret=new.regret + regret_term)
         keep = row["active"]
