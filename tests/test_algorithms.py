@@ -77,7 +77,10 @@ def test_safe_theta_respects_the_floor_and_stays_close():
     np.testing.assert_allclose(pi[1], 1 / 3, atol=1e-6)
 
 
-def test_engine_exact_values_match_the_float64_solver():
+# Horizons on both sides of max_horizon's top bit, and the smallest programs (max_horizon 1).
+@pytest.mark.parametrize("H, max_horizon", [(7, 20), (16, 20), (20, 20), (0, 20), (31, 31),
+                                            (1, 1), (0, 1)])
+def test_engine_exact_values_match_the_float64_solver(H, max_horizon):
     import jax.numpy as jnp
 
     from pgexplore.sampling import env_tables
@@ -87,9 +90,9 @@ def test_engine_exact_values_match_the_float64_solver():
     pi = rng.dirichlet(np.ones(4), size=m.n_states)
     env = env_tables(m)
     v, vt = exact_values(jnp.asarray(m.P, jnp.float32), env.r, env.gamma, jnp.asarray(pi, jnp.float32),
-                         jnp.asarray(m.start, jnp.float32), jnp.int32(7), 20)
+                         jnp.asarray(m.start, jnp.float32), jnp.int32(H), max_horizon)
     assert float(v) == pytest.approx(policy_value(m, pi), abs=1e-6)
-    assert float(vt) == pytest.approx(truncated_value(m, pi, 7), abs=1e-6)
+    assert float(vt) == pytest.approx(truncated_value(m, pi, H), abs=1e-6)
 
 
 def test_recycling_phased_error_goes_to_zero_with_sublinear_regret():

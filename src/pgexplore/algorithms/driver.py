@@ -180,8 +180,6 @@ def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
     return place(keys, idx.size)
 
 
-
-
 def device_split(runs: int, n_devices: int) -> tuple[int, int]:
     """(devices d, padded runs) that spread ``runs`` over at most ``n_devices``: each device
     gets ceil(runs / n_devices) runs, the fewest devices that still hold them all are used,

@@ -170,7 +170,8 @@ def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     P: (S, A, S) kernel.  V = (I - gamma P_pi)^{-1} (1 - gamma) r_pi, and the truncated value
     is V - (gamma P_pi)^H V, whose matrix power takes log2(max_horizon) squarings (the bits of
     H pick which factors apply). No loop over t, so a vmap over runs stays a few batched ops.
-    Run i's numbers are the same bits for any number of runs in the batch (tested).
+    Run i's numbers are the same bits for any batch of two or more runs (with YNNPACK's
+    reductions off, ``pgexplore._runtime``; ``run_chunk`` gives a lone run two copies; tested).
     """
     S = pi.shape[0]
     # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size
@@ -384,8 +385,8 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         new, (ret, length), pis = step(sts, noise, row, n)
         metrics = jax.vmap(lambda pi: episode_metrics(static, params, pi, row["horizon"]))
         if static.track and pis.shape[0] == 1:
-            # XLA compiles a batch of one differently (the other runs' numbers changed in the
-            # last bits); two copies keep a lone run's curves those of any R.
+            # XLA compiles a batch of one differently, its reductions in another order (a lone
+            # run's curves differed in the last bits from its curves among other runs).
             value, regret_term = jax.tree.map(lambda x: x[:1], metrics(jnp.concatenate([pis, pis])))
         else:
             value, regret_term = metrics(pis)
