@@ -36,3 +36,24 @@ def test_ynn_flag_applies_reads_the_installed_jaxlib(monkeypatch):
 
     monkeypatch.setattr(md, "version", missing)
     assert not ynn_flag_applies()
+
+
+def test_no_flag_to_add_leaves_xla_flags_unset():
+    """A GPU build (no opt-level flag) with a jaxlib the YNN flag was not tested on and one
+    host device: nothing to add, and no KeyError on the unset XLA_FLAGS (there was one)."""
+    code = (
+        "import importlib.util, os, sys\n"
+        "spec = importlib.util.spec_from_file_location('rt', sys.argv[1])\n"
+        "rt = importlib.util.module_from_spec(spec); spec.loader.exec_module(rt)\n"
+        "rt._has_gpu_plugin = lambda: True\n"
+        "rt.ynn_flag_applies = lambda: False\n"
+        "rt.configure_host_devices()\n"
+        "print(repr(os.environ.get('XLA_FLAGS')))\n"
+    )
+    import pgexplore._runtime as rt
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["PGEXPLORE_HOST_DEVICES"] = "1"
+    out = subprocess.run([sys.executable, "-c", code, rt.__file__], env=env, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    assert out == "None"
