@@ -249,7 +249,7 @@ def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunStat
     if mesh is None:
         return run_chunk_jit(static, params, states, keys, rows, episodes)
     chunk = _sharded_chunk(static, mesh)
-    extra = -runs % mesh.devices.size
+    extra = device_split(runs, len(jax.local_devices()))[1] - runs
     if not extra:
         return chunk(params, states, keys, rows, episodes)
     sharding = _over_runs(mesh)
