@@ -1,10 +1,11 @@
 """Algorithms 1, 2, 5: schedules, budgets, learning behaviour and the runner's guarantees."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.engine import exact_values, safe_theta
+from pgexplore.algorithms.engine import all_finite, exact_values, safe_theta
 from pgexplore.algorithms.schedules import (
     StepRule,
     decaying_steps,
@@ -20,8 +21,6 @@ FAST = dict(runs=4, episodes=300, checkpoint_every=100)
 
 @pytest.mark.parametrize("estimator", ["reinforce", "reinforce-baseline", "actor-critic"])
 def test_the_return_record_is_the_normalized_discounted_return(estimator):
-    import jax.numpy as jnp
-
     from pgexplore.algorithms.engine import _discounted_return
     from pgexplore.estimators.estimators import EstimatorSpec
     from pgexplore.sampling.rollout import Trajectory
@@ -301,3 +300,12 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
     b, _ = advance(full, initial_states(full, 3), keys, 0, 200)
     np.testing.assert_allclose(np.asarray(a.theta), np.asarray(b.theta), rtol=1e-6, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(a.counters.steps), np.asarray(b.counters.steps))
+
+
+@pytest.mark.parametrize("bad", [None, np.nan, np.inf, -np.inf])
+def test_all_finite_flags_nan_and_infinities_but_not_huge_logits(bad):
+    theta = np.full((5, 3), 3e38, np.float32)
+    theta[0] = -3e38
+    if bad is not None:
+        theta[2, 1] = bad
+    assert bool(all_finite(jnp.asarray(theta))) == (bad is None)

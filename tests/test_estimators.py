@@ -21,6 +21,7 @@ from pgexplore.estimators import (
     regularizer_gradient,
 )
 from pgexplore.estimators.diagnostics import gradcheck
+from pgexplore.estimators.estimators import scatter_add
 from pgexplore.estimators.returns import (
     discounted_returns,
     lambda_returns,
@@ -151,6 +152,46 @@ def test_critic_update_is_the_tabular_batch_rule():
         v2 = 0.0 if m.terminal[s2] else V[s2]
         expected[s] += 0.3 * ((1 - 0.9) * r[t] + 0.9 * v2 - V[s])
     np.testing.assert_allclose(np.asarray(new.V), expected, atol=1e-5)
+
+
+def _sequential_sums(x, idx, values):
+    """The scatter's definition as a float32 loop: bin idx[t] += values[t], t = 0, 1, ..."""
+    out = np.array(x, np.float32)
+    for t, i in enumerate(idx):
+        out[i] = np.float32(out[i] + np.float32(values[t]))
+    return out
+
+
+@pytest.mark.parametrize("in_axes", [(0, 0, 0), (None, 0, 0), (0, None, 0), (0, 0, None), (None, 0, None)])
+def test_scatter_add_under_vmap_is_the_sequential_sum_of_each_run(in_axes):
+    # Values over eight orders of magnitude and repeated bins: a sum in another order would
+    # round differently, so this checks the order of t within each bin, bit for bit.
+    rng = np.random.default_rng(3)
+    B, H, n = 7, 300, 6
+    x = rng.standard_normal((B, n)).astype(np.float32)
+    idx = rng.integers(0, n, (B, H)).astype(np.int32)
+    values = (rng.standard_normal((B, H)) * 10.0 ** rng.uniform(-4, 4, (B, H))).astype(np.float32)
+    args = [a[0] if ax is None else a for a, ax in zip((x, idx, values), in_axes, strict=True)]
+    got = np.asarray(jax.jit(jax.vmap(scatter_add, in_axes=in_axes))(*map(jnp.asarray, args)))
+    for b in range(B):
+        x_b, i_b, v_b = (a if ax is None else a[b] for a, ax in zip(args, in_axes, strict=True))
+        np.testing.assert_array_equal(got[b], _sequential_sums(x_b, i_b, v_b))
+    default = jax.vmap(lambda x, i, v: x.at[i].add(v), in_axes=in_axes)(*map(jnp.asarray, args))
+    np.testing.assert_array_equal(got, np.asarray(default))
+
+
+def test_scatter_add_nested_vmap_and_unbatched_call():
+    rng = np.random.default_rng(4)
+    x = jnp.zeros((3, 4, 5), jnp.float32)
+    idx = jnp.asarray(rng.integers(0, 5, (3, 4, 50)), jnp.int32)
+    values = jnp.asarray(rng.uniform(size=(3, 4, 50)), jnp.float32)
+    got = np.asarray(jax.vmap(jax.vmap(scatter_add))(x, idx, values))
+    for a in range(3):
+        for b in range(4):
+            expected = _sequential_sums(np.zeros(5), np.asarray(idx[a, b]), np.asarray(values[a, b]))
+            np.testing.assert_array_equal(got[a, b], expected)
+            np.testing.assert_array_equal(np.asarray(scatter_add(x[a, b], idx[a, b], values[a, b])),
+                                          expected)
 
 
 def test_return_identities():

@@ -25,12 +25,16 @@ RUN = ["run", "crossroads:depth=4", "--algorithm", "phased", "--sampling", "unif
        "--episodes", "600", "--checkpoint-every", "50", "--seed", "5", "--step-size", "1000"]
 
 
-def test_a_nan_stops_the_run_naming_run_and_episode():
+@pytest.mark.parametrize("how", ["nan reward", "infinite theta"])
+def test_a_nan_stops_the_run_naming_run_and_episode(how):
     program = prepare(RunConfig(mdp="crossroads:depth=3", sampling="uniform", runs=2, episodes=100))
     env = program.params.env
-    bad = dataclasses.replace(program, params=program.params._replace(
-        env=env._replace(r=env.r.at[1, 2].set(jnp.nan))))
+    if how == "nan reward":
+        env = env._replace(r=env.r.at[1, 2].set(jnp.nan))
+    bad = dataclasses.replace(program, params=program.params._replace(env=env))
     states = initial_states(bad, 2)
+    if how == "infinite theta":
+        states = states._replace(theta=states.theta.at[1, 0, 0].set(jnp.inf))
     with pytest.raises(NumericalError, match=r"run \d: theta became NaN or infinite at episode \d+"):
         advance(bad, states, run_keys(0, range(2)), 0, 100)
 

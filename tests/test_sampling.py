@@ -32,6 +32,7 @@ from pgexplore.sampling import (
     visit,
     visit_model,
 )
+from pgexplore.sampling.rollout import _count
 from pgexplore.sampling.threefry import counter_uniform
 
 
@@ -279,3 +280,13 @@ def test_row_operations_match_numpy_on_both_sides_of_the_unroll_limit(n_actions)
     u = rng.random((3, 5)).astype(np.float32)
     expected = [[reference.sample_index(cdf[i, j], float(u[i, j])) for j in range(5)] for i in range(3)]
     np.testing.assert_array_equal(np.asarray(sample_from_cdf(jnp.asarray(cdf), jnp.asarray(u))), expected)
+
+
+@pytest.mark.parametrize("H", [1, 7, 200, 1001])
+def test_trajectory_length_count_is_exact_under_vmap(H):
+    rng = np.random.default_rng(H)
+    masks = rng.random((13, H)) < rng.uniform(size=(13, 1))
+    masks[0], masks[1] = True, False
+    got = jax.jit(jax.vmap(_count))(jnp.asarray(masks))
+    assert got.dtype == jnp.int32
+    np.testing.assert_array_equal(np.asarray(got), masks.sum(axis=1))

@@ -210,6 +210,13 @@ def _discounted_return(traj: Trajectory, gamma: jax.Array, spec: EstimatorSpec) 
     return (1.0 - gamma) * jnp.sum(gamma**t * traj.rewards)
 
 
+def all_finite(x: jax.Array) -> jax.Array:
+    """Whether every entry of ``x`` is finite: 0 * x is 0 where x is finite and NaN elsewhere,
+    so its sum is 0 exactly then (a float sum: XLA's CPU backend runs it faster than the
+    boolean all-reduce of ``isfinite``, which took about 16 us per episode at R = 50)."""
+    return jnp.sum(x * 0.0) == 0.0
+
+
 def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
     """floor(u n) in {0, ..., n - 1}: each index within 2^-23 of probability 1/n (a float32
     uniform has 2^23 levels)."""
@@ -323,7 +330,9 @@ def episode_step(static: EngineStatic, params: EngineParams, state: RunState, ro
         return st, (jnp.float32(jnp.nan), jnp.int32(0))
 
     def gradient_episode(st: RunState):
-        task_env = env._replace(r=st.reward)
+        # Algorithm 5's inner problems reward per run (1{K^n}); Algorithms 1 and 2 share the
+        # MDP's reward, so the rollout's (s, a) rows are built once for all runs, not per run.
+        task_env = env._replace(r=st.reward) if static.explore else env
         traj = rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action, noise.u_next)
         if static.truncates:
             traj = truncate(traj, row["horizon"])
@@ -397,7 +406,7 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         # select per episode, is guarded where it is written (``episode_step``).
         new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new._replace(ensemble=None),
                            sts._replace(ensemble=None))._replace(ensemble=new.ensemble)
-        finite = jnp.all(jnp.isfinite(new.theta), axis=(1, 2))
+        finite = jax.vmap(all_finite)(new.theta)
         rec = EpisodeRecord(ret, length, new.counters.resets, new.counters.steps, value,
                             params.v_star - value, new.regret, finite)
         return new, rec
@@ -409,5 +418,5 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
 run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
 
 __all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "RunState",
-           "episode_metrics", "episode_noises", "episode_step", "init_state", "run_chunk",
-           "run_chunk_jit", "safe_theta", "truncate"]
+           "all_finite", "episode_metrics", "episode_noises", "episode_step", "init_state",
+           "run_chunk", "run_chunk_jit", "safe_theta", "truncate"]

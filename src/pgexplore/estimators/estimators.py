@@ -109,10 +109,43 @@ def init_critic(n_states: int, V: jax.Array | None = None) -> CriticState:
     return CriticState(v, jnp.zeros(n_states, jnp.float32))
 
 
+@jax.custom_batching.custom_vmap
 def scatter_add(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Array:
-    """x.at[idx].add(values) for indices known to be in range (states and actions of a
-    trajectory): skipping the bounds handling makes the scatter 2.5x faster on a CPU."""
-    return x.at[idx].add(values, mode="promise_in_bounds")
+    """x.at[idx].add(values) for indices known to be in 0..n-1 (states and actions of a
+    trajectory), added in the order of ``idx``: x (n,), idx and values (H,).
+
+    Skipping the bounds handling (and jnp's wrap of negative indices) makes the scatter 2.5x
+    faster on a CPU. Under vmap it is one scatter over R n bins (``_scatter_add_batched``).
+    """
+    return _scatter_add_1d(x, idx, values)
+
+
+_SCATTER_DIMS = jax.lax.ScatterDimensionNumbers(update_window_dims=(), inserted_window_dims=(0,),
+                                                scatter_dims_to_operand_dims=(0,))
+
+
+def _scatter_add_1d(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Array:
+    return jax.lax.scatter_add(x, idx[:, None], values, _SCATTER_DIMS,
+                               mode=jax.lax.GatherScatterMode.PROMISE_IN_BOUNDS)
+
+
+@scatter_add.def_vmap
+def _scatter_add_batched(axis_size: int, in_batched: list[bool], x: jax.Array, idx: jax.Array,
+                         values: jax.Array) -> tuple[jax.Array, bool]:
+    """R scatters as one into R n bins, run i's bin j at i n + j, updates taken step-major.
+
+    JAX's own batching of the scatter pairs every index with its run's number and transposes
+    the (H, R) arrays the rollout's loop writes into run-major order; offsetting the bins
+    instead reads them as they lie (REINFORCE at R = 100: about 4% faster, R = 1000 6%).
+    Each bin still gets its updates in the order of t, so the sums are the same bits.
+    """
+    x, idx, values = (a if batched else jnp.broadcast_to(a, (axis_size, *a.shape))
+                      for a, batched in zip((x, idx, values), in_batched, strict=True))
+    n = x.shape[-1]
+    if x.ndim != 2 or idx.ndim != 2 or values.ndim != 2 or axis_size * n >= 2**31:
+        return jax.vmap(_scatter_add_1d)(x, idx, values), True
+    flat = (idx + (n * jnp.arange(axis_size, dtype=idx.dtype))[:, None]).T.reshape(-1)
+    return _scatter_add_1d(x.reshape(-1), flat, values.T.reshape(-1)).reshape(x.shape), True
 
 
 def score_sum(traj: Trajectory, pi: jax.Array, weights: jax.Array) -> jax.Array:

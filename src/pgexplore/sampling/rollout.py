@@ -91,8 +91,19 @@ def rollout_from_uniforms(
     states = sa // A
     actions = sa - states * A
     terminated = env.terminal[last]
-    length = jnp.sum(valid).astype(jnp.int32)
-    return Trajectory(states, actions, rewards, valid, last, length, terminated, ~terminated)
+    return Trajectory(states, actions, rewards, valid, last, _count(valid), terminated, ~terminated)
+
+
+def _count(mask: jax.Array) -> jax.Array:
+    """The number of True entries of a (H,) mask, int32.
+
+    As a dot with ones: under vmap XLA's CPU backend sums the (H, R) mask over t as a windowed
+    reduction (13 us per episode at R = 50, H = 200), the dot is one matrix-vector product; a
+    count below 2^24 is exact in float32 whatever the order of the sum.
+    """
+    if mask.shape[0] >= 2**24:
+        return jnp.sum(mask, dtype=jnp.int32)
+    return jnp.dot(mask.astype(jnp.float32), jnp.ones(mask.shape[0], jnp.float32)).astype(jnp.int32)
 
 
 # Building the rows costs about 1 ns per entry and episode; reading them instead of
