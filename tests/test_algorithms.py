@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.engine import all_finite, exact_values, safe_theta
+from pgexplore.algorithms.engine import exact_values, safe_theta
 from pgexplore.algorithms.schedules import (
     StepRule,
     decaying_steps,
@@ -178,19 +178,21 @@ def test_device_split_gives_each_device_at_most_its_share(runs, devices, expecte
 
 
 # Each MDP failed one way before: the gridworld with YNNPACK's reductions (R <= 8 against 13),
-# the random MDP with a lone run's metrics compiled as a batch of one (R = 1 and 2).
+# the random MDP with a lone run's metrics compiled as a batch of one (R = 1 and 2). At R = 100
+# XLA compiles fewer of the loops as single kernels than at R <= 13 (_runtime's small-loop
+# threshold is in bytes), which must not change a number either.
 @pytest.mark.parametrize("mdp", ["gridworld", "random:n_states=40,n_actions=3"])
 def test_exact_metrics_do_not_depend_on_the_number_of_runs(mdp):
-    """Run i's err/regret curves are the same bits for R = 1, 2, 4 and 13 (last bits changed)."""
-    from pgexplore._runtime import ynn_flag_applies
+    """Run i's curves are the same bits for R = 1, 2, 4, 13 and 100 (last bits changed)."""
+    from pgexplore._runtime import jaxlib_is_tested
 
-    if not ynn_flag_applies():
+    if not jaxlib_is_tested():
         pytest.skip("the bit-for-bit claim is made for the jaxlib releases _runtime knows")
     base = RunConfig(mdp=mdp, algorithm="pg", sampling="uniform", runs=1, episodes=60,
                      checkpoint_every=60)
-    curves = {R: run(base.replace(runs=R))[2] for R in (1, 2, 4, 13)}
-    for R in (2, 4, 13):
-        for k in ("value", "error", "regret"):
+    curves = {R: run(base.replace(runs=R))[2] for R in (1, 2, 4, 13, 100)}
+    for R in (2, 4, 13, 100):
+        for k in ("ret", "length", "value", "error", "regret"):
             np.testing.assert_array_equal(curves[1][k][0], curves[R][k][0], err_msg=f"R={R} {k}")
     for k in ("value", "error", "regret"):
         np.testing.assert_array_equal(curves[4][k], curves[13][k][:4], err_msg=k)
@@ -300,12 +302,3 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
     b, _ = advance(full, initial_states(full, 3), keys, 0, 200)
     np.testing.assert_allclose(np.asarray(a.theta), np.asarray(b.theta), rtol=1e-6, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(a.counters.steps), np.asarray(b.counters.steps))
-
-
-@pytest.mark.parametrize("bad", [None, np.nan, np.inf, -np.inf])
-def test_all_finite_flags_nan_and_infinities_but_not_huge_logits(bad):
-    theta = np.full((5, 3), 3e38, np.float32)
-    theta[0] = -3e38
-    if bad is not None:
-        theta[2, 1] = bad
-    assert bool(all_finite(jnp.asarray(theta))) == (bad is None)

@@ -15,7 +15,15 @@ exact per-episode metrics the same bits for any number of runs per device (YNNPA
 kernels by shape, so run i's err/regret changed in the last bits between R = 4 and R = 13 on
 the gridworld) and ran them 14-17% faster. The flag is XLA's, marked experimental, and an
 unknown flag stops XLA at start-up, so it is set only for the jaxlib releases it was tested on
-(``YNN_FLAG_JAXLIB``) and when ``XLA_FLAGS`` does not mention it.
+(``TESTED_JAXLIB``) and when ``XLA_FLAGS`` does not mention it.
+
+``xla_cpu_small_while_loop_byte_threshold`` (a backend option, XLA's default 1 kB) lets XLA's
+CPU backend compile a while loop that touches up to ``SMALL_LOOP_BYTES`` as one kernel instead
+of dispatching every fused operation of its body on every iteration. The rollout's and the
+returns' loops over t then cost no dispatch per step: REINFORCE on crossroads depth 20 at
+R = 100, 78 -> about 96 million steps/s, R = 10 27 -> 53 million, the same bits
+(benchmarks/README.md). Same rules: tested jaxlib releases only, never over ``XLA_FLAGS``;
+added to an ``--xla_backend_extra_options`` the user already gives.
 """
 
 from __future__ import annotations
@@ -26,7 +34,10 @@ import sys
 FLAG = "--xla_force_host_platform_device_count"
 OPT_FLAG = "--xla_backend_optimization_level"
 YNN_FLAG = "--xla_cpu_experimental_ynn_fusion_type"
-YNN_FLAG_JAXLIB = ("0.10.",)  # jaxlib versions (prefixes) where YNN_FLAG exists and was tested
+EXTRA_FLAG = "--xla_backend_extra_options"
+SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+SMALL_LOOP_BYTES = 300_000
+TESTED_JAXLIB = ("0.10.",)  # jaxlib versions (prefixes) where the two flags exist and were tested
 
 
 def _has_gpu_plugin() -> bool:
@@ -37,20 +48,32 @@ def _has_gpu_plugin() -> bool:
                ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "jax_rocm7_plugin"))
 
 
-def ynn_flag_applies() -> bool:
-    """Whether the installed jaxlib is one ``YNN_FLAG`` was tested on (read without importing
-    it, which would start XLA)."""
+def jaxlib_is_tested() -> bool:
+    """Whether the installed jaxlib is one ``YNN_FLAG`` and ``SMALL_LOOP_OPTION`` were tested
+    on (read without importing it, which would start XLA)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
         installed = version("jaxlib")
     except PackageNotFoundError:
         return False
-    return installed.startswith(YNN_FLAG_JAXLIB)
+    return installed.startswith(TESTED_JAXLIB)
 
 
 def _add_flag(flag: str) -> None:
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {flag}").strip()
+
+
+def _add_backend_option(option: str) -> None:
+    """Append ``option`` (key=value) to ``--xla_backend_extra_options``, a comma-separated list."""
+    tokens = os.environ.get("XLA_FLAGS", "").split()
+    for i, token in enumerate(tokens):
+        if token.startswith(f"{EXTRA_FLAG}="):
+            tokens[i] = token + ("," if token != f"{EXTRA_FLAG}=" else "") + option
+            break
+    else:
+        tokens.append(f"{EXTRA_FLAG}={option}")
+    os.environ["XLA_FLAGS"] = " ".join(tokens)
 
 
 def configure_host_devices() -> None:
@@ -58,8 +81,10 @@ def configure_host_devices() -> None:
         return
     if OPT_FLAG not in os.environ.get("XLA_FLAGS", "") and not _has_gpu_plugin():
         _add_flag(f"{OPT_FLAG}=1")
-    if YNN_FLAG not in os.environ.get("XLA_FLAGS", "") and ynn_flag_applies():
+    if YNN_FLAG not in os.environ.get("XLA_FLAGS", "") and jaxlib_is_tested():
         _add_flag(f"{YNN_FLAG}=")
+    if SMALL_LOOP_OPTION not in os.environ.get("XLA_FLAGS", "") and jaxlib_is_tested():
+        _add_backend_option(f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}")
     if FLAG in os.environ.get("XLA_FLAGS", ""):
         return
     wanted = os.environ.get("PGEXPLORE_HOST_DEVICES")

@@ -210,13 +210,6 @@ def _discounted_return(traj: Trajectory, gamma: jax.Array, spec: EstimatorSpec) 
     return (1.0 - gamma) * jnp.sum(gamma**t * traj.rewards)
 
 
-def all_finite(x: jax.Array) -> jax.Array:
-    """Whether every entry of ``x`` is finite: 0 * x is 0 where x is finite and NaN elsewhere,
-    so its sum is 0 exactly then (a float sum: XLA's CPU backend runs it faster than the
-    boolean all-reduce of ``isfinite``, which took about 16 us per episode at R = 50)."""
-    return jnp.sum(x * 0.0) == 0.0
-
-
 def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
     """floor(u n) in {0, ..., n - 1}: each index within 2^-23 of probability 1/n (a float32
     uniform has 2^23 levels)."""
@@ -406,7 +399,7 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         # select per episode, is guarded where it is written (``episode_step``).
         new = jax.tree.map(lambda a, b: jnp.where(keep, a, b), new._replace(ensemble=None),
                            sts._replace(ensemble=None))._replace(ensemble=new.ensemble)
-        finite = jax.vmap(all_finite)(new.theta)
+        finite = jnp.all(jnp.isfinite(new.theta), axis=(1, 2))
         rec = EpisodeRecord(ret, length, new.counters.resets, new.counters.steps, value,
                             params.v_star - value, new.regret, finite)
         return new, rec
@@ -418,5 +411,5 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
 run_chunk_jit = jax.jit(run_chunk, static_argnums=0)
 
 __all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "RunState",
-           "all_finite", "episode_metrics", "episode_noises", "episode_step", "init_state",
-           "run_chunk", "run_chunk_jit", "safe_theta", "truncate"]
+           "episode_metrics", "episode_noises", "episode_step", "init_state", "run_chunk",
+           "run_chunk_jit", "safe_theta", "truncate"]
