@@ -54,8 +54,13 @@ def _row(workload: str, runs: int, episodes: int, steps: float, wall: float, **e
             **extra}
 
 
-def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, float]:
-    """(compile seconds, run seconds, env steps) of ``episodes`` episodes in one chunk."""
+TIMED_CALLS = 3
+
+
+def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, float, float]:
+    """(compile seconds, run seconds, median run seconds, env steps) of ``episodes`` episodes
+    in one chunk: the best of TIMED_CALLS identical calls after the compiling one (a single
+    call varied by up to 8% between invocations at R = 100)."""
     import jax
 
     from pgexplore.algorithms.driver import advance, initial_states, run_keys
@@ -72,9 +77,15 @@ def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, floa
         states.theta.block_until_ready()
         return time.perf_counter() - t0, states
 
-    first, _ = once()       # compiles the chunk (same shapes as the timed call)
-    wall, states = once()
-    return max(first - wall, 0.0), wall, float(np.asarray(states.counters.steps).sum())
+    first, _ = once()       # compiles the chunk (same shapes as the timed calls)
+    calls = [once() for _ in range(TIMED_CALLS)]
+    walls = sorted(c[0] for c in calls)
+    steps = float(np.asarray(calls[0][1].counters.steps).sum())
+    return max(first - walls[0], 0.0), walls[0], walls[len(walls) // 2], steps
+
+
+def _spread_note(steps: float, median: float) -> str:
+    return f"best of {TIMED_CALLS} calls; median {steps / median:.3g} steps/s"
 
 
 def engine_reinforce(runs: int, episodes: int, horizon: int = 200, depth: int = 20) -> dict:
@@ -85,9 +96,9 @@ def engine_reinforce(runs: int, episodes: int, horizon: int = 200, depth: int = 
                     runs=runs, episodes=episodes, horizon=horizon, checkpoint_every=episodes)
     program = prepare(cfg)
     program = dataclasses.replace(program, static=dataclasses.replace(program.static, track=False))
-    compile_s, wall, steps = _timed_engine(program, runs, episodes)
+    compile_s, wall, median, steps = _timed_engine(program, runs, episodes)
     return _row(f"reinforce R={runs}", runs, episodes, steps, wall, compile_s=compile_s,
-                peak_mb=_peak_mb())
+                peak_mb=_peak_mb(), note=_spread_note(steps, median))
 
 
 def reference_reinforce(succ, cdf, r, terminal, gamma: float, runs: int, episodes: int,
@@ -147,9 +158,10 @@ def random_large(runs: int = 10, episodes: int = 1000, horizon: int = 200,
     spec = ",".join(f"{k}={v}" for k, v in RANDOM_LARGE.items())
     cfg = RunConfig(mdp=f"random:{spec}", algorithm="pg", sampling="uniform", runs=runs,
                     episodes=episodes, horizon=horizon, checkpoint_every=episodes)
-    compile_s, wall, steps = _timed_engine(prepare_tables(cfg, env, RANDOM_GAMMA), runs, episodes)
+    compile_s, wall, median, steps = _timed_engine(prepare_tables(cfg, env, RANDOM_GAMMA), runs,
+                                                   episodes)
     row = _row(f"random {S}x{r.shape[1]} R={runs}", runs, episodes, steps, wall,
-               compile_s=compile_s, peak_mb=_peak_mb())
+               compile_s=compile_s, peak_mb=_peak_mb(), note=_spread_note(steps, median))
     ref = reference_reinforce(*_lists(env, RANDOM_GAMMA), 1, ref_episodes, horizon,
                               "reference random R=1")
     row["ratio_to_reference"] = row["steps_per_s"] / ref["steps_per_s"]
