@@ -194,6 +194,21 @@ def test_scatter_add_nested_vmap_and_unbatched_call():
                                           expected)
 
 
+def test_scatter_add_differentiates_as_the_linear_map_it_is():
+    # d/dvalues_t sum_j c_j out_j = c_{idx_t}, d/dx_j = c_j; also per run under vmap.
+    rng = np.random.default_rng(5)
+    idx = jnp.asarray(rng.integers(0, 6, (3, 40)), jnp.int32)
+    c = jnp.asarray(rng.standard_normal(6), jnp.float32)
+
+    def f(x, v, i):
+        return (scatter_add(x, i, v) * c).sum()
+
+    x, v = jnp.zeros((3, 6)), jnp.ones((3, 40))
+    gx, gv = jax.vmap(jax.grad(f, argnums=(0, 1)))(x, v, idx)
+    np.testing.assert_array_equal(np.asarray(gx), np.broadcast_to(np.asarray(c), (3, 6)))
+    np.testing.assert_array_equal(np.asarray(gv), np.asarray(c)[np.asarray(idx)])
+
+
 def test_return_identities():
     m = terminating_mdp(10)
     env, trajs = _trajs(m, 20, 200, seed=10)  # all terminate: 0.75^200 ~ 1e-25

@@ -109,14 +109,27 @@ def init_critic(n_states: int, V: jax.Array | None = None) -> CriticState:
     return CriticState(v, jnp.zeros(n_states, jnp.float32))
 
 
-@jax.custom_batching.custom_vmap
+@jax.custom_jvp
 def scatter_add(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Array:
     """x.at[idx].add(values) for indices known to be in 0..n-1 (states and actions of a
     trajectory), added in the order of ``idx``: x (n,), idx and values (H,).
 
     Skipping the bounds handling (and jnp's wrap of negative indices) makes the scatter 2.5x
-    faster on a CPU. Under vmap it is one scatter over R n bins (``_scatter_add_batched``).
+    faster on a CPU. Under vmap it is one scatter over R n bins (``_scatter_add_batched``);
+    derivatives (it is linear in x and values) go through jnp's scatter.
     """
+    return _scatter_add_runs(x, idx, values)
+
+
+@scatter_add.defjvp
+def _scatter_add_jvp(primals, tangents):
+    x, idx, values = primals
+    dx, _, dvalues = tangents
+    return scatter_add(x, idx, values), dx.at[idx].add(dvalues, mode="promise_in_bounds")
+
+
+@jax.custom_batching.custom_vmap
+def _scatter_add_runs(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Array:
     return _scatter_add_1d(x, idx, values)
 
 
@@ -129,14 +142,14 @@ def _scatter_add_1d(x: jax.Array, idx: jax.Array, values: jax.Array) -> jax.Arra
                                mode=jax.lax.GatherScatterMode.PROMISE_IN_BOUNDS)
 
 
-@scatter_add.def_vmap
+@_scatter_add_runs.def_vmap
 def _scatter_add_batched(axis_size: int, in_batched: list[bool], x: jax.Array, idx: jax.Array,
                          values: jax.Array) -> tuple[jax.Array, bool]:
     """R scatters as one into R n bins, run i's bin j at i n + j, updates taken step-major.
 
     JAX's own batching of the scatter pairs every index with its run's number and transposes
     the (H, R) arrays the rollout's loop writes into run-major order; offsetting the bins
-    instead reads them as they lie (REINFORCE at R = 100: about 4% faster, R = 1000 6%).
+    instead reads them as they lie (REINFORCE at R = 100: 91.7 -> 96.6 million steps/s).
     Each bin still gets its updates in the order of t, so the sums are the same bits.
     """
     x, idx, values = (a if batched else jnp.broadcast_to(a, (axis_size, *a.shape))

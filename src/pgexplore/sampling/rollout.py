@@ -98,8 +98,9 @@ def _count(mask: jax.Array) -> jax.Array:
     """The number of True entries of a (H,) mask, int32.
 
     As a dot with ones: under vmap XLA's CPU backend sums the (H, R) mask over t as a windowed
-    reduction (13 us per episode at R = 50, H = 200), the dot is one matrix-vector product; a
-    count below 2^24 is exact in float32 whatever the order of the sum.
+    reduction (13 us per episode at R = 50, H = 200; REINFORCE at R = 100 90.9 -> 96.6 million
+    steps/s), the dot is one matrix-vector product; a count below 2^24 is exact in float32
+    whatever the order of the sum.
     """
     if mask.shape[0] >= 2**24:
         return jnp.sum(mask, dtype=jnp.int32)
