@@ -81,9 +81,10 @@ def configure_host_devices() -> None:
         return
     if OPT_FLAG not in os.environ.get("XLA_FLAGS", "") and not _has_gpu_plugin():
         _add_flag(f"{OPT_FLAG}=1")
-    if YNN_FLAG not in os.environ.get("XLA_FLAGS", "") and jaxlib_is_tested():
+    tested = jaxlib_is_tested()
+    if YNN_FLAG not in os.environ.get("XLA_FLAGS", "") and tested:
         _add_flag(f"{YNN_FLAG}=")
-    if SMALL_LOOP_OPTION not in os.environ.get("XLA_FLAGS", "") and jaxlib_is_tested():
+    if SMALL_LOOP_OPTION not in os.environ.get("XLA_FLAGS", "") and tested:
         _add_backend_option(f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}")
     if FLAG in os.environ.get("XLA_FLAGS", ""):
         return
