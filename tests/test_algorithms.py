@@ -135,7 +135,8 @@ def test_exploration_beats_phased_gradient_on_crossroads_10_from_s0():
     common = dict(mdp="crossroads:depth=10", sampling="start", runs=20, episodes=4000,
                   estimator="reinforce-baseline", step_size=10000.0, checkpoint_every=2000)
     _, st2, _ = prog2 = run(RunConfig(algorithm="phased", **common))
-    _, st5, _ = prog5 = run(RunConfig(algorithm="explore", explore_step_size=300.0, **common))
+    common5 = {k: v for k, v in common.items() if k not in ("estimator", "step_size")}
+    _, st5, _ = prog5 = run(RunConfig(algorithm="explore", **common5))
     e2 = np.array(summarize(prog2[0], st2)["final_error"])
     e5 = np.array(summarize(prog5[0], st5)["final_error"])
     assert e5.mean() < e2.mean()
@@ -150,7 +151,7 @@ def test_crossroads_20_without_coverage_sees_no_reward_but_exploration_goes_deep
     _, _, curves = run(cfg)
     # No episode ever earned a reward, so the value part of every estimate was exactly 0.
     assert np.all(curves["ret"] == 0.0)
-    cfg = cfg.replace(algorithm="explore", estimator="reinforce-baseline", explore_step_size=300.0)
+    cfg = cfg.replace(algorithm="explore")
     program, states, _ = run(cfg)
     mu = np.array(summarize(program, states)["exploration"]["mu_exact"])[:, -1]   # (runs, S)
     uniform = state_visitation(program.mdp, np.full((22, 4), 0.25), rho=0)

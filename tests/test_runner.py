@@ -102,7 +102,7 @@ def test_cli_run_json_and_toml_config(tmp_path, capsys):
     assert code == 0, err
     data = json.loads(out)
     assert set(data) == {"runs", "sampling_calls", "decision_epochs", "final_error", "regret",
-                         "greedy_optimal", "out"}
+                         "greedy_optimal", "solved", "out"}
     assert data["runs"] == 2 and data["sampling_calls"] == [120, 120]
     toml = (tmp_path / "o" / "config.toml").read_text()
     assert "seed = 3" in toml and "lambda = 0.01" in toml and 'algorithm = "phased"' in toml

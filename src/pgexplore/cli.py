@@ -5,9 +5,11 @@ Every input error (file, spec, parameter, option) ends as one line on stderr and
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import sys
+import typing
 from pathlib import Path
 from typing import Annotated
 
@@ -230,63 +232,43 @@ def _progress_bar():
 Opt = typer.Option
 
 
-@app.command("run")
+def _config_parameters() -> list[inspect.Parameter]:
+    """One ``--name`` option per RunConfig field (``--lambda`` for lambda_), typed from its
+    annotation, help from ``config.HELP``, default None (not given)."""
+    from dataclasses import fields
+
+    from pgexplore.algorithms.config import HELP, RunConfig, _field_types
+
+    types_ = _field_types()
+    out = []
+    for f in fields(RunConfig):
+        if f.name == "mdp":
+            continue
+        args = [t for t in typing.get_args(types_[f.name]) if t is not type(None)] or [types_[f.name]]
+        base = args[0]
+        flag = "--lambda" if f.name == "lambda_" else "--" + f.name.replace("_", "-")
+        decls = [f"{flag}/--no-{flag[2:]}"] if base is bool else [flag]
+        out.append(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[base | None, Opt(*decls, help=HELP[f.name])]))
+    return out
+
+
 def run_cmd(
     mdp: Annotated[str | None, typer.Argument(metavar="[SPEC_OR_FILE]",
                                               help="MDP (or 'mdp' in --config)")] = None,
-    algorithm: Annotated[str | None, Opt(help="pg (Alg 1) | phased (Alg 2) | explore (Alg 5)")] = None,
-    sampling: Annotated[str | None, Opt(help="start (s0-reset) | uniform | generative")] = None,
-    rho: Annotated[str | None, Opt(help="Error distribution: start | uniform")] = None,
-    estimator: Annotated[str | None, Opt(help="reinforce | reinforce-baseline | actor-critic | "
-                                              "nstep | td-lambda")] = None,
-    baseline: Annotated[str | None, Opt(help="constant | running | critic")] = None,
-    nstep: Annotated[int | None, Opt(help="n of the nstep estimator")] = None,
-    td_lambda: Annotated[float | None, Opt(help="lambda of TD(lambda)")] = None,
-    critic_lr: Annotated[float | None, Opt(help="critic step size")] = None,
-    beta: Annotated[float | None, Opt(help="truncation beta of (4.10)")] = None,
-    gamma: GammaOpt = None,
-    runs: Annotated[int | None, Opt(help="independent runs R (one batch)")] = None,
-    episodes: Annotated[int | None, Opt(help="budget: calls to the real sampling model")] = None,
-    seed: Annotated[int | None, Opt(help="root seed; run i uses fold_in(seed, i)")] = None,
-    preset: Annotated[str | None, Opt(help="theory | practical schedules")] = None,
-    step_size: Annotated[float | None, Opt(help="C_alpha (or alpha with --constant-step)")] = None,
-    constant_step: Annotated[bool | None, Opt(help="constant step size")] = None,
-    horizon: Annotated[int | None, Opt(help="constant trajectory length H")] = None,
-    lambda_: Annotated[float | None, Opt("--lambda", help="regularization lambda of (4.1)")] = None,
-    epsilon_pp: Annotated[float | None, Opt(help="restart floor on pi (default 1/(2|A|))")] = None,
-    t0: Annotated[int | None, Opt(help="Algorithm 2's first phase length T_0")] = None,
-    explore_steps: Annotated[int | None, Opt(help="Algorithm 5's N")] = None,
-    explore_fraction: Annotated[float | None, Opt(help="share of the budget for exploration")] = None,
-    estimate_episodes: Annotated[int | None, Opt(help="D_n Visit episodes per step")] = None,
-    explore_threshold: Annotated[float | None, Opt(help="beta of beta_n = beta/(n+1)")] = None,
-    ensemble_size: Annotated[int | None, Opt(help="iterates kept per exploration step")] = None,
-    explore_step_size: Annotated[float | None, Opt(help="C_alpha of the inner problems")] = None,
-    final_algorithm: Annotated[str | None, Opt(help="Algorithm 5's last stage: pg | phased")] = None,
-    visit_prob: Annotated[float | None, Opt(help="Visit share of the simulated resets")] = None,
-    final_visit_prob: Annotated[float | None, Opt(help="same, for the final stage")] = None,
-    checkpoint_every: Annotated[int | None, Opt(help="episodes between checkpoints")] = None,
-    record_every: Annotated[int | None, Opt(help="keep every k-th episode in curves")] = None,
     config: Annotated[Path | None, Opt("--config", help="TOML file with any of these options")] = None,
     out: Annotated[Path | None, Opt("--out", help="results directory (default results/<name>)")] = None,
     resume: Annotated[bool, Opt("--resume", help="continue an interrupted run in --out")] = False,
     as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
+    **options,
 ) -> None:
     """Run Algorithm 1, 2 or 5 for R independent runs and write a results directory."""
     from pgexplore.algorithms.config import RunConfig, config_from_mapping, load_toml
     from pgexplore.experiments.runner import run_experiment
 
-    given = {k: v for k, v in dict(
-        mdp=mdp, algorithm=algorithm, sampling=sampling, rho=rho, estimator=estimator,
-        baseline=baseline, nstep=nstep, td_lambda=td_lambda, critic_lr=critic_lr, beta=beta,
-        gamma=gamma, runs=runs, episodes=episodes, seed=seed, preset=preset, step_size=step_size,
-        constant_step=constant_step, horizon=horizon, epsilon_pp=epsilon_pp, t0=t0,
-        explore_steps=explore_steps, explore_fraction=explore_fraction,
-        estimate_episodes=estimate_episodes, explore_threshold=explore_threshold,
-        ensemble_size=ensemble_size, explore_step_size=explore_step_size,
-        final_algorithm=final_algorithm, visit_prob=visit_prob, final_visit_prob=final_visit_prob,
-        checkpoint_every=checkpoint_every, record_every=record_every).items() if v is not None}
-    if lambda_ is not None:
-        given["lambda"] = lambda_
+    given = {("lambda" if k == "lambda_" else k): v for k, v in options.items() if v is not None}
+    if mdp is not None:
+        given["mdp"] = mdp
     merged = load_toml(config) if config is not None else {}
     merged.update(config_from_mapping(given, "command line"))
     if "mdp" not in merged:
@@ -302,7 +284,7 @@ def run_cmd(
     else:
         summary = run_experiment(cfg, out, resume=resume)
     keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
-            "out")
+            "solved", "out")
     if as_json:
         sys.stdout.write(json.dumps({k: summary[k] for k in keys}) + "\n")
         return
@@ -310,8 +292,25 @@ def run_cmd(
     console = Console()
     console.print(f"{cfg.algorithm} on {cfg.mdp} ({cfg.sampling} resets), {cfg.runs} runs x "
                   f"{cfg.episodes} calls: final err_rho {fe.mean():.4g} +- {fe.std():.2g}, "
-                  f"regret {np.mean(summary['regret']):.4g}, greedy optimal in "
-                  f"{sum(summary['greedy_optimal'])}/{cfg.runs} runs -> {summary['out']}")
+                  f"regret {np.mean(summary['regret']):.4g}, solved (err <= 0.1 V*) in "
+                  f"{sum(summary['solved'])}/{cfg.runs} runs, greedy optimal in "
+                  f"{sum(summary['greedy_optimal'])}/{cfg.runs} -> {summary['out']}")
+
+
+def _with_config_options(func):
+    """``func`` with the RunConfig options added to its signature (typer reads both the
+    signature and the annotations)."""
+    hints = typing.get_type_hints(func, include_extras=True)
+    sig = inspect.signature(func)
+    keep = [p.replace(annotation=hints[p.name]) for p in sig.parameters.values()
+            if p.kind != inspect.Parameter.VAR_KEYWORD]
+    extra = _config_parameters()
+    func.__signature__ = sig.replace(parameters=keep + extra, return_annotation=None)
+    func.__annotations__ = {**{p.name: p.annotation for p in keep + extra}, "return": None}
+    return func
+
+
+app.command("run")(_with_config_options(run_cmd))
 
 
 @app.command()

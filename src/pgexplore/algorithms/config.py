@@ -14,11 +14,13 @@ import typing
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+from pgexplore.algorithms.schedules import KEEPS, RULES
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
 
 ALGORITHMS = ("pg", "phased", "explore")
 SAMPLINGS = ("start", "uniform", "generative")
+COUNTS = ("cumulative", "step")
 
 
 @dataclass(frozen=True)
@@ -31,7 +33,7 @@ class RunConfig:
     algorithm: str = "pg"                 # pg (Alg 1) | phased (Alg 2) | explore (Alg 5)
     sampling: str = "start"               # start (s0-reset) | uniform (coverage) | generative
     rho: str = "start"                    # error distribution: start | uniform
-    estimator: str = "reinforce"          # section 4.3
+    estimator: str | None = None          # section 4.3 (default: reinforce; explore: reinforce-baseline)
     baseline: str = "running"             # reinforce-baseline: constant | running | critic
     nstep: int = 3
     td_lambda: float = 0.9
@@ -42,8 +44,10 @@ class RunConfig:
     episodes: int = 1000
     seed: int = 0
     preset: str = "practical"             # theory | practical
-    step_size: float | None = None        # C_alpha (or alpha with constant_step)
+    step_size: float | None = None        # C_alpha (or alpha with constant_step; rms: step length)
     constant_step: bool = False
+    step_rule: str | None = None          # decay | rms (Algs 1, 2 and Alg 5's final stage)
+    minibatch: int | None = None          # M trajectories per update (4.13)
     horizon: int | None = None            # constant H overrides the preset
     lambda_: float | None = None          # given lambda overrides the formula
     epsilon_pp: float | None = None       # default 1/(2|A|) (Corollary 5.4)
@@ -54,6 +58,13 @@ class RunConfig:
     explore_threshold: float | None = None  # beta of beta_n = beta/(n+1); default 1/|S|
     ensemble_size: int = 32               # iterates kept per step of pi^{n+1}
     explore_step_size: float | None = None  # C_alpha of the inner problems (dense reward 1{K})
+    explore_step_rule: str | None = None  # decay | rms, for the inner problems
+    explore_minibatch: int | None = None  # M of the inner problems
+    explore_warm_start: bool | None = None  # theta^{n,0} from the last inner iterate
+    explore_epsilon_pp: float | None = None  # floor of theta^{n,0} (Alg 5 line 8)
+    ensemble_keep: str | None = None      # which iterates form pi^{n+1}: last | spaced
+    explore_counts: str | None = None     # d-hat from each member's Visits (cumulative) or per step
+    explore_stop: bool | None = None      # an empty K^n ends the run's exploration
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
@@ -82,10 +93,18 @@ class RunConfig:
         one_of("algorithm", self.algorithm, ALGORITHMS)
         one_of("sampling", self.sampling, SAMPLINGS)
         one_of("rho", self.rho, ("start", "uniform"))
-        one_of("estimator", self.estimator, ESTIMATORS)
+        if self.estimator is not None:
+            one_of("estimator", self.estimator, ESTIMATORS)
         one_of("baseline", self.baseline, BASELINES)
         one_of("preset", self.preset, ("theory", "practical"))
         one_of("final_algorithm", self.final_algorithm, ("pg", "phased"))
+        for key, allowed in (("step_rule", RULES), ("explore_step_rule", RULES),
+                             ("ensemble_keep", KEEPS), ("explore_counts", COUNTS)):
+            if getattr(self, key) is not None:
+                one_of(key, getattr(self, key), allowed)
+        for key in ("minibatch", "explore_minibatch"):
+            if getattr(self, key) is not None:
+                positive_int(key, getattr(self, key))
         if not isinstance(self.mdp, str) or not self.mdp:
             raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
         for key in ("nstep", "runs", "episodes", "t0", "explore_steps", "estimate_episodes",
@@ -102,6 +121,7 @@ class RunConfig:
         number("explore_step_size", self.explore_step_size, 0, lo_open=True, optional=True)
         number("lambda", self.lambda_, 0, optional=True)
         number("epsilon_pp", self.epsilon_pp, 0, 1, optional=True)
+        number("explore_epsilon_pp", self.explore_epsilon_pp, 0, 1, optional=True)
         number("explore_fraction", self.explore_fraction, 0, 1, lo_open=True, hi_open=True)
         number("explore_threshold", self.explore_threshold, 0, lo_open=True, optional=True)
         number("visit_prob", self.visit_prob, 0, 1)
@@ -112,6 +132,10 @@ class RunConfig:
             raise InvalidArgumentError("algorithm = explore simulates resets from the real reset "
                                        "model: use sampling = start or uniform, not generative")
 
+    def resolved(self) -> Resolved:
+        """The choices left open (None) filled in by the preset, for ``algorithm``."""
+        return resolve(self)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["lambda"] = d.pop("lambda_")
@@ -121,6 +145,90 @@ class RunConfig:
         d = asdict(self)
         d.update(changes)
         return RunConfig(**d)
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """The estimator, step rules and Algorithm 5 choices a config runs with (``resolve``)."""
+
+    estimator: str
+    step_rule: str
+    minibatch: int
+    explore_step_rule: str
+    explore_minibatch: int
+    explore_warm_start: bool
+    explore_epsilon_pp: float | None  # None: epsilon_pp
+    ensemble_keep: str
+    explore_counts: str
+    explore_stop: bool
+
+
+# The practical preset's Algorithm 5 (docs/exploration.md has the measurements behind each):
+# REINFORCE with a running baseline (4.12), both stages with the rms rule over minibatches
+# of 4, a warm start floored at 0.01, the last E iterates, counts accumulated over the
+# members, and an early end of exploration.
+PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.01, "last",
+                             "cumulative", True)
+# The thesis as written (and Algorithms 1 and 2 under either preset): REINFORCE (4.10), one
+# trajectory per decaying step, theta^{n,0} = 0, every iterate (thinned evenly), D fresh
+# Visits per step.
+THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "step", False)
+
+
+def resolve(config: RunConfig) -> Resolved:
+    """Fill in the open choices: from ``PRACTICAL_EXPLORE`` for Algorithm 5 under the practical
+    preset, else from ``THESIS``; a value given in the config always wins."""
+    base = PRACTICAL_EXPLORE if (config.algorithm == "explore" and config.preset == "practical") \
+        else THESIS
+    return Resolved(**{f.name: getattr(base, f.name) if getattr(config, f.name) is None
+                       else getattr(config, f.name) for f in fields(Resolved)})
+
+
+# What each option means, for ``pgexplore run --help`` (the CLI's options are these fields).
+HELP = {
+    "mdp": "built-in spec (e.g. crossroads:depth=20) or .json/.npz file",
+    "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5)",
+    "sampling": "start (s0-reset) | uniform | generative",
+    "rho": "error distribution: start | uniform",
+    "estimator": "reinforce | reinforce-baseline | actor-critic | nstep | td-lambda "
+                 "(default reinforce; explore: reinforce-baseline)",
+    "baseline": "constant | running | critic",
+    "nstep": "n of the nstep estimator",
+    "td_lambda": "lambda of TD(lambda)",
+    "critic_lr": "critic step size",
+    "beta": "truncation beta of (4.10)",
+    "gamma": "discount in [0, 1) (default: the MDP's)",
+    "runs": "independent runs R (one batch)",
+    "episodes": "budget: calls to the real sampling model",
+    "seed": "root seed; run i uses fold_in(seed, i)",
+    "preset": "theory | practical schedules",
+    "step_size": "C_alpha (decay), alpha (--constant-step) or the step length (rms)",
+    "constant_step": "constant step size (decay rule)",
+    "step_rule": "decay (Thm 5.1) | rms (running-scale step); default decay, explore: rms",
+    "minibatch": "trajectories per update, (4.13) (default 1; explore: 4)",
+    "horizon": "constant trajectory length H",
+    "lambda_": "regularization lambda of (4.1)",
+    "epsilon_pp": "restart floor on pi (default 1/(2|A|))",
+    "t0": "Algorithm 2's first phase length T_0",
+    "explore_steps": "Algorithm 5's N",
+    "explore_fraction": "share of the budget for exploration",
+    "estimate_episodes": "D_n Visit episodes per step",
+    "explore_threshold": "beta of beta_n = beta/|pi~^n| (default 1/|S|)",
+    "ensemble_size": "iterates kept per exploration step",
+    "explore_step_size": "step constant of the inner problems",
+    "explore_step_rule": "decay | rms for the inner problems (default rms)",
+    "explore_minibatch": "trajectories per inner update (default 4)",
+    "explore_warm_start": "start each inner problem from the last iterate (default on)",
+    "explore_epsilon_pp": "floor on pi of a warm start (default 0.01)",
+    "ensemble_keep": "iterates forming pi^{n+1}: last | spaced (default last)",
+    "explore_counts": "d-hat from every member's Visits (cumulative) or per step (step)",
+    "explore_stop": "an empty K^n ends the run's exploration (default on)",
+    "final_algorithm": "Algorithm 5's last stage: pg | phased",
+    "visit_prob": "Visit share of the simulated resets",
+    "final_visit_prob": "same, for the final stage",
+    "checkpoint_every": "episodes between checkpoints",
+    "record_every": "keep every k-th episode in curves",
+}
 
 
 def _field_types() -> dict[str, object]:

@@ -24,7 +24,9 @@ from pgexplore.algorithms.engine import (
     run_chunk,
     unpack_records,
 )
+from pgexplore.algorithms.exploration import exploration_records
 from pgexplore.algorithms.schedules import (
+    KIND_ESTIMATE,
     Schedule,
     StepRule,
     explore_schedule,
@@ -77,11 +79,19 @@ def _mu(mdp: FiniteMDP, sampling: str) -> np.ndarray:
     return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
 
 
-def _step_rule(config: RunConfig, gamma: float, n_states: int, mismatch: float,
+def _step_rule(config: RunConfig, gamma: float, n_states: int, n_actions: int, mismatch: float,
                lambda_: float | None) -> StepRule:
+    """The rule of Algorithms 1 and 2, and of Algorithm 5's final stage."""
+    res = config.resolved()
     return StepRule(preset=config.preset, gamma=gamma, n_states=n_states, mismatch=mismatch,
                     step_size=config.step_size, constant_step=config.constant_step,
-                    horizon=config.horizon, lambda_=lambda_)
+                    horizon=config.horizon, lambda_=lambda_, rule=res.step_rule,
+                    batch=res.minibatch, floor=_epsilon_pp(config, n_actions))
+
+
+def _epsilon_pp(config: RunConfig, n_actions: int) -> float:
+    """The restart floor epsilon_pp: the config's, or 1/(2|A|) (Corollary 5.4)."""
+    return config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * n_actions)
 
 
 def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
@@ -90,14 +100,21 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
         return pg_schedule(config.episodes, rule), 0, 1
     if config.algorithm == "phased":
         return phased_schedule(config.episodes, rule, config.t0), 0, 1
+    res = config.resolved()
     shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
                           config.estimate_episodes, config.ensemble_size)
     # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant.
     # Their lambda follows the rule with the original mismatch (0 without coverage) unless
     # lambda is given.
-    inner = replace(rule, step_size=config.explore_step_size or INNER_STEP_SIZE,
+    inner_step = config.explore_step_size
+    if inner_step is None and res.explore_step_rule == "decay":
+        inner_step = INNER_STEP_SIZE
+    inner_floor = res.explore_epsilon_pp if res.explore_epsilon_pp is not None else rule.floor
+    inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
+                    batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
-    schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0)
+    schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0,
+                                res.ensemble_keep)
     return schedule, shape.steps, int(schedule.slot.max()) + 1
 
 
@@ -107,29 +124,43 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     """The compiled-shape info and the traced numbers shared by ``prepare`` and
     ``prepare_tables``."""
     S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
+    res = config.resolved()
+    explore = config.algorithm == "explore"
     # Branches the schedule never takes are left out of the program (compile time): the
     # lambda = 0 test when no row has lambda = 0, the restart mixing when only row 0 (where
     # theta = 0, which the mixing leaves as it is) restarts, the cut to H^k when every row
-    # samples the full max_horizon.
-    spec = EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep,
+    # samples the full max_horizon, the minibatch sum and the rms scale where unused.
+    spec = EstimatorSpec(name=res.estimator, baseline=config.baseline, n=config.nstep,
                          skip_zero_lambda=bool((schedule.lambda_ == 0).any()))
+    gradient_rows = schedule.kind != KIND_ESTIMATE
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",
-                          explore=config.algorithm == "explore", steps=steps, ensemble_size=ens,
+                          explore=explore, steps=steps, ensemble_size=ens,
                           track=track, restarts=bool(schedule.restart[1:].any()),
-                          truncates=bool((schedule.horizon < schedule.max_horizon).any()))
-    eps_pp = config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * A)
+                          truncates=bool((schedule.horizon < schedule.max_horizon).any()),
+                          accumulates=bool((~schedule.apply & gradient_rows).any()
+                                           or (explore and res.explore_stop and res.minibatch > 1)),
+                          normalizes=bool(schedule.normalize.any()),
+                          cumulative_counts=explore and res.explore_counts == "cumulative")
+    # A run that ends its exploration early takes the final stage's first step on the
+    # exploration rows left (its rule has no step count of its own there).
+    first = int(np.flatnonzero(schedule.final_start)[0]) if explore else 0
+    final_alpha = schedule.alpha[first + np.flatnonzero(schedule.apply[first:])[0]] if explore else 0.0
     params = EngineParams(
         env=env, P=jnp.asarray(P if track else np.zeros((1, 1, 1)), jnp.float32), mu_cdf=mu_cdf,
         rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
                                   critic_lr=config.critic_lr),
-        epsilon_pp=jnp.float32(eps_pp),
         explore_beta=jnp.float32(config.explore_threshold if config.explore_threshold is not None
                                  else 1.0 / S),
         visit_prob=jnp.float32(config.visit_prob),
         final_visit_prob=jnp.float32(config.final_visit_prob),
         estimate_episodes=jnp.float32(config.estimate_episodes),
+        warm_start=jnp.asarray(res.explore_warm_start),
+        stop_empty=jnp.asarray(res.explore_stop),
+        final_alpha=jnp.float32(final_alpha),
+        final_normalize=jnp.asarray(res.step_rule == "rms"),
+        final_batch=jnp.int32(res.minibatch),
     )
     return static, params
 
@@ -143,8 +174,8 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
     mu = _mu(mdp, config.sampling)
     pi_star = optimal_policy_uniform(sol.Q)
     mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
-    schedule, steps, ens = _schedule(config, _step_rule(config, g, mdp.n_states, mismatch,
-                                                        config.lambda_))
+    schedule, steps, ens = _schedule(config, _step_rule(config, g, mdp.n_states, mdp.n_actions,
+                                                        mismatch, config.lambda_))
     static, params = _engine(config, env_tables(mdp, g), schedule, steps, ens,
                              mdp.n_states <= TRACK_MAX_STATES, mdp.P,
                              jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ sol.V)
@@ -165,7 +196,8 @@ def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None
     S = int(env.succ.shape[0])
     g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
     lam = 0.0 if config.lambda_ is None else config.lambda_
-    schedule, steps, ens = _schedule(config, _step_rule(config, g, S, float("nan"), lam))
+    schedule, steps, ens = _schedule(config, _step_rule(config, g, S, int(env.succ.shape[1]),
+                                                        float("nan"), lam))
     uniform = np.full(S, 1.0 / S)
     mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
               if config.sampling in ("uniform", "generative") else env.start_cdf)
@@ -327,8 +359,25 @@ def advance(program: Program, states: RunState, keys: jax.Array, start: int, siz
     return states, out
 
 
+def greedy_optimal(theta: np.ndarray, acts: list[list[int]], relevant: np.ndarray) -> bool:
+    """Whether the greedy policy of ``theta`` is optimal where it matters: in every relevant
+    state the largest logit is unique and belongs to an optimal action. (theta = 0 ties every
+    action, so it is not optimal, whichever action argmax would pick.)"""
+    for s in np.flatnonzero(relevant):
+        best = np.flatnonzero(theta[s] == theta[s].max())
+        if best.size != 1 or best[0] not in acts[s]:
+            return False
+    return True
+
+
+# ``solved``: a run whose final error is at most this share of V*(rho) (issue targets,
+# benchmark "calls to solve").
+SOLVED_SHARE = 0.1
+
+
 def summarize(program: Program, states: RunState) -> dict:
-    """Host-side float64 results of finished runs: final errors, greedy optimality, mu^n."""
+    """Host-side float64 results of finished runs: final errors, greedy optimality, whether
+    each run is solved (final err_rho <= SOLVED_SHARE V*(rho)), and Algorithm 5's records."""
     mdp, g = program.mdp, program.gamma
     thetas = np.asarray(states.theta, np.float64)
     sol = solve(mdp, g)
@@ -336,13 +385,10 @@ def summarize(program: Program, states: RunState) -> dict:
     d_star = state_visitation(mdp, optimal_policy_uniform(sol.Q), g, program.rho)
     relevant = (d_star > 0) & ~mdp.terminal
     v_star = float(program.rho @ sol.V)
-    final_error, greedy = [], []
-    for theta in thetas:
-        pi = softmax(theta)
-        final_error.append(v_star - policy_value(mdp, pi, g, program.rho))
-        best = theta.argmax(axis=1)
-        greedy.append(bool(all(best[s] in acts[s] for s in np.flatnonzero(relevant))))
-    out = {"final_error": final_error, "greedy_optimal": greedy,
+    final_error = [v_star - policy_value(mdp, softmax(theta), g, program.rho) for theta in thetas]
+    out = {"final_error": final_error,
+           "greedy_optimal": [greedy_optimal(theta, acts, relevant) for theta in thetas],
+           "solved": [bool(e <= SOLVED_SHARE * v_star) for e in final_error],
            "sampling_calls": np.asarray(states.counters.resets).tolist(),
            "decision_epochs": np.asarray(states.counters.steps).tolist()}
     if program.static.explore:
@@ -351,24 +397,13 @@ def summarize(program: Program, states: RunState) -> dict:
 
 
 def exploration_summary(program: Program, states: RunState) -> dict:
-    """Per step n: estimated d^{pi~^n} (from the D_n Visit episodes), |K^n|, and the exact
-    visitation of pi~^n and of the simulated mu^n = (1-q) delta_s0 + q d^{pi~^n}."""
-    mdp, g = program.mdp, program.gamma
-    N = program.static.steps
-    q = float(program.config.visit_prob)
-    ens = np.asarray(states.ensemble, np.float64)  # (R, N + 1, E, S, A)
-    R = ens.shape[0]
-    exact = np.zeros((R, N, mdp.n_states))
-    for r in range(R):
-        per_step = np.array([np.mean([state_visitation(mdp, p / p.sum(1, keepdims=True), g, "start")
-                                      for p in ens[r, j]], axis=0) for j in range(N + 1)])
-        for n in range(N):
-            exact[r, n] = per_step[: n + 1].mean(axis=0)
-    start = np.asarray(mdp.start)
-    return {"dhat": np.asarray(states.dhat_hist).tolist(),
-            "K_size": np.asarray(states.k_hist).sum(axis=-1).tolist(),
-            "d_exact": exact.tolist(),
-            "mu_exact": ((1 - q) * start + q * exact).tolist()}
+    """Per step n: d-hat and K^n as estimated, and the exact records of
+    ``pgexplore.algorithms.exploration`` (visitation of pi~^n, simulated mu^n, inner ratio,
+    frontier, deep-third mass)."""
+    return exploration_records(
+        program.mdp, program.gamma, np.asarray(states.ensemble, np.float64),
+        np.asarray(states.members), np.asarray(states.k_hist), np.asarray(states.dhat_hist),
+        float(program.config.visit_prob), float(program.params.explore_beta))
 
 
 def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunState, dict]:

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG
+from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG, RMS_DECAY
 from pgexplore.estimators.estimators import (
     CriticState,
     EstimatorParams,
@@ -40,6 +40,10 @@ class EngineStatic:
     ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
     restarts: the schedule has restart rows (the epsilon_pp mixing is compiled in).
     truncates: some row's horizon H^k is below max_horizon (trajectories are cut to it).
+    accumulates: some update sums several episodes (minibatch (4.13); the sum is carried).
+    normalizes: some update follows the ``rms`` rule (its running scale is carried).
+    cumulative_counts: Algorithm 5 estimates d^{pi~^n} from the Visits of every member so
+    far, each member's D Visits drawn when it joined (else D fresh Visits of pi~^n per step).
     """
 
     n_states: int
@@ -53,11 +57,19 @@ class EngineStatic:
     track: bool = True
     restarts: bool = True
     truncates: bool = True
+    accumulates: bool = False
+    normalizes: bool = False
+    cumulative_counts: bool = False
 
 
 class EngineParams(NamedTuple):
     """Numbers of a run (traced). P: the dense (S, A, S) kernel for the exact metrics (a
-    (1, 1, 1) placeholder when they are off); rho: error distribution; v_star: V*(rho)."""
+    (1, 1, 1) placeholder when they are off); rho: error distribution; v_star: V*(rho).
+    Algorithm 5: warm_start: theta^{n,0} starts from the last inner iterate (projected onto
+    the row's floor) instead of 0; stop_empty: a run whose K^n is empty ends its exploration
+    there and spends the rest of its exploration calls on the final stage, with
+    final_alpha / final_normalize / final_batch (the final stage's first step, its rule and
+    its minibatch)."""
 
     env: EnvTables
     P: jax.Array
@@ -65,15 +77,25 @@ class EngineParams(NamedTuple):
     rho: jax.Array
     v_star: jax.Array
     estimator: EstimatorParams
-    epsilon_pp: jax.Array
     explore_beta: jax.Array
     visit_prob: jax.Array
     final_visit_prob: jax.Array
     estimate_episodes: jax.Array
+    warm_start: jax.Array
+    stop_empty: jax.Array
+    final_alpha: jax.Array
+    final_normalize: jax.Array
+    final_batch: jax.Array
 
 
 class RunState(NamedTuple):
-    """Everything one run carries from episode to episode (checkpointed as is)."""
+    """Everything one run carries from episode to episode (checkpointed as is).
+
+    grad_sum: the estimates summed since the last update ((1, 1) when no update sums
+    several); grad_n: how many.  rms: (2,) the ``rms`` rule's running mean of ||g||^2 and
+    its update count, reset at each restart.  Algorithm 5: members: policies in the ensemble
+    pi~ that Visit follows (pi^0 included); step_on: this step's iterates are being stored;
+    final: the run is in its final optimization (Alg 5 line 18 on)."""
 
     theta: jax.Array
     critic: CriticState
@@ -84,6 +106,12 @@ class RunState(NamedTuple):
     ensemble: jax.Array      # (N + 1, E, S, A) policy tables; row 0 is pi^0 (uniform)
     dhat_hist: jax.Array     # (max(N, 1), S) estimated d^{pi~^n}
     k_hist: jax.Array        # (max(N, 1), S) poorly visited sets K^n
+    grad_sum: jax.Array
+    grad_n: jax.Array
+    rms: jax.Array
+    members: jax.Array
+    step_on: jax.Array
+    final: jax.Array
 
 
 class EpisodeRecord(NamedTuple):
@@ -130,6 +158,10 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         ensemble=jnp.full((N + 1, E, S, A), 1.0 / A, jnp.float32),
         dhat_hist=jnp.zeros((max(N, 1), S), jnp.float32),
         k_hist=jnp.zeros((max(N, 1), S), bool),
+        grad_sum=jnp.zeros((S, A) if static.accumulates else (1, 1), jnp.float32),
+        grad_n=jnp.zeros((), jnp.int32), rms=jnp.zeros(2, jnp.float32),
+        members=jnp.ones((), jnp.int32), step_on=jnp.zeros((), bool),
+        final=jnp.asarray(not static.explore),
     )
 
 
@@ -243,21 +275,25 @@ def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
 
 
 def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ensemble: jax.Array,
-                n_valid: jax.Array) -> jax.Array:
-    """The CDF of an ensemble member of pi~^n: a step uniformly among the first n_valid, then
-    an iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5 line 15).
+                n_valid: jax.Array, newest: jax.Array) -> jax.Array:
+    """The CDF of an ensemble member of pi~^n: a step uniformly among the first n_valid (or
+    the newest, n_valid - 1, when ``newest``), then an iterate uniformly (the ensemble of
+    ensembles, Definition 5.7 and Alg 5 line 15).
 
     The CDF is taken of the chosen (S, A) table only, not of the whole (N + 1, E, S, A)
     ensemble (row by row, so the same bits)."""
-    member = ensemble[_uniform_index(u_step, n_valid), _uniform_index(u_slot, ensemble.shape[1])]
+    step = jnp.where(newest, n_valid - 1, _uniform_index(u_step, n_valid))
+    member = ensemble[step, _uniform_index(u_slot, ensemble.shape[1])]
     return policy_cdf(member)
 
 
 def _start_states(noise: EpisodeNoise, static: EngineStatic, params: EngineParams, row: dict,
-                  ensemble: jax.Array | None, episode) -> tuple[jax.Array, jax.Array]:
+                  ensemble: jax.Array | None, episode, states: RunState
+                  ) -> tuple[jax.Array, jax.Array]:
     """One call to the (possibly simulated) reset for each of R runs: (s0, Visit steps
-    charged), each (R,). Algorithm 5 Visits with a member of pi~^n: always on estimate rows
-    (q = 1), else with q of the row."""
+    charged), each (R,). Algorithm 5 Visits a member of its pi~: always on estimate rows
+    (q = 1; the newest member with cumulative counts), else with q of the row; a run in its
+    final stage Visits with the final stage's q on every row."""
     u_mu, u_step, u_slot, u_mix = noise.u_reset
     if static.sampling == "generative":
         s = jnp.broadcast_to((episode % static.n_states).astype(jnp.int32), u_mu.shape)
@@ -265,11 +301,13 @@ def _start_states(noise: EpisodeNoise, static: EngineStatic, params: EngineParam
         s = jax.vmap(sample_from_cdf, in_axes=(None, 0))(params.mu_cdf, u_mu)
     if not static.explore:
         return s, jnp.zeros(s.shape, jnp.int32)
-    n_valid = jnp.minimum(row["phase"], static.steps) + 1
-    member_cdf = jax.vmap(_member_cdf, in_axes=(0, 0, 0, None))(u_step, u_slot, ensemble, n_valid)
+    estimating = (row["kind"] == KIND_ESTIMATE) & ~states.final
+    newest = estimating & static.cumulative_counts
+    member_cdf = jax.vmap(_member_cdf, in_axes=(0, 0, 0, 0, 0))(u_step, u_slot, ensemble,
+                                                               states.members, newest)
     s_v, steps = visit_runs(noise.key, params.env, member_cdf, s)
-    visit_prob = jnp.where(row["kind"] == KIND_ESTIMATE, 1.0,
-                           jnp.where(row["kind"] == KIND_INNER, params.visit_prob,
+    visit_prob = jnp.where(estimating, 1.0,
+                           jnp.where((row["kind"] == KIND_INNER) & ~states.final, params.visit_prob,
                                      params.final_visit_prob))
     use = u_mix < visit_prob
     return jnp.where(use, s_v, s), jnp.where(use, steps, 0)
@@ -307,6 +345,60 @@ def episode_noises(static: EngineStatic, keys: jax.Array, env: EnvTables) -> Epi
 NOISE_AXES = EpisodeNoise(0, 1, 1, 1)  # one run's numbers: key i, column i of the rest
 
 
+def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Array,
+            apply: jax.Array, normalize: jax.Array) -> RunState:
+    """theta after one more estimate: summed into the minibatch, applied when ``apply``
+    (theta += alpha sum, ``decay``; or alpha sum / sqrt(v-hat), ``rms``, v the running mean
+    of ||sum||^2 with decay RMS_DECAY, bias-corrected; the scale of the sum cancels)."""
+    if static.accumulates:
+        grad = st.grad_sum + grad
+    rms = st.rms
+    if static.normalizes:
+        # A sum of exactly zero (no reward seen) carries no scale and is not averaged in. The
+        # scale is one number per run, applied by a product (a division fused into the
+        # table's update rounded differently under XLA's two CPU emitters).
+        norm2 = pairwise_sum(grad * grad)
+        v = RMS_DECAY * rms[0] + (1.0 - RMS_DECAY) * norm2
+        n = rms[1] + 1.0
+        v_hat = v / (1.0 - RMS_DECAY ** n)
+        inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
+        alpha = jnp.where(normalize, alpha * inv, alpha)
+        rms = jnp.where(apply & normalize & (norm2 > 0.0), jnp.stack([v, n]), rms)
+    step = alpha * grad
+    if static.accumulates:
+        theta = jnp.where(apply, st.theta + step, st.theta)
+        return st._replace(theta=theta, grad_sum=jnp.where(apply, 0.0, grad),
+                           grad_n=jnp.where(apply, 0, st.grad_n + 1), rms=rms)
+    return st._replace(theta=st.theta + step, rms=rms)
+
+
+def pairwise_sum(x: jax.Array) -> jax.Array:
+    """The sum of all entries of ``x`` as a fixed tree of pairwise additions (halves added
+    elementwise, log2(n) times): the same bits under both of XLA's CPU emitters and for any
+    number of runs, where a reduction's order is the compiler's choice."""
+    flat = x.reshape(-1)
+    n = 1 << max(int(flat.shape[0] - 1).bit_length(), 0)
+    flat = jnp.concatenate([flat, jnp.zeros(n - flat.shape[0], flat.dtype)])
+    while flat.shape[0] > 1:
+        half = flat.shape[0] // 2
+        flat = flat[:half] + flat[half:]
+    return flat[0]
+
+
+def _fresh_optimizer(st: RunState) -> RunState:
+    """A stage starts: no minibatch in progress, no running scale."""
+    return st._replace(grad_sum=jnp.zeros_like(st.grad_sum), grad_n=jnp.zeros_like(st.grad_n),
+                       rms=jnp.zeros_like(st.rms))
+
+
+def _select(pred: jax.Array, a, b):
+    """a where ``pred`` else b, leaf by leaf; ``pred`` has the leaves' leading (run) shape."""
+    def pick(x, y):
+        return jnp.where(pred.reshape(pred.shape + (1,) * (x.ndim - pred.ndim)), x, y)
+
+    return jax.tree.map(pick, a, b)
+
+
 def episode_step(static: EngineStatic, params: EngineParams, states: RunState, row: dict,
                  noise: EpisodeNoise, episode: jax.Array
                  ) -> tuple[RunState, tuple[jax.Array, jax.Array], jax.Array]:
@@ -317,7 +409,8 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     The row is shared by all runs, so its branches are real branches, taken here, outside
     the vmap over runs, and each branch vmaps a one-run function: JAX then traces each
     function once, batched, rather than once per run and again under the cond's batching
-    rule (Algorithm 5's tracing 0.48 -> 0.44 s; the same program).
+    rule (Algorithm 5's tracing 0.48 -> 0.44 s; the same program). Where runs differ (a run
+    of Algorithm 5 that ended its exploration early), selects per run decide.
     """
     S = static.n_states
     env = params.env
@@ -327,33 +420,54 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     if static.explore:
         states = states._replace(ensemble=None)
 
-    # Algorithm 5 lines 6-7 and 18: a new exploration step or the final optimization.
+    # Algorithm 5 lines 6-8: a new exploration step n. K^n = {s: d-hat(s) <= beta_n}, beta_n =
+    # beta / |pi~^n| (the thesis' beta/n, counted from |pi~^0| = 1), r^n = 1{K^n}; theta^{n,0}
+    # is 0 or (warm start) the last iterate, floored by the restart below. A run whose K^n is
+    # empty ends its exploration (``stop_empty``).
     def begin_step(st: RunState) -> RunState:
         n = jnp.minimum(row["phase"], max(static.steps - 1, 0))
-        dhat = st.d_counts / jnp.maximum(params.estimate_episodes, 1.0)
-        K = (dhat <= params.explore_beta / (n + 1.0)) & ~env.terminal
-        return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S),
-                           reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
-                           d_counts=jnp.zeros_like(st.d_counts),
-                           dhat_hist=st.dhat_hist.at[n].set(dhat), k_hist=st.k_hist.at[n].set(K))
+        counted = st.members if static.cumulative_counts else 1
+        dhat = st.d_counts / (jnp.maximum(params.estimate_episodes, 1.0) * counted)
+        K = (dhat <= params.explore_beta / st.members) & ~env.terminal
+        st = st._replace(dhat_hist=st.dhat_hist.at[n].set(dhat), k_hist=st.k_hist.at[n].set(K))
+        st = _fresh_optimizer(st._replace(critic=init_critic(S)))
+        stop = params.stop_empty & ~jnp.any(K)
+        inner = st._replace(
+            theta=jnp.where(params.warm_start, st.theta, 0.0), step_on=jnp.asarray(True),
+            reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
+            d_counts=st.d_counts if static.cumulative_counts else jnp.zeros_like(st.d_counts))
+        final = st._replace(theta=jnp.zeros_like(st.theta), reward=env.r, final=jnp.asarray(True))
+        return _select(stop, final, inner)
 
+    # Alg 5 line 18 (runs that ended their exploration early are there already).
     def begin_final(st: RunState) -> RunState:
-        return st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S), reward=env.r)
+        fresh = _fresh_optimizer(st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S),
+                                             reward=env.r, final=jnp.asarray(True)))
+        return _select(st.final, st, fresh)
 
     unchanged = lambda st: st  # noqa: E731
+    was_final = states.final
     if static.explore:
-        states = jax.lax.cond(row["step_start"], jax.vmap(begin_step), unchanged, states)
+        states = jax.lax.cond(row["step_start"],
+                              jax.vmap(lambda st: _select(st.final, st, begin_step(st))),
+                              unchanged, states)
         states = jax.lax.cond(row["final_start"], jax.vmap(begin_final), unchanged, states)
     # On a large table the mixing costs several full passes, and only restart rows need it.
+    # A run in its final stage ignores the restarts of exploration rows, and one that got
+    # there early keeps its iterate at the final stage's first row.
     if static.restarts:
-        theta = jax.lax.cond(row["restart"], jax.vmap(lambda th: safe_theta(th, params.epsilon_pp)),
-                             unchanged, states.theta)
-        states = states._replace(theta=theta)
+        def restart(st: RunState, was_final) -> RunState:
+            on = jnp.where(row["final_start"], ~was_final, (row["kind"] == KIND_PG) | ~st.final)
+            fresh = _fresh_optimizer(st._replace(theta=safe_theta(st.theta, row["floor"])))
+            return _select(on, fresh, st)
+
+        states = jax.lax.cond(row["restart"], jax.vmap(restart), lambda st, _: st, states,
+                              was_final)
     pi = jax.vmap(softmax_policy)(states.theta)
 
     # One reset per row, outside the estimate/gradient branch, so that Visit (a loop) is
     # compiled once.
-    s0, vsteps = _start_states(noise, static, params, row, ensemble, episode)
+    s0, vsteps = _start_states(noise, static, params, row, ensemble, episode, states)
 
     def estimate_episode(st: RunState, s0, vsteps):
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps)
@@ -370,33 +484,55 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
         est_params = params.estimator._replace(lambda_=row["lambda_"])
         grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
                                 static.max_horizon, static.spec, est_params)
-        theta = st.theta + row["alpha"] * grad
+        alpha, apply, normalize = row["alpha"], row["apply"], row["normalize"]
+        if static.explore:
+            # A run already in its final stage, on an exploration row: the final stage's step.
+            early = st.final & (row["kind"] != KIND_PG)
+            alpha = jnp.where(early, params.final_alpha, alpha)
+            apply = jnp.where(early, st.grad_n + 1 >= params.final_batch, apply)
+            normalize = jnp.where(early, params.final_normalize, normalize)
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps + traj.length)
-        st = st._replace(theta=theta, critic=critic, counters=counters)
+        st = _update(static, st._replace(critic=critic, counters=counters), grad, alpha, apply,
+                     normalize)
         return st, (_discounted_return(traj, env.gamma, static.spec), traj.length)
 
     gradient_runs = jax.vmap(gradient_episode, in_axes=(0, NOISE_AXES, 0, 0, 0))
     if not static.explore:
         states, (ret, length) = gradient_runs(states, noise, pi, s0, vsteps)
         return states, (ret, length), pi
+
+    def mixed(st, nz):
+        # Every run samples a trajectory; on an estimate row the runs still exploring keep
+        # their Visit-only estimate instead.
+        grad_st, out = gradient_runs(st, nz, pi, s0, vsteps)
+        est_st, est_out = jax.vmap(estimate_episode)(st, s0, vsteps)
+        take = (row["kind"] == KIND_ESTIMATE) & ~st.final
+        return _select(take, est_st, grad_st), _select(take, est_out, out)
+
+    all_estimate = (row["kind"] == KIND_ESTIMATE) & ~jnp.any(states.final)
     states, (ret, length) = jax.lax.cond(
-        row["kind"] == KIND_ESTIMATE, lambda st, nz: jax.vmap(estimate_episode)(st, s0, vsteps),
-        lambda st, nz: gradient_runs(st, nz, pi, s0, vsteps), states, noise)
+        all_estimate, lambda st, nz: jax.vmap(estimate_episode)(st, s0, vsteps), mixed, states,
+        noise)
 
     # Algorithm 5 line 15: pi_k joins the ensemble, one (S, A) table written in place; the
     # padding rows of a chunk (not active) leave it as it was (``run_chunk`` does not).
     slot = jnp.maximum(row["slot"], 0)
-    step = jnp.minimum(row["phase"] + 1, static.steps)
 
-    def store(ens, pi, s0):
+    def store(ens, pi, s0, st):
         # ``s0 >= 0`` (always true) makes the write depend on Visit, hence on the member's
         # read of the ensemble: without that order XLA copied the whole ensemble twice per
         # episode to keep the read safe from the in-place write (an explore chunk 3.7 -> 1.4 s;
         # a test checks).
-        keep = (row["kind"] == KIND_INNER) & (row["slot"] >= 0) & row["active"] & (s0 >= 0)
+        keep = ((row["kind"] == KIND_INNER) & (row["slot"] >= 0) & row["active"] & st.step_on
+                & (s0 >= 0))
+        step = jnp.minimum(st.members, static.steps)
         return ens.at[step, slot].set(jnp.where(keep, pi, ens[step, slot]))
 
-    ensemble = jax.vmap(store)(ensemble, pi, s0)
+    ensemble = jax.vmap(store)(ensemble, pi, s0, states)
+    # The step's last iterate is stored: pi^{n+1} joins pi~.
+    done = row["step_end"] & states.step_on & row["active"]
+    states = states._replace(members=states.members + done.astype(jnp.int32),
+                             step_on=states.step_on & ~done)
     return states._replace(ensemble=ensemble), (ret, length), pi
 
 

@@ -14,6 +14,19 @@ Presets:
 - ``practical``: the same shapes with constants that learn in those budgets: a constant
   horizon ceil(3/(1-gamma)), C_alpha = ``step_size`` (default 50), and lambda from the same
   formula (0 when the mismatch coefficient is infinite, i.e. without coverage).
+
+Two step rules (``StepRule.rule``), each over minibatches of M trajectories (4.13): one
+update per M episodes, the M estimates averaged:
+- ``decay``: alpha^j = C_alpha / (sqrt(j + 3) log2(j + 3)) at update j (Theorem 5.1).
+- ``rms``: theta += C g / sqrt(v_j), v_j the bias-corrected running mean (decay RMS_DECAY) of
+  ||g||^2 over the updates so far: a step of about C in logit space whatever the scale of
+  the returns, which otherwise spans (1 - gamma) gamma^H (a sparse reward at depth H) to 1
+  (the dense exploration rewards 1{K^n}). A global RMSprop scale (Tieleman and Hinton 2012;
+  AdaGrad-Norm of Ward, Wu and Bottou 2019 with a forgetting factor): linear in g over a
+  few updates, so it keeps the average direction, where normalizing each minibatch by its
+  own norm (Mei et al. 2021's normalized PG, exact gradients) does not: measured on
+  crossroads depth 50, the per-batch normalization drove the good action at the end of the
+  learned chain to probability 0 in 3 of 3 seeds, the running scale in none.
 """
 
 from __future__ import annotations
@@ -25,6 +38,9 @@ import numpy as np
 
 from pgexplore.errors import InvalidArgumentError
 
+RMS_DECAY = 0.99   # forgetting factor of the ``rms`` rule's running mean of ||g||^2
+RULES = ("decay", "rms")
+
 KIND_PG = 0        # a policy-gradient episode on the task's reward
 KIND_ESTIMATE = 1  # Algorithm 5 line 5: one Visit of pi~^n to estimate d^{pi~^n}
 KIND_INNER = 2     # Algorithm 5 lines 9-14: policy gradient on the exploration reward r^n
@@ -35,20 +51,27 @@ class Schedule:
     """Per-episode arrays (length = budget in calls to the real sampling model).
 
     kind: KIND_*.  alpha, lambda_: step size and regularization.  horizon: H^n.
-    restart: set theta to the epsilon_pp-safe point before this episode (Alg 2 line 9,
-    Alg 5 lines 7 and 18).  phase: phase (Alg 2) or exploration step (Alg 5) index.
-    step_start: first inner episode of an exploration step (compute K^n, reset rewards).
-    slot: ensemble slot this inner iterate is stored in, or -1.  final_start: first episode
-    of Algorithm 5's final optimization.
+    apply: the episode ends a minibatch: theta moves by alpha times the summed estimates
+    (alpha already divided by the batch size under ``decay``).  normalize: the update
+    follows the ``rms`` rule.  restart: set theta to the floor-safe point before this
+    episode (Alg 2 line 9, Alg 5 lines 7 and 18), with pi >= ``floor``.  phase: phase (Alg 2)
+    or exploration step (Alg 5) index.  step_start: first inner episode of an exploration
+    step (compute K^n, reset rewards).  step_end: its last inner episode (pi^{n+1} is
+    complete).  slot: ensemble slot this inner iterate is stored in, or -1.  final_start:
+    first episode of Algorithm 5's final optimization.
     """
 
     kind: np.ndarray
     alpha: np.ndarray
     lambda_: np.ndarray
     horizon: np.ndarray
+    apply: np.ndarray
+    normalize: np.ndarray
     restart: np.ndarray
+    floor: np.ndarray
     phase: np.ndarray
     step_start: np.ndarray
+    step_end: np.ndarray
     slot: np.ndarray
     final_start: np.ndarray
 
@@ -95,6 +118,13 @@ def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
     return epsilon * (1.0 - gamma) / (2.0 * mismatch)
 
 
+# Default step constants: C_alpha of the ``decay`` rule under the practical preset, and the
+# step length of the ``rms`` rule (measured on crossroads depth 10-50, the lock and DeepSea:
+# docs/exploration.md).
+DECAY_STEP_SIZE = 50.0
+RMS_STEP_SIZE = 0.3
+
+
 @dataclass(frozen=True)
 class StepRule:
     """How the per-episode numbers are chosen (resolved from a preset and overrides)."""
@@ -103,29 +133,50 @@ class StepRule:
     gamma: float
     n_states: int
     mismatch: float
-    step_size: float | None = None     # C_alpha (decaying) or alpha (constant)
+    step_size: float | None = None     # C_alpha (decaying), alpha (constant) or C (rms)
     constant_step: bool = False
     horizon: int | None = None         # constant H overrides the preset's
     horizon_scale: float = 1.0
     min_horizon: int = 1
     lambda_: float | None = None       # given lambda overrides the formula
+    rule: str = "decay"                # decay | rms
+    batch: int = 1                     # M trajectories per update (4.13)
+    floor: float = 0.0                 # restart floor on pi (epsilon_pp)
 
     def __post_init__(self) -> None:
         if self.preset not in ("theory", "practical"):
             raise InvalidArgumentError(f"preset {self.preset!r} must be 'theory' or 'practical'")
+        if self.rule not in RULES:
+            raise InvalidArgumentError(f"step rule {self.rule!r} must be one of {', '.join(RULES)}")
 
     def lam(self, epsilon: float) -> float:
         return self.lambda_ if self.lambda_ is not None else regularization(
             epsilon, self.gamma, self.mismatch)
 
-    def steps(self, k: np.ndarray, lam: float) -> np.ndarray:
+    def constant(self, lam: float) -> float:
+        """The step constant: C_alpha (decay), alpha (constant) or the rms step length."""
         if self.step_size is not None:
-            c = self.step_size
-        elif self.preset == "theory":
-            c = theory_step_constant(self.gamma, lam, self.n_states)
-        else:
-            c = 50.0
-        return np.full(k.shape, c) if self.constant_step else decaying_steps(c, k)
+            return self.step_size
+        if self.rule == "rms":
+            return RMS_STEP_SIZE
+        if self.preset == "theory":
+            return theory_step_constant(self.gamma, lam, self.n_states)
+        return DECAY_STEP_SIZE
+
+    def steps(self, k: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        """(alpha, apply) per episode k = 0, 1, ... of one stage: episode k belongs to update
+        j = k // M and applies it when it ends a minibatch (or the stage). Under ``decay`` the
+        alpha of an applying episode is alpha^j / (its batch's size), so that theta moves by
+        alpha^j times the mean estimate (4.13); under ``rms`` it is the step length C."""
+        M = self.batch
+        apply = ((k + 1) % M == 0) | (k == k.max(initial=0))
+        c = self.constant(lam)
+        if self.rule == "rms":
+            return np.where(apply, c, 0.0), apply
+        j = k // M
+        alpha = np.full(k.shape, c) if self.constant_step else decaying_steps(c, j)
+        size = np.minimum(M, k.size - j * M)
+        return np.where(apply, alpha / size, 0.0), apply
 
     def horizons(self, k: np.ndarray) -> np.ndarray:
         if self.horizon is not None:
@@ -135,12 +186,21 @@ class StepRule:
         return log_horizons(self.gamma, k, self.horizon_scale, self.min_horizon)
 
 
-def _rows(n: int, kind: int, alpha, lam, horizon, phase: int) -> dict[str, np.ndarray]:
+def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = None
+          ) -> dict[str, np.ndarray]:
+    """n rows of one stage; ``rule`` None: rows without updates (Visit-only estimates)."""
     z = np.zeros(n, dtype=bool)
-    return {"kind": np.full(n, kind, np.int32), "alpha": np.broadcast_to(alpha, (n,)).astype(np.float32),
+    if rule is None:
+        alpha, apply, normalize, floor = np.zeros(n), z.copy(), False, 0.0
+    else:
+        alpha, apply = rule.steps(np.arange(n), lam)
+        normalize, floor = rule.rule == "rms", rule.floor
+    return {"kind": np.full(n, kind, np.int32), "alpha": np.asarray(alpha, np.float32),
             "lambda_": np.broadcast_to(lam, (n,)).astype(np.float32),
             "horizon": np.broadcast_to(horizon, (n,)).astype(np.int32),
-            "restart": z.copy(), "phase": np.full(n, phase, np.int32), "step_start": z.copy(),
+            "apply": np.asarray(apply, bool), "normalize": np.full(n, normalize),
+            "restart": z.copy(), "floor": np.full(n, floor, np.float32),
+            "phase": np.full(n, phase, np.int32), "step_start": z.copy(), "step_end": z.copy(),
             "slot": np.full(n, -1, np.int32), "final_start": z.copy()}
 
 
@@ -152,7 +212,7 @@ def pg_schedule(episodes: int, rule: StepRule) -> Schedule:
     """Algorithm 1 for ``episodes`` episodes; epsilon = K^(-1/6) (Corollary 5.2)."""
     k = np.arange(episodes)
     lam = rule.lam(episodes ** (-1.0 / 6.0))
-    part = _rows(episodes, KIND_PG, rule.steps(k, lam), lam, rule.horizons(k), 0)
+    part = _rows(episodes, KIND_PG, lam, rule.horizons(k), 0, rule)
     part["restart"][0] = True
     return _concat([part])
 
@@ -175,7 +235,7 @@ def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> Schedule:
         full_T = t0 * 2**phase
         k = np.arange(T)
         lam = rule.lam(full_T ** (-1.0 / 6.0))
-        part = _rows(T, KIND_PG, rule.steps(k, lam), lam, rule.horizons(k), phase)
+        part = _rows(T, KIND_PG, lam, rule.horizons(k), phase, rule)
         part["restart"][0] = True
         parts.append(part)
     return _concat(parts)
@@ -190,6 +250,20 @@ class ExploreShape:
     inner_episodes: int
     final_episodes: int
     ensemble_size: int
+
+    def kept_iterates(self, keep: str) -> np.ndarray:
+        """Which of the K_n inner iterates form pi^{n+1} (Alg 5 line 15), E of them:
+        ``spaced`` evenly over all K_n, always with the last (the thesis' ensemble of every
+        iterate, thinned; E = 1 keeps the last iterate, the "epsilon-optimal solution" of
+        Alg 4 line 8, not the first), ``last`` the final E (the iterates nearest to solving
+        the inner problem; the early ones dilute the cover)."""
+        K, E = self.inner_episodes, self.ensemble_size
+        if keep == "last":
+            return np.arange(K - E, K)
+        return np.unique(np.linspace(K - 1, 0, E).round().astype(int))
+
+
+KEEPS = ("last", "spaced")
 
 
 def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_episodes: int,
@@ -210,20 +284,22 @@ def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_e
 
 
 def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
-                     final_algorithm: str = "pg", t0: int = 1) -> Schedule:
+                     final_algorithm: str = "pg", t0: int = 1, keep: str = "spaced") -> Schedule:
     """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
-    iterates, thinned to ``ensemble_size``, form pi^{n+1}; then Algorithm 1 (or 2)."""
+    iterates, thinned to ``ensemble_size`` (``ExploreShape.kept_iterates``), form pi^{n+1};
+    then Algorithm 1 (or 2)."""
     parts = []
     K = shape.inner_episodes
-    keep = np.unique(np.linspace(0, K - 1, shape.ensemble_size).round().astype(int))
+    kept = shape.kept_iterates(keep)
     for n in range(shape.steps):
-        est = _rows(shape.estimate_episodes, KIND_ESTIMATE, 0.0, 0.0, 1, n)
+        est = _rows(shape.estimate_episodes, KIND_ESTIMATE, 0.0, 1, n)
         k = np.arange(K)
         lam = inner_rule.lam(K ** (-1.0 / 6.0))
-        inner = _rows(K, KIND_INNER, inner_rule.steps(k, lam), lam, inner_rule.horizons(k), n)
+        inner = _rows(K, KIND_INNER, lam, inner_rule.horizons(k), n, inner_rule)
         inner["restart"][0] = True
         inner["step_start"][0] = True
-        inner["slot"][keep] = np.arange(keep.size)
+        inner["step_end"][-1] = True
+        inner["slot"][kept] = np.arange(kept.size)
         parts += [est, inner]
     final = (pg_schedule(shape.final_episodes, final_rule) if final_algorithm == "pg"
              else phased_schedule(shape.final_episodes, final_rule, t0))

@@ -2,6 +2,7 @@
 
 from pgexplore.envs.combination_lock import combination_lock
 from pgexplore.envs.crossroads import crossroads
+from pgexplore.envs.deepsea import deepsea
 from pgexplore.envs.gridworld import gridworld
 from pgexplore.envs.multipath import multipath
 from pgexplore.envs.nonconcave import nonconcave
@@ -15,6 +16,7 @@ __all__ = [
     "cliffwalking",
     "combination_lock",
     "crossroads",
+    "deepsea",
     "from_spec",
     "from_toy_text",
     "frozenlake",

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from pgexplore.envs.combination_lock import combination_lock
 from pgexplore.envs.crossroads import crossroads
+from pgexplore.envs.deepsea import deepsea
 from pgexplore.envs.gridworld import gridworld
 from pgexplore.envs.multipath import multipath
 from pgexplore.envs.nonconcave import nonconcave
@@ -32,6 +33,7 @@ REGISTRY: dict[str, Callable[..., FiniteMDP]] = {
     "crossroads": crossroads,
     "multipath": multipath,
     "combination-lock": combination_lock,
+    "deepsea": deepsea,
     "random": random_mdp,
     "frozenlake": frozenlake,
     "cliffwalking": cliffwalking,

@@ -1,0 +1,62 @@
+"""DeepSea (Osband et al. 2019, bsuite): an N x N exploration chain with per-cell action flips."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pgexplore.envs._checks import require_float, require_gamma, require_int
+from pgexplore.mdp.finite import FiniteMDP
+
+
+def deepsea(
+    size: int = 10,
+    layout_seed: int = 0,
+    deterministic: bool = True,
+    move_cost: float = 0.01,
+    gamma: float | None = None,
+) -> FiniteMDP:
+    """bsuite's DeepSea of ``size`` N: N x N cells (row, column), start (0, 0), and a terminal.
+
+    Each step goes one row down and one column left or right (clipped to the grid); the two
+    actions mean left or right per cell through a mapping drawn from ``layout_seed``
+    (bsuite's ``mapping_seed``: ``RandomState(seed).binomial(1, 0.5, [N, N])``, action 1 of
+    the mapping is "right"). Moving right costs ``move_cost``/N; right in the last column pays
+    +1. After N steps (row N) the episode ends in the terminal state, so the only optimal
+    path is right N times (undiscounted return 1 - move_cost). ``deterministic=False`` is
+    bsuite's stochastic variant in expectation: right moves with probability 1 - 1/N, else the
+    column stays; its N(0, 1) reward noise has mean zero and is left out (rewards here are
+    expected rewards). States are all N^2 cells, as in bsuite's observation; cells with
+    column > row cannot be reached from the start. gamma defaults to N/(N + 1), the
+    crossroads choice for a path of N steps. State index: row * N + column; N^2 is terminal.
+    """
+    N = require_int("size", size, 2, 1000)
+    layout_seed = require_int("layout_seed", layout_seed, 0)
+    move_cost = require_float("move_cost", move_cost)
+    g = N / (N + 1) if gamma is None else require_gamma("gamma", gamma)
+    mapping = np.random.RandomState(layout_seed).binomial(1, 0.5, [N, N])
+    S, end = N * N + 1, N * N
+    P = np.zeros((S, 2, S))
+    r = np.zeros((S, 2))
+    p_right = 1.0 if deterministic else 1.0 - 1.0 / N
+    for row in range(N):
+        for col in range(N):
+            s = row * N + col
+
+            def cell(c: int, row: int = row) -> int:
+                return end if row + 1 == N else (row + 1) * N + int(np.clip(c, 0, N - 1))
+
+            for a in range(2):
+                if a == mapping[row, col]:  # right
+                    r[s, a] = -move_cost / N + (1.0 if col == N - 1 else 0.0)
+                    P[s, a, cell(col + 1)] += p_right
+                    P[s, a, cell(col)] += 1.0 - p_right
+                else:
+                    P[s, a, cell(col - 1)] = 1.0
+    P[end, :, end] = 1.0
+    start = np.zeros(S)
+    start[0] = 1.0
+    names = [f"r{i // N}c{i % N}" for i in range(N * N)] + ["end"]
+    good = mapping.astype(int)
+    return FiniteMDP(P, r, start=start, gamma=g, terminal=[end], state_names=names,
+                     action_names=["a0", "a1"], name="deepsea",
+                     meta={"good_actions": good.reshape(-1).tolist(), "size": N})
