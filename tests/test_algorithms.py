@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.engine import exact_values, safe_theta
+from pgexplore.algorithms.engine import safe_theta
+from pgexplore.algorithms.metrics import dense_values
 from pgexplore.algorithms.schedules import (
     StepRule,
     decaying_steps,
@@ -107,7 +108,7 @@ def test_engine_exact_values_match_the_float64_solver(H, max_horizon):
     env = env_tables(m)
     # One policy (S, A) and a batch of three (3, S, A), each against the float64 solver.
     for pis in (rng.dirichlet(np.ones(4), size=m.n_states), rng.dirichlet(np.ones(4), size=(3, m.n_states))):
-        v, vt = exact_values(jnp.asarray(m.P, jnp.float32), env.r, env.gamma,
+        v, vt = dense_values(jnp.asarray(m.P, jnp.float32), env.r, env.gamma,
                              jnp.asarray(pis, jnp.float32), jnp.asarray(m.start, jnp.float32),
                              jnp.int32(H), max_horizon)
         assert v.shape == vt.shape == pis.shape[:-2]
@@ -123,7 +124,9 @@ def test_recycling_phased_error_goes_to_zero_with_sublinear_regret():
     # The median run: a single run can end far from the optimum (seen with one random stream:
     # 1 of 10 runs averaged err 0.75 over its last 100 episodes while the other nine ended
     # below 0.14), which moves the mean but is not what "goes to zero" is about.
-    final = curves["error"][:, -100:].mean(axis=1)
+    # The error is on the default metric grid (every 16th episode here): its points among the
+    # last 100 episodes.
+    final = np.nanmean(curves["error"][:, -100:], axis=1)
     assert np.median(final) < 0.15 * curves["error"][:, 0].mean()
     # Fit: least squares of log regret(k) on log k at k = 500, 1000, 2000, 4000, 7999.
     ks = np.array([500, 1000, 2000, 4000, 7999])
@@ -355,7 +358,8 @@ def test_algorithm_5_numbers_do_not_depend_on_the_fusion_emitters(mdp):
     from pgexplore.algorithms.engine import run_chunk
 
     program = prepare(RunConfig(mdp=mdp, algorithm="explore", runs=3, explore_steps=2,
-                                estimate_episodes=20, episodes=600, checkpoint_every=600))
+                                estimate_episodes=20, episodes=600, checkpoint_every=600,
+                                metrics_every=1))
     states, keys = initial_states(program, 3), run_keys(0, range(3))
     rows, episodes = chunk_rows(program, 0, 600)
     args = (program.params, states, keys, rows, episodes)

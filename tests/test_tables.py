@@ -13,7 +13,7 @@ import pytest
 from pgexplore import reference
 from pgexplore.algorithms import RunConfig, prepare
 from pgexplore.algorithms.driver import advance, initial_states, prepare_tables, run_keys
-from pgexplore.algorithms.engine import solve_dominant
+from pgexplore.algorithms.metrics import solve_dominant
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.envs.random_mdp import random_successors
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError

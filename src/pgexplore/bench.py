@@ -18,7 +18,6 @@ slice of it; ratios compare steps/s.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import resource
@@ -93,9 +92,9 @@ def engine_reinforce(runs: int, episodes: int, horizon: int = 200, depth: int = 
     from pgexplore.algorithms import RunConfig, prepare
 
     cfg = RunConfig(mdp=f"crossroads:depth={depth}", algorithm="pg", sampling="uniform",
-                    runs=runs, episodes=episodes, horizon=horizon, checkpoint_every=episodes)
+                    runs=runs, episodes=episodes, horizon=horizon, checkpoint_every=episodes,
+                    metrics=False)
     program = prepare(cfg)
-    program = dataclasses.replace(program, static=dataclasses.replace(program.static, track=False))
     compile_s, wall, median, steps = _timed_engine(program, runs, episodes)
     return _row(f"reinforce R={runs}", runs, episodes, steps, wall, compile_s=compile_s,
                 peak_mb=_peak_mb(), note=_spread_note(steps, median))

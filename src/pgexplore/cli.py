@@ -289,10 +289,11 @@ def run_cmd(
         sys.stdout.write(json.dumps({k: summary[k] for k in keys}) + "\n")
         return
     fe = np.asarray(summary["final_error"])
+    regret = [r for r in summary["regret"] if r is not None]
     console = Console()
     console.print(f"{cfg.algorithm} on {cfg.mdp} ({cfg.sampling} resets), {cfg.runs} runs x "
                   f"{cfg.episodes} calls: final err_rho {fe.mean():.4g} +- {fe.std():.2g}, "
-                  f"regret {np.mean(summary['regret']):.4g}, solved (err <= 0.1 V*) in "
+                  f"regret {np.mean(regret) if regret else float('nan'):.4g}, solved (err <= 0.1 V*) in "
                   f"{sum(summary['solved'])}/{cfg.runs} runs, greedy optimal in "
                   f"{sum(summary['greedy_optimal'])}/{cfg.runs} -> {summary['out']}")
 

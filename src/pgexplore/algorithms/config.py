@@ -68,6 +68,8 @@ class RunConfig:
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
+    metrics: bool = True                  # exact V, err, regret per grid episode
+    metrics_every: int | None = None      # the grid: every K-th episode (default: by cost)
     checkpoint_every: int = 1000          # episodes between checkpoints (and jit chunk size)
     record_every: int = 1                 # keep every k-th episode in curves.parquet
 
@@ -102,7 +104,7 @@ class RunConfig:
                              ("ensemble_keep", KEEPS), ("explore_counts", COUNTS)):
             if getattr(self, key) is not None:
                 one_of(key, getattr(self, key), allowed)
-        for key in ("minibatch", "explore_minibatch"):
+        for key in ("minibatch", "explore_minibatch", "metrics_every"):
             if getattr(self, key) is not None:
                 positive_int(key, getattr(self, key))
         if not isinstance(self.mdp, str) or not self.mdp:
@@ -165,9 +167,9 @@ class Resolved:
 
 # The practical preset's Algorithm 5 (docs/exploration.md has the measurements behind each):
 # REINFORCE with a running baseline (4.12), both stages with the rms rule over minibatches
-# of 4, a warm start floored at 0.01, the last E iterates, counts accumulated over the
+# of 4, a warm start floored at 0.05, the last E iterates, counts accumulated over the
 # members, and an early end of exploration.
-PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.01, "last",
+PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.05, "last",
                              "cumulative", True)
 # The thesis as written (and Algorithms 1 and 2 under either preset): REINFORCE (4.10), one
 # trajectory per decaying step, theta^{n,0} = 0, every iterate (thinned evenly), D fresh
@@ -219,13 +221,16 @@ HELP = {
     "explore_step_rule": "decay | rms for the inner problems (default rms)",
     "explore_minibatch": "trajectories per inner update (default 4)",
     "explore_warm_start": "start each inner problem from the last iterate (default on)",
-    "explore_epsilon_pp": "floor on pi of a warm start (default 0.01)",
+    "explore_epsilon_pp": "floor on pi of a warm start (default 0.05)",
     "ensemble_keep": "iterates forming pi^{n+1}: last | spaced (default last)",
     "explore_counts": "d-hat from every member's Visits (cumulative) or per step (step)",
     "explore_stop": "an empty K^n ends the run's exploration (default on)",
     "final_algorithm": "Algorithm 5's last stage: pg | phased",
     "visit_prob": "Visit share of the simulated resets",
     "final_visit_prob": "same, for the final stage",
+    "metrics": "exact V^pi_k(rho), err and regret on a grid of episodes (default on)",
+    "metrics_every": "metric grid: every K-th episode and the last (default: at most ~500 "
+                     "points and about 20% of the run's time)",
     "checkpoint_every": "episodes between checkpoints",
     "record_every": "keep every k-th episode in curves",
 }

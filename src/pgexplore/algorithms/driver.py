@@ -6,6 +6,7 @@ resume on top of ``prepare`` and ``advance``.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, replace
 from functools import lru_cache, partial
@@ -21,11 +22,13 @@ from pgexplore.algorithms.engine import (
     EngineStatic,
     RunState,
     init_state,
+    regret_curve,
     run_chunk,
     unpack_records,
 )
 from pgexplore.algorithms.exploration import exploration_records
 from pgexplore.algorithms.schedules import (
+    INNER_RMS_STEP_SIZE,
     KIND_ESTIMATE,
     Schedule,
     StepRule,
@@ -50,11 +53,35 @@ from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
 from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
 
-# Exact per-episode err/regret needs an S x S solve per episode; beyond this many states
-# the curves keep returns and counts only (final errors are still exact, on the host).
-TRACK_MAX_STATES = 512
+# The exact metrics (``algorithms.metrics``): dense up to this many states, sparse beyond.
+DENSE_METRICS_MAX_STATES = 32
+# The default metric grid keeps at most about this many points per run ...
+METRIC_POINTS = 500
+# ... and the metrics' modelled cost at most this share of the episodes' (20% of the run).
+METRIC_SHARE = 0.25
+# The cost model, in units of one rollout step of one run (measured on the 2-core machine of
+# benchmarks/RESULTS.md, "Metric grid"): an episode costs its H steps plus this overhead; a
+# dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K per
+# sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap).
+EPISODE_OVERHEAD = 16
+DENSE_COST = 0.004
+SWEEP_COST = 0.04
 # Practical step constant of Algorithm 5's inner problems, whose reward 1{s in K^n} is dense.
 INNER_STEP_SIZE = 300.0
+
+
+@dataclass(frozen=True)
+class MetricPlan:
+    """How a program computes its exact metrics: ``mode`` off | dense | sparse, on every
+    ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps."""
+
+    mode: str
+    every: int
+    sweeps: int
+
+    @property
+    def on(self) -> bool:
+        return self.mode != "off"
 
 
 @dataclass(frozen=True)
@@ -73,6 +100,7 @@ class Program:
     v_star: np.ndarray
     rho: np.ndarray
     mismatch: float
+    metrics: MetricPlan
 
 
 def _mu(mdp: FiniteMDP, sampling: str) -> np.ndarray:
@@ -107,8 +135,8 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
     # Their lambda follows the rule with the original mismatch (0 without coverage) unless
     # lambda is given.
     inner_step = config.explore_step_size
-    if inner_step is None and res.explore_step_rule == "decay":
-        inner_step = INNER_STEP_SIZE
+    if inner_step is None:
+        inner_step = INNER_STEP_SIZE if res.explore_step_rule == "decay" else INNER_RMS_STEP_SIZE
     inner_floor = res.explore_epsilon_pp if res.explore_epsilon_pp is not None else rule.floor
     inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
                     batch=res.explore_minibatch, floor=inner_floor,
@@ -118,9 +146,37 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
     return schedule, shape.steps, int(schedule.slot.max()) + 1
 
 
+def metric_sweeps(gamma: float) -> int:
+    """Sweeps that bring any start within 1e-7 of V^pi: gamma^n < 1e-7."""
+    return 1 if gamma == 0 else math.ceil(math.log(1e-7) / math.log(gamma)) + 1
+
+
+def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: float,
+                exact: bool) -> MetricPlan:
+    """The metric way and grid of a program. ``exact``: V* is known (else metrics are off).
+    The default grid is the coarser of ``METRIC_POINTS`` points and the grid whose modelled
+    cost is at most METRIC_SHARE of the episodes' (``EPISODE_OVERHEAD`` and the costs above);
+    ``metrics_every`` overrides it."""
+    S, A, K = (int(n) for n in env.succ.shape)
+    if not (config.metrics and exact):
+        return MetricPlan("off", schedule.episodes, 1)
+    H = schedule.max_horizon
+    sweeps = metric_sweeps(gamma)
+    if S <= DENSE_METRICS_MAX_STATES:
+        mode, cost = "dense", DENSE_COST * S**3 * (math.log2(max(H, 1)) + 2)
+    else:
+        mode, cost = "sparse", SWEEP_COST * S * A * K * (H + sweeps / 4)
+    every = config.metrics_every
+    if every is None:
+        episode = H + EPISODE_OVERHEAD
+        every = max(math.ceil(schedule.episodes / METRIC_POINTS),
+                    math.ceil(cost / (METRIC_SHARE * episode)), 1)
+    return MetricPlan(mode, min(every, schedule.episodes), sweeps)
+
+
 def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, ens: int,
-            track: bool, P: np.ndarray, mu_cdf: jax.Array, rho: np.ndarray, v_star: float
-            ) -> tuple[EngineStatic, EngineParams]:
+            plan: MetricPlan, P: np.ndarray | None, mu_cdf: jax.Array, rho: np.ndarray,
+            v_star: float) -> tuple[EngineStatic, EngineParams]:
     """The compiled-shape info and the traced numbers shared by ``prepare`` and
     ``prepare_tables``."""
     S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
@@ -136,7 +192,8 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",
                           explore=explore, steps=steps, ensemble_size=ens,
-                          track=track, restarts=bool(schedule.restart[1:].any()),
+                          metrics=plan.mode, metric_grid=bool(not schedule.metric.all()),
+                          metric_sweeps=plan.sweeps, restarts=bool(schedule.restart[1:].any()),
                           truncates=bool((schedule.horizon < schedule.max_horizon).any()),
                           accumulates=bool((~schedule.apply & gradient_rows).any()
                                            or (explore and res.explore_stop and res.minibatch > 1)),
@@ -147,7 +204,10 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     first = int(np.flatnonzero(schedule.final_start)[0]) if explore else 0
     final_alpha = schedule.alpha[first + np.flatnonzero(schedule.apply[first:])[0]] if explore else 0.0
     params = EngineParams(
-        env=env, P=jnp.asarray(P if track else np.zeros((1, 1, 1)), jnp.float32), mu_cdf=mu_cdf,
+        env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
+        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode == "sparse"
+              else jnp.zeros((1, 1, 1), jnp.float32)),
+        mu_cdf=mu_cdf,
         rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         estimator=EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
                                   critic_lr=config.critic_lr),
@@ -176,10 +236,12 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
     mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
     schedule, steps, ens = _schedule(config, _step_rule(config, g, mdp.n_states, mdp.n_actions,
                                                         mismatch, config.lambda_))
-    static, params = _engine(config, env_tables(mdp, g), schedule, steps, ens,
-                             mdp.n_states <= TRACK_MAX_STATES, mdp.P,
+    env = env_tables(mdp, g)
+    plan = metric_plan(config, env, schedule, g, exact=True)
+    schedule = schedule.with_metric_grid(plan.every)
+    static, params = _engine(config, env, schedule, steps, ens, plan, mdp.P,
                              jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ sol.V)
-    return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch)
+    return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch, plan)
 
 
 def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:
@@ -201,9 +263,11 @@ def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None
     uniform = np.full(S, 1.0 / S)
     mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
               if config.sampling in ("uniform", "generative") else env.start_cdf)
-    static, params = _engine(config, env._replace(gamma=jnp.float32(g)), schedule, steps, ens,
-                             False, None, mu_cdf, uniform, float("nan"))
-    return Program(config, None, g, schedule, static, params, None, uniform, float("nan"))
+    env = env._replace(gamma=jnp.float32(g))
+    plan = metric_plan(config, env, schedule, g, exact=False)
+    static, params = _engine(config, env, schedule.with_metric_grid(plan.every), steps, ens, plan,
+                             None, mu_cdf, uniform, float("nan"))
+    return Program(config, None, g, schedule, static, params, None, uniform, float("nan"), plan)
 
 
 def run_keys(seed: int, runs: range | np.ndarray) -> jax.Array:
@@ -406,8 +470,17 @@ def exploration_summary(program: Program, states: RunState) -> dict:
         float(program.config.visit_prob), float(program.params.explore_beta))
 
 
+def finish_curves(curves: dict) -> dict:
+    """The records of ``advance`` joined over a whole run, with the regret (5.12) summed from
+    its terms (``regret_curve``) in place of the terms."""
+    out = dict(curves)
+    out["regret"] = regret_curve(out.pop("regret_term"))
+    return out
+
+
 def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunState, dict]:
-    """Run ``config`` start to finish in memory: (program, final states, curves (R, K))."""
+    """Run ``config`` start to finish in memory: (program, final states, curves (R, K)).
+    ``value`` and ``error`` are NaN off the metric grid; ``regret`` is every episode's."""
     program = prepare(config, mdp)
     states = initial_states(program, config.runs)
     keys = run_keys(config.seed, range(config.runs))
@@ -416,4 +489,4 @@ def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunSt
         states, rec = advance(program, states, keys, start, config.checkpoint_every)
         for k, v in rec.items():
             curves.setdefault(k, []).append(v)
-    return program, states, {k: np.concatenate(v, axis=1) for k, v in curves.items()}
+    return program, states, finish_curves({k: np.concatenate(v, axis=1) for k, v in curves.items()})

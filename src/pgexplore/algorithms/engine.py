@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.algorithms.metrics import dense_values, pairwise_sum, sparse_values
 from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG, RMS_DECAY
 from pgexplore.estimators.estimators import (
     CriticState,
@@ -37,7 +38,10 @@ class EngineStatic:
 
     sampling: "reset" (mu-reset, mu = start or uniform) or "generative" (reset to state
     n mod S, round robin).  explore: Algorithm 5 (Visit-simulated resets).  steps: N.
-    ensemble_size: E iterates kept per step.  track: compute exact err/regret per episode.
+    ensemble_size: E iterates kept per step.  metrics: how the exact err/regret terms are
+    computed on the rows that ask for them: off | dense | sparse (``algorithms.metrics``);
+    metric_grid: some row skips the metrics (a real branch on the row's flag).
+    metric_sweeps: the sparse way's cap on warm-started sweeps.
     restarts: the schedule has restart rows (the epsilon_pp mixing is compiled in).
     truncates: some row's horizon H^k is below max_horizon (trajectories are cut to it).
     accumulates: some update sums several episodes (minibatch (4.13); the sum is carried).
@@ -54,7 +58,9 @@ class EngineStatic:
     explore: bool = False
     steps: int = 0
     ensemble_size: int = 1
-    track: bool = True
+    metrics: str = "dense"
+    metric_grid: bool = False
+    metric_sweeps: int = 1
     restarts: bool = True
     truncates: bool = True
     accumulates: bool = False
@@ -63,8 +69,9 @@ class EngineStatic:
 
 
 class EngineParams(NamedTuple):
-    """Numbers of a run (traced). P: the dense (S, A, S) kernel for the exact metrics (a
-    (1, 1, 1) placeholder when they are off); rho: error distribution; v_star: V*(rho).
+    """Numbers of a run (traced). P: the dense (S, A, S) kernel of the dense metrics, prob:
+    the (S, A, K) successor probabilities of the sparse ones ((1, 1, 1) placeholders when
+    unused); rho: error distribution; v_star: V*(rho).
     Algorithm 5: warm_start: theta^{n,0} starts from the last inner iterate (projected onto
     the row's floor) instead of 0; stop_empty: a run whose K^n is empty ends its exploration
     there and spends the rest of its exploration calls on the final stage, with
@@ -73,6 +80,7 @@ class EngineParams(NamedTuple):
 
     env: EnvTables
     P: jax.Array
+    prob: jax.Array
     mu_cdf: jax.Array
     rho: jax.Array
     v_star: jax.Array
@@ -95,12 +103,12 @@ class RunState(NamedTuple):
     several); grad_n: how many.  rms: (2,) the ``rms`` rule's running mean of ||g||^2 and
     its update count, reset at each restart.  Algorithm 5: members: policies in the ensemble
     pi~ that Visit follows (pi^0 included); step_on: this step's iterates are being stored;
-    final: the run is in its final optimization (Alg 5 line 18 on)."""
+    final: the run is in its final optimization (Alg 5 line 18 on).  metric_v: V^{pi_k} at
+    the last metric row, the sparse metrics' warm start ((1,) otherwise)."""
 
     theta: jax.Array
     critic: CriticState
     counters: Counters
-    regret: jax.Array
     reward: jax.Array
     d_counts: jax.Array
     ensemble: jax.Array      # (N + 1, E, S, A) policy tables; row 0 is pi^0 (uniform)
@@ -112,13 +120,15 @@ class RunState(NamedTuple):
     members: jax.Array
     step_on: jax.Array
     final: jax.Array
+    metric_v: jax.Array
 
 
 class EpisodeRecord(NamedTuple):
     """Per-episode outputs: return (normalized, under the reward used; NaN on Algorithm 5's
-    Visit-only estimate episodes), length, calls and
-    steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29), regret so far (5.2)/(5.12), and whether
-    theta is still finite after the update (a NaN stops the run on the host)."""
+    Visit-only estimate episodes), length, calls and steps so far, V^{pi_k}(rho),
+    err_rho(pi_k) (1.29), the regret term V*(rho) - V_{H^k}^{pi_k}(rho) of (5.12) (these three
+    NaN off the metric grid), and whether theta is still finite after the update (a NaN
+    stops the run on the host). The regret is summed on the host (``regret_curve``)."""
 
     ret: jax.Array
     length: jax.Array
@@ -126,13 +136,13 @@ class EpisodeRecord(NamedTuple):
     steps: jax.Array
     value: jax.Array
     error: jax.Array
-    regret: jax.Array
+    regret_term: jax.Array
     finite: jax.Array
 
 
 class PackedRecords(NamedTuple):
     """What ``run_chunk`` returns per episode, in two arrays rather than one per field:
-    ``floats`` (T, 3, R) = (ret, value, regret), ``counts`` (T, 4, R) int32 = (length, calls,
+    ``floats`` (T, 3, R) = (ret, value, regret term), ``counts`` (T, 4, R) int32 = (length, calls,
     steps, finite). Each output array of the episode loop is an update and a transpose to
     compile; ``unpack_records`` makes the ``EpisodeRecord`` on the host."""
 
@@ -143,17 +153,32 @@ class PackedRecords(NamedTuple):
 def unpack_records(packed: PackedRecords, v_star) -> EpisodeRecord:
     """NumPy ``EpisodeRecord`` of (R, T) arrays; err = V*(rho) - V in float32 (IEEE
     subtraction: the bits the program gave when it computed err itself)."""
-    ret, value, regret = np.asarray(packed.floats).transpose(1, 2, 0)
+    ret, value, term = np.asarray(packed.floats).transpose(1, 2, 0)
     length, calls, steps, finite = np.asarray(packed.counts).transpose(1, 2, 0)
-    return EpisodeRecord(ret, length, calls, steps, value, np.float32(v_star) - value, regret,
+    return EpisodeRecord(ret, length, calls, steps, value, np.float32(v_star) - value, term,
                          finite.astype(bool))
+
+
+def regret_curve(term: np.ndarray) -> np.ndarray:
+    """Regret (5.12) per episode from the terms of ``EpisodeRecord`` (R, K), float64: the sum
+    of the terms so far, each term off the metric grid taken by linear interpolation between
+    the grid points on either side (the grid holds episode 0 and the last; with every episode
+    on it this is the plain running sum). NaN where no term was computed (metrics off)."""
+    term = np.asarray(term, np.float64)
+    out = np.full(term.shape, np.nan)
+    k = np.arange(term.shape[1])
+    for r in range(term.shape[0]):
+        on = np.isfinite(term[r])
+        if on.any():
+            out[r] = np.cumsum(np.interp(k, k[on], term[r, on]))
+    return out
 
 
 def init_state(static: EngineStatic, params: EngineParams) -> RunState:
     S, A, N, E = static.n_states, static.n_actions, static.steps, static.ensemble_size
     return RunState(
         theta=jnp.zeros((S, A), jnp.float32), critic=init_critic(S), counters=Counters.zero(),
-        regret=jnp.zeros((), jnp.float32), reward=params.env.r,
+        reward=params.env.r,
         d_counts=jnp.zeros(S, jnp.float32),
         ensemble=jnp.full((N + 1, E, S, A), 1.0 / A, jnp.float32),
         dhat_hist=jnp.zeros((max(N, 1), S), jnp.float32),
@@ -162,6 +187,7 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         grad_n=jnp.zeros((), jnp.int32), rms=jnp.zeros(2, jnp.float32),
         members=jnp.ones((), jnp.int32), step_on=jnp.zeros((), bool),
         final=jnp.asarray(not static.explore),
+        metric_v=jnp.zeros(S if static.metrics == "sparse" else 1, jnp.float32),
     )
 
 
@@ -193,66 +219,6 @@ def truncate(traj: Trajectory, horizon: jax.Array) -> Trajectory:
     return Trajectory(traj.states, traj.actions, jnp.where(valid, traj.rewards, 0.0), valid, last,
                       jnp.minimum(traj.length, horizon), traj.terminated & ~cut,
                       traj.truncated | cut)
-
-
-def solve_dominant(A: jax.Array, b: jax.Array) -> jax.Array:
-    """x with A x = b by Gauss-Jordan elimination without pivoting, for A = I - gamma P_pi
-    (A (..., n, n), b (..., n): a batch of systems at once).
-
-    Such an A is strictly diagonally dominant (rows of gamma P_pi sum to gamma < 1), so no
-    pivot is needed. Written in jnp rather than ``jnp.linalg.solve``: the LAPACK call, run
-    inside the episode loop on two host devices at once, left both waiting forever.
-    """
-    n = A.shape[-1]
-    rows = jnp.arange(n)
-
-    # Row k written by a select, not a scatter: same bits, and 5.5 -> 4.9 us per 22 x 22
-    # solve under vmap (12.1 -> 4.9 us with XLA CPU's older emitters), less to compile.
-    def eliminate(k, Ab):
-        is_k = rows == k
-        pivot_row = Ab[..., k, :] / Ab[..., k, k][..., None]
-        factors = jnp.where(is_k, 0.0, Ab[..., :, k])
-        return jnp.where(is_k[:, None], pivot_row[..., None, :],
-                         Ab - factors[..., :, None] * pivot_row[..., None, :])
-
-    Ab = jax.lax.fori_loop(0, n, eliminate, jnp.concatenate([A, b[..., None]], axis=-1))
-    return Ab[..., n]
-
-
-def exact_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Array, rho: jax.Array,
-                 horizon: jax.Array, max_horizon: int) -> tuple[jax.Array, jax.Array]:
-    """(V^pi(rho) (1.11), truncated V (5.1) with H = horizon), float32.
-
-    P: (S, A, S) kernel; pi: (..., S, A), a batch of policies at once (a vmap of the loops
-    below was traced twice: 30 ms of Algorithm 5's tracing). V = (I - gamma P_pi)^{-1}
-    (1 - gamma) r_pi, and the truncated value is V - (gamma P_pi)^H V, whose matrix power
-    takes log2(max_horizon) squarings (the bits of H pick which factors apply). No loop over
-    t, so R runs stay a few batched ops.
-    Run i's numbers are the same bits for any batch of two or more runs (with YNNPACK's
-    reductions off, ``pgexplore._runtime``; ``run_chunk`` gives a lone run two copies; tested).
-    """
-    S = pi.shape[-2]
-    # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size
-    # (measured: run 0's curves changed with R), and run i's curves must not depend on R.
-    M = gamma * (pi[..., :, :, None] * P).sum(axis=-2)
-    r_pi = row_sum(pi * reward)[..., 0]
-    V = solve_dominant(jnp.eye(S, dtype=M.dtype) - M, (1.0 - gamma) * r_pi)
-
-    # A loop over the bits rather than written out: one squaring to compile instead of
-    # log2(H) (measured 0.15 s less compile, about 6% more run time with the metrics on).
-    def apply_bit(k, tail, M):
-        return jnp.where((horizon >> k) & 1, (M * tail[..., None, :]).sum(axis=-1), tail)
-
-    def bit_and_square(k, carry):
-        tail, M = carry
-        return apply_bit(k, tail, M), (M[..., :, :, None] * M[..., None, :, :]).sum(axis=-2)
-
-    # The top bit's power is applied after the loop: squaring it once more was wasted work
-    # (a sixth of the metrics' time at H = 63).
-    top = max(int(max_horizon).bit_length(), 1) - 1
-    tail, M = jax.lax.fori_loop(0, top, bit_and_square, (V, M))
-    tail = apply_bit(top, tail, M)
-    return (rho * V).sum(axis=-1), (rho * (V - tail)).sum(axis=-1)
 
 
 def _discounted_return(traj: Trajectory, gamma: jax.Array, spec: EstimatorSpec) -> jax.Array:
@@ -357,7 +323,7 @@ def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Arra
         # A sum of exactly zero (no reward seen) carries no scale and is not averaged in. The
         # scale is one number per run, applied by a product (a division fused into the
         # table's update rounded differently under XLA's two CPU emitters).
-        norm2 = pairwise_sum(grad * grad)
+        norm2 = pairwise_sum((grad * grad).reshape(-1))
         v = RMS_DECAY * rms[0] + (1.0 - RMS_DECAY) * norm2
         n = rms[1] + 1.0
         v_hat = v / (1.0 - RMS_DECAY ** n)
@@ -370,19 +336,6 @@ def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Arra
         return st._replace(theta=theta, grad_sum=jnp.where(apply, 0.0, grad),
                            grad_n=jnp.where(apply, 0, st.grad_n + 1), rms=rms)
     return st._replace(theta=st.theta + step, rms=rms)
-
-
-def pairwise_sum(x: jax.Array) -> jax.Array:
-    """The sum of all entries of ``x`` as a fixed tree of pairwise additions (halves added
-    elementwise, log2(n) times): the same bits under both of XLA's CPU emitters and for any
-    number of runs, where a reduction's order is the compiler's choice."""
-    flat = x.reshape(-1)
-    n = 1 << max(int(flat.shape[0] - 1).bit_length(), 0)
-    flat = jnp.concatenate([flat, jnp.zeros(n - flat.shape[0], flat.dtype)])
-    while flat.shape[0] > 1:
-        half = flat.shape[0] // 2
-        flat = flat[:half] + flat[half:]
-    return flat[0]
 
 
 def _fresh_optimizer(st: RunState) -> RunState:
@@ -536,17 +489,18 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     return states._replace(ensemble=ensemble), (ret, length), pi
 
 
-def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array,
-                    horizon: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(V^{pi_k}(rho), V*(rho) - truncated V (5.1)): the error's and the regret's terms, for
-    pi (..., S, A)."""
-    if not static.track:
-        nan = jnp.full(pi.shape[:-2], jnp.nan, jnp.float32)
-        return nan, nan
+def episode_metrics(static: EngineStatic, params: EngineParams, pi: jax.Array, horizon: jax.Array,
+                    V0: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(V^{pi_k}(rho), V*(rho) - truncated V (5.1), the sparse warm start for next time): the
+    error's and the regret's terms, for pi (R, S, A); V0 (R, S) is this time's warm start."""
     env = params.env
-    value, trunc = exact_values(params.P, env.r, env.gamma, pi, params.rho, horizon,
+    if static.metrics == "sparse":
+        value, trunc, V = sparse_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho,
+                                        horizon, V0, static.metric_sweeps)
+        return value, params.v_star - trunc, V
+    value, trunc = dense_values(params.P, env.r, env.gamma, pi, params.rho, horizon,
                                 static.max_horizon)
-    return value, params.v_star - trunc
+    return value, params.v_star - trunc, V0
 
 
 def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_keys: jax.Array,
@@ -565,15 +519,29 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         noise = episode_noises(static, jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys),
                                params.env)
         new, (ret, length), pis = episode_step(static, params, sts, row, noise, n)
-        if static.track and pis.shape[0] == 1:
-            # XLA compiles a batch of one differently, its reductions in another order (a lone
-            # run's curves differed in the last bits from its curves among other runs).
-            value, regret_term = jax.tree.map(lambda x: x[:1], episode_metrics(
-                static, params, jnp.concatenate([pis, pis]), row["horizon"]))
+        if static.metrics != "off":
+            def metrics(pis, V0):
+                if pis.shape[0] == 1:
+                    # XLA compiles a batch of one differently, its reductions in another order
+                    # (a lone run's curves differed in the last bits from its curves among
+                    # other runs).
+                    out = episode_metrics(static, params, jnp.concatenate([pis, pis]),
+                                          row["horizon"], jnp.concatenate([V0, V0]))
+                    return jax.tree.map(lambda x: x[:1], out)
+                return episode_metrics(static, params, pis, row["horizon"], V0)
+
+            def skip(pis, V0):
+                nan = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
+                return nan, nan, V0
+
+            if static.metric_grid:
+                value, regret_term, metric_v = jax.lax.cond(row["metric"], metrics, skip, pis,
+                                                            new.metric_v)
+            else:
+                value, regret_term, metric_v = metrics(pis, new.metric_v)
+            new = new._replace(metric_v=metric_v)
         else:
-            value, regret_term = episode_metrics(static, params, pis, row["horizon"])
-        if static.track:
-            new = new._replace(regret=new.regret + regret_term)
+            value = regret_term = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
         keep = row["active"]
         # Padding rows leave the state as it was; the ensemble (N + 1, E, S, A), too large to
         # select per episode, is guarded where it is written (``episode_step``).
@@ -589,7 +557,7 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         new = new._replace(ensemble=new_ensemble)
         finite = jnp.all(jnp.isfinite(new.theta), axis=(1, 2))
         return new, PackedRecords(
-            jnp.stack([ret, value, new.regret]),
+            jnp.stack([ret, value, regret_term]),
             jnp.stack([length, new.counters.resets, new.counters.steps, finite.astype(jnp.int32)]))
 
     return jax.lax.scan(episode, states, (rows, episodes))
@@ -597,4 +565,4 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
 
 __all__ = ["KIND_PG", "EngineParams", "EngineStatic", "EpisodeNoise", "EpisodeRecord", "PackedRecords",
            "RunState", "episode_metrics", "episode_noises", "episode_step", "init_state",
-           "run_chunk", "safe_theta", "truncate", "unpack_records"]
+           "regret_curve", "run_chunk", "safe_theta", "truncate", "unpack_records"]

@@ -32,7 +32,7 @@ update per M episodes, the M estimates averaged:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -74,6 +74,16 @@ class Schedule:
     step_end: np.ndarray
     slot: np.ndarray
     final_start: np.ndarray
+    metric: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.metric is None:
+            object.__setattr__(self, "metric", np.ones(self.kind.shape, bool))
+
+    def with_metric_grid(self, every: int) -> Schedule:
+        """The same schedule with the metrics on episodes 0, every, 2 every, ... and the last."""
+        k = np.arange(self.episodes)
+        return replace(self, metric=(k % every == 0) | (k == self.episodes - 1))
 
     @property
     def episodes(self) -> int:
@@ -119,10 +129,11 @@ def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
 
 
 # Default step constants: C_alpha of the ``decay`` rule under the practical preset, and the
-# step length of the ``rms`` rule (measured on crossroads depth 10-50, the lock and DeepSea:
-# docs/exploration.md).
+# step length of the ``rms`` rule: on the task's reward, and on Algorithm 5's inner problems
+# (measured on crossroads depth 10-50, the lock and DeepSea: docs/exploration.md).
 DECAY_STEP_SIZE = 50.0
-RMS_STEP_SIZE = 0.3
+RMS_STEP_SIZE = 0.6
+INNER_RMS_STEP_SIZE = 0.3
 
 
 @dataclass(frozen=True)

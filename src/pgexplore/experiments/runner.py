@@ -29,6 +29,7 @@ from pgexplore import __version__
 from pgexplore.algorithms.config import RunConfig, load_toml, to_toml
 from pgexplore.algorithms.driver import (
     advance,
+    finish_curves,
     initial_states,
     place,
     prepare,
@@ -140,11 +141,14 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
         atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done})
         if progress is not None:
             progress(done, total)
+    curves = finish_curves(curves)
     summary = summarize(program, states)
     if program.static.explore:
         summary["exploration"].update(exploration_costs(program, curves))
+    regret = curves["regret"][:, -1].astype(float)
     summary.update({"runs": config.runs, "out": str(out),
-                    "regret": curves["regret"][:, -1].astype(float).tolist(),
+                    "metrics": {"mode": program.metrics.mode, "every": program.metrics.every},
+                    "regret": [float(x) if np.isfinite(x) else None for x in regret],
                     "v_star": float(program.rho @ program.v_star),
                     "mismatch_coefficient": program.mismatch
                     if np.isfinite(program.mismatch) else None})

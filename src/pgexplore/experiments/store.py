@@ -54,22 +54,23 @@ def atomic_write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
 def curves_table(curves: dict[str, np.ndarray], every: int = 1) -> pa.Table:
     """Long format: one row per (run, episode, metric) with columns run, episode, metric, value.
 
-    ``every`` keeps episodes 0, every, 2 every, ... and always the last one.
+    ``every`` keeps episodes 0, every, 2 every, ... and always the last one. NaN entries (off
+    the metric grid, or the return of a Visit-only episode) have no row.
     """
     any_curve = next(iter(curves.values()))
     R, K = any_curve.shape
     keep = np.unique(np.concatenate([np.arange(0, K, every), [K - 1]])) if K else np.arange(0)
     names = sorted(curves)
-    n = R * keep.size
-    values = np.concatenate([np.asarray(curves[name], dtype=np.float64)[:, keep].reshape(-1)
-                             for name in names])
+    values = np.stack([np.asarray(curves[name], dtype=np.float64)[:, keep] for name in names])
+    metric, run, episode = np.meshgrid(np.arange(len(names), dtype=np.int32),
+                                       np.arange(R, dtype=np.int32), keep.astype(np.int32),
+                                       indexing="ij")
+    finite = np.isfinite(values)
     # The metric column is built dictionary-encoded: a per-row string list took GBs at
     # 100 runs x 20,000 episodes.
-    metric = pa.DictionaryArray.from_arrays(np.repeat(np.arange(len(names), dtype=np.int32), n),
-                                            pa.array(names))
-    return pa.table({"run": np.tile(np.repeat(np.arange(R, dtype=np.int32), keep.size), len(names)),
-                     "episode": np.tile(keep.astype(np.int32), R * len(names)),
-                     "metric": metric, "value": values})
+    return pa.table({"run": run[finite], "episode": episode[finite],
+                     "metric": pa.DictionaryArray.from_arrays(metric[finite], pa.array(names)),
+                     "value": values[finite]})
 
 
 def write_parquet(path: Path, table: pa.Table) -> None:

@@ -35,7 +35,10 @@ def moving_average(x: np.ndarray, n: int = 10) -> np.ndarray:
 
 
 def band(ax, x, runs: np.ndarray, i: int = 0, label: str | None = None) -> None:
-    """Pointwise mean over runs with a one-standard-deviation band."""
+    """Pointwise mean over runs with a one-standard-deviation band, at the episodes that
+    have a value (the exact metrics are on a grid of episodes)."""
+    keep = np.isfinite(runs).any(axis=0)
+    x, runs = np.asarray(x)[keep], runs[:, keep]
     m, s = np.nanmean(runs, axis=0), np.nanstd(runs, axis=0)
     ax.plot(x, m, color=COLORS[i % 7], ls=STYLES[i % 7], lw=1.5, label=label)
     ax.fill_between(x, m - s, m + s, color=COLORS[i % 7], alpha=0.18, lw=0)
@@ -111,8 +114,8 @@ def error_regret_figure(panels: list[dict], title: str, zoom: bool = False) -> p
         axes[1, j].set_ylabel("regret (5.12)")
         axes[1, j].legend(loc="upper left")
         if zoom:
-            m = value.mean(axis=0)
-            lo, hi = m.min(), m.max()
+            m = np.nanmean(value, axis=0)
+            lo, hi = np.nanmin(m), np.nanmax(m)
             pad = max((hi - lo) * 0.2, 1e-12)
             band(axes[2, j], x, value, j, "V(rho), zoomed")
             axes[2, j].set_ylim(lo - pad, hi + pad)
