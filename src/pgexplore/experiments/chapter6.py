@@ -1,10 +1,14 @@
-"""The experiments of thesis chapter 6 as data: one entry per figure, 6.1 to 6.14.
+"""The experiments of thesis chapter 6 as data: one entry per figure, 6.1 to 6.14, and two
+beyond the thesis (B.1, B.2: crossroads depth 50 and DeepSea 20 from s0).
 
 Every panel is a RunConfig (the thesis' counts) plus the smaller counts ``--quick`` uses. All
 runs use the ``practical`` preset (the ``theory`` step constant, about 1e-4 on crossroads
-depth 20, learns nothing in these budgets) with the step constant C_alpha stated per MDP:
-chosen from short sweeps (recycling 10, multipath 100, combination lock and crossroads
-depth 5/10 1000, crossroads depth 20 1e4) because normalized returns make gradients small.
+depth 20, learns nothing in these budgets). Algorithms 1 and 2 use the step constant
+C_alpha stated per MDP: chosen from short sweeps (recycling 10, multipath 100, combination
+lock and crossroads depth 5/10 1000, crossroads depth 20 1e4) because normalized returns make
+gradients small. Algorithm 5 runs with the preset's own defaults (docs/exploration.md).
+Where the thesis' budget is not enough for Algorithm 5 (crossroads depth 20), the figure
+shows the budget that is, as a panel of its own.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ class FigureSpec:
 
 
 def _cfg(mdp: str, algorithm: str, sampling: str, rho: str, runs: int, episodes: int,
-         step: float, **kw) -> RunConfig:
+         step: float | None, **kw) -> RunConfig:
     return RunConfig(mdp=mdp, algorithm=algorithm, sampling=sampling, rho=rho, runs=runs,
                      episodes=episodes, step_size=step, seed=kw.pop("seed", 0),
                      checkpoint_every=kw.pop("checkpoint_every", 1000), **kw)
@@ -55,7 +59,7 @@ def _cfg(mdp: str, algorithm: str, sampling: str, rho: str, runs: int, episodes:
 
 REC = "recycling-levels"
 CR5, CR10, CR20 = "crossroads:depth=5", "crossroads:depth=10", "crossroads:depth=20"
-EXPLORE = dict(estimator="reinforce-baseline", explore_step_size=300.0)
+CR50, SEA20 = "crossroads:depth=50", "deepsea:size=20"
 
 recycling_pg = Panel("recycling-pg", "Algorithm 1, s0 = high", _cfg(REC, "pg", "start", "start", 100, 1000, 10.0), 10, 300)
 
@@ -69,10 +73,16 @@ def _coverage_panels(prefix: str, mdp: str, step: float, runs: int, episodes: in
     )
 
 
-QUICK_EXPLORE = (("estimate_episodes", 20), ("explore_steps", 8))
-explore10 = Panel("explore10", "Algorithm 5, s0-reset", _cfg(CR10, "explore", "start", "start", 10, 4000, 1e4, **EXPLORE), 5, 1600, QUICK_EXPLORE)
-phased10_s0 = Panel("phased10-s0", "Algorithm 2, s0-reset", _cfg(CR10, "phased", "start", "start", 10, 4000, 1e4, estimator="reinforce-baseline"), 5, 1600)
-explore20 = Panel("explore20", "Algorithm 5, s0-reset", _cfg(CR20, "explore", "start", "start", 10, 4000, 1e4, **EXPLORE), 5, 1600, QUICK_EXPLORE)
+explore10 = Panel("explore10", "Algorithm 5, s0-reset", _cfg(CR10, "explore", "start", "start", 10, 4000, None), 5, 4000)
+phased10_s0 = Panel("phased10-s0", "Algorithm 2, s0-reset", _cfg(CR10, "phased", "start", "start", 10, 4000, 1e4, estimator="reinforce-baseline"), 5, 4000)
+explore20 = Panel("explore20", "Algorithm 5, s0-reset", _cfg(CR20, "explore", "start", "start", 10, 4000, None), 5, 4000)
+explore20_20k = Panel("explore20-20k", "Algorithm 5, s0-reset, 20,000 calls", _cfg(CR20, "explore", "start", "start", 10, 20000, None), 5, 12000)
+# Beyond the thesis. DeepSea 20 needs more exploration steps and Visits than the defaults
+# (N = 20, D = 100 solved 7 of 10 runs at 50,000 calls; N = 10, D = 50 none).
+explore50 = Panel("explore50", "Algorithm 5, s0-reset, 100,000 calls", _cfg(CR50, "explore", "start", "start", 10, 100_000, None), 3, 60_000)
+phased50 = Panel("phased50-s0", "Algorithm 2, s0-reset, 100,000 calls", _cfg(CR50, "phased", "start", "start", 10, 100_000, 1e4, estimator="reinforce-baseline"), 3, 60_000)
+sea20 = Panel("sea20", "Algorithm 5, s0-reset, 50,000 calls", _cfg(SEA20, "explore", "start", "start", 10, 50_000, None, explore_steps=20, estimate_episodes=100), 3, 20_000)
+phased_sea20 = Panel("phased-sea20", "Algorithm 2, s0-reset, 50,000 calls", _cfg(SEA20, "phased", "start", "start", 10, 50_000, 1e4, estimator="reinforce-baseline"), 3, 20_000)
 
 FIGURES: tuple[FigureSpec, ...] = (
     FigureSpec("6.1", "recycling-value", "Recycling robot: value of state high against episodes",
@@ -108,10 +118,10 @@ FIGURES: tuple[FigureSpec, ...] = (
                _coverage_panels("cr20", CR20, 1e4, 20, 16000, 5, 2000), options={"zoom": True}),
     FigureSpec("6.9", "explore20-mu", "Simulated sampling model mu^n for n = 0, 2, 4, 6, 8 (depth 20)",
                "After N = 10 steps and about 2000 calls the final simulated distribution covers "
-               "almost every state (10 runs).", "mu", (explore20,), options={"steps": (0, 2, 4, 6, 8)}),
+               "almost every state (10 runs).", "mu", (explore20, explore20_20k), options={"steps": (0, 2, 4, 6, 8)}),
     FigureSpec("6.10", "explore20-alg5", "Algorithm 5 on crossroads depth 20 without coverage",
                "Noisy, but definitely better than the flat curves of Algorithm 2 from s0 in Figure 6.8.",
-               "compare", (Panel("cr20-ss-4k", "Algorithm 2, s0-reset", _cfg(CR20, "phased", "start", "start", 10, 4000, 1e4, estimator="reinforce-baseline"), 5, 1600), explore20)),
+               "compare", (Panel("cr20-ss-4k", "Algorithm 2, s0-reset", _cfg(CR20, "phased", "start", "start", 10, 4000, 1e4, estimator="reinforce-baseline"), 5, 4000), explore20, explore20_20k)),
     FigureSpec("6.11", "multipath", "Convergence rates in the multipath task",
                "Runs sometimes get stuck on the suboptimal path, with decreasing probability as "
                "episodes grow, both with and without coverage.", "error-regret",
@@ -131,6 +141,14 @@ FIGURES: tuple[FigureSpec, ...] = (
     FigureSpec("6.14", "cartpole-curve", "Balanced timesteps over episodes in CartPole",
                "Algorithm 1 on a dynamically discretized CartPole learns to balance longer "
                "(10 runs).", "cartpole-curve"),
+    FigureSpec("B.1", "explore50", "Beyond the thesis: crossroads depth 50 from s0",
+               "Algorithm 5 learns depth 50 from an s0-reset model within 100,000 calls, where "
+               "Algorithm 2 sees no reward (pgexplore's claim, not the thesis').", "compare",
+               (phased50, explore50)),
+    FigureSpec("B.2", "sea20", "Beyond the thesis: DeepSea 20 from s0",
+               "Algorithm 5 (N = 20 steps, D = 100 Visits) learns DeepSea 20 from an s0-reset "
+               "model within 50,000 calls, where Algorithm 2 sees no reward (pgexplore's claim).",
+               "compare", (phased_sea20, sea20)),
 )
 
 

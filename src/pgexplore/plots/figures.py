@@ -128,14 +128,28 @@ def error_regret_figure(panels: list[dict], title: str, zoom: bool = False) -> p
 
 
 def mu_figure(d_exact: np.ndarray, dhat: np.ndarray, steps: tuple[int, ...], ideal: np.ndarray,
-              uniform: np.ndarray, title: str) -> plt.Figure:
+              uniform: np.ndarray, title: str, inner_ratio: np.ndarray | None = None,
+              extra: tuple[tuple[str, np.ndarray], ...] = ()) -> plt.Figure:
     """Figures 6.6, 6.9: d^{pi~^n} per exploration step n (mean +- std over runs, exact; the
     D_n-sample estimate as markers) against the ideal gamma^n (green) and the uniform
-    policy's (1/4)^n (red); wide view (linear) and detail (log scale)."""
+    policy's (1/4)^n (red); wide view (linear) and detail (log scale); with ``inner_ratio``
+    (runs, N) a third panel: V^{pi^{n+1}}_{M^n}(mu^n) / V*_{M^n}(mu^n) per step n (1: the
+    inner problem solved; steps a run did not take are NaN and left out). ``extra``: (label,
+    (runs, S) final covers) of other runs (another budget), drawn as black dashed lines."""
     S = d_exact.shape[-1]
     x = np.arange(S)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
-    for ax, log in zip(axes, (False, True), strict=True):
+    fig, axes = plt.subplots(1, 3 if inner_ratio is not None else 2,
+                             figsize=(16 if inner_ratio is not None else 11, 3.4))
+    if inner_ratio is not None:
+        ax = axes[2]
+        n = np.arange(inner_ratio.shape[1])
+        band(ax, n, inner_ratio, 0, "mean +- 1 std over runs")
+        ax.set_ylim(0, 1.05)
+        ax.set_xlabel("exploration step n")
+        ax.set_ylabel("inner ratio")
+        ax.set_title("inner problems: V^{pi^{n+1}}(mu^n) / V*(mu^n)")
+        ax.legend(loc="lower right")
+    for ax, log in zip(axes[:2], (False, True), strict=True):
         ax.plot(x, ideal, color="#009E73", lw=2, ls="--", marker="s", ms=3, label="ideal: gamma^n")
         ax.plot(x, uniform, color="#D55E00", lw=2, ls=":", marker="v", ms=3, label="uniform policy: (1/4)^n")
         for i, n in enumerate(steps):
@@ -145,6 +159,8 @@ def mu_figure(d_exact: np.ndarray, dhat: np.ndarray, steps: tuple[int, ...], ide
             ax.plot(x, m, color=c, ls=STYLES[i % 7], lw=1.4, marker="o", ms=3, label=f"n = {n}")
             ax.fill_between(x, np.maximum(m - s, 1e-12 if log else 0), m + s, color=c, alpha=0.15, lw=0)
             ax.scatter(x, dhat[:, n].mean(axis=0), color=c, marker="x", s=14)
+        for j, (label, cover) in enumerate(extra):
+            ax.plot(x, cover.mean(axis=0), color="#000000", ls=STYLES[(j + 1) % 7], lw=1.2, label=label)
         ax.set_xlabel("state (depth)")
         ax.set_ylabel("visitation probability")
         if log:

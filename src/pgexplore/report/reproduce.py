@@ -146,11 +146,12 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
             zero = int(np.sum(np.all(np.nan_to_num(s0["curves"]["ret"]) == 0.0, axis=1)))
             holds = "holds" if zero == s0["error"].shape[0] and improved[0] else "partly"
     elif spec.kind == "mu":
+        # The first panel runs at the thesis' budget; any further one at a larger budget.
         from pgexplore.exact import state_visitation
         from pgexplore.mdp.io import load_mdp
 
-        p = _panel_data(root, spec.panels[0], quick)
-        ex = p["summary"]["exploration"]
+        panels = [_panel_data(root, panel, quick) for panel in spec.panels]
+        ex = panels[0]["summary"]["exploration"]
         d_exact, dhat = np.array(ex["d_exact"]), np.array(ex["dhat"])
         mdp = load_mdp(spec.panels[0].config.mdp)
         g = mdp.gamma
@@ -160,34 +161,60 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
         ideal = ideal / ideal.sum()
         uniform = state_visitation(mdp, np.full((S, mdp.n_actions), 1 / mdp.n_actions), g, 0)
         steps = tuple(s for s in spec.options["steps"] if s < d_exact.shape[1])
-        fig = plots.mu_figure(d_exact, dhat, steps, ideal, uniform, f"Figure {spec.number}: {spec.caption}")
+        ratio = np.array(ex["inner_ratio"], dtype=float)
+        covers = [np.array(p["summary"]["exploration"]["d_exact"])[:, -1] for p in panels]
+        extra = tuple((f"final cover, {p['label']}", c) for p, c in zip(panels[1:], covers[1:], strict=True))
+        fig = plots.mu_figure(d_exact, dhat, steps, ideal, uniform,
+                              f"Figure {spec.number}: {spec.caption}", inner_ratio=ratio, extra=extra)
         images += plots.save(fig, stem)
         deep = slice(2 * (S - 2) // 3, S - 1)
-        last = d_exact[:, steps[-1]].mean(axis=0)
         first = d_exact[:, 0].mean(axis=0)
         verdict = (f"mass on the deepest third of the chain (states {deep.start}-{deep.stop - 1}): "
-                   f"step 0 {first[deep].sum():.2e}, step {steps[-1]} {last[deep].sum():.2e}, ideal "
-                   f"{ideal[deep].sum():.2e}, uniform policy {uniform[deep].sum():.2e}; "
-                   f"|K^n| (poorly visited states) {np.mean(ex['K_size'], axis=0)[0]:.1f} -> "
-                   f"{np.mean(ex['K_size'], axis=0)[-1]:.1f}")
-        covered = last[deep].sum() >= 0.5 * ideal[deep].sum()
-        better = last[deep].sum() > 10 * uniform[deep].sum()
-        holds = "holds" if covered else ("partly" if better else "does not hold")
+                   f"step 0 {first[deep].sum():.2e}, ideal {ideal[deep].sum():.2e}, uniform policy "
+                   f"{uniform[deep].sum():.2e}; |K^n| (poorly visited states) "
+                   f"{np.mean(ex['K_size'], axis=0)[0]:.1f} -> {np.mean(ex['K_size'], axis=0)[-1]:.1f}")
+        verdicts = []
+        for p, cover in zip(panels, covers, strict=True):
+            e = p["summary"]["exploration"]
+            mass = cover.mean(axis=0)[deep].sum()
+            covered = mass >= 0.5 * ideal[deep].sum()
+            verdicts.append("holds" if covered else ("partly" if mass > 10 * uniform[deep].sum()
+                                                     else "does not hold"))
+            verdict += (f"; {p['label']}: final cover {mass:.2e} ({verdicts[-1]}: at least half the "
+                        f"ideal holds), inner ratio (1 = inner problem solved) "
+                        f"{np.nanmean(np.array(e['inner_ratio'], dtype=float)):.2f} over the steps "
+                        f"taken, exploration ended after {np.mean(e['members']) - 1:.1f} steps")
+        holds = verdicts[0]
+        if holds != "holds" and "holds" in verdicts:
+            holds = "partly"
+            verdict += (f". At the thesis' budget it does not hold; it holds at the budget of "
+                        f"'{panels[verdicts.index('holds')]['label']}'")
         data.update({"d_exact": d_exact.tolist(), "dhat": dhat.tolist(), "ideal": ideal.tolist(),
-                     "uniform": uniform.tolist()})
+                     "uniform": uniform.tolist(), "inner_ratio": ex["inner_ratio"]})
     elif spec.kind == "compare":
+        # The first panel is the baseline (Algorithm 2), the others Algorithm 5, the first of
+        # them at the thesis' budget and any further at the budget that the claim needs.
         panels = [_panel_data(root, panel, quick) for panel in spec.panels]
         fig = plots.compare_figure(panels, f"Figure {spec.number}: {spec.caption}")
         images += plots.save(fig, stem)
         finals = [np.array(p["summary"]["final_error"]) for p in panels]
-        verdict = "; ".join(f"{p['label']}: final err_rho {_fmt(f.mean())} +- {_fmt(f.std())}, "
-                            f"{int((f < 0.5 * f.max() if f.max() > 0 else f < 0).sum())} runs below "
-                            f"half the worst" for p, f in zip(panels, finals, strict=True))
-        # Holds only when the difference exceeds two standard errors (and 1% of the error).
-        diff = finals[0].mean() - finals[1].mean()
-        se = np.sqrt(finals[0].var(ddof=1) / finals[0].size + finals[1].var(ddof=1) / finals[1].size)
-        holds = "holds" if diff > max(2 * se, 0.01 * finals[0].mean()) else "does not hold"
-        verdict += f"; difference {_fmt(diff)} (two standard errors: {_fmt(2 * se)})"
+        parts, better = [], []
+        for p, f in zip(panels, finals, strict=True):
+            solved = int(sum(p["summary"].get("solved", [])))
+            parts.append(f"{p['label']}: final err_rho {_fmt(f.mean())} +- {_fmt(f.std())}, solved "
+                         f"(err <= 0.1 V*) in {solved}/{f.size} runs")
+        for p, f in zip(panels[1:], finals[1:], strict=True):
+            # Holds only when the difference exceeds two standard errors (and 1% of the error).
+            diff = finals[0].mean() - f.mean()
+            se = np.sqrt(finals[0].var(ddof=1) / finals[0].size + f.var(ddof=1) / f.size)
+            better.append(diff > max(2 * se, 0.01 * finals[0].mean()))
+            parts.append(f"{p['label']} against {panels[0]['label']}: difference {_fmt(diff)} (two "
+                         f"standard errors {_fmt(2 * se)}): {'better' if better[-1] else 'not better'}")
+        verdict = "; ".join(parts)
+        holds = "holds" if better[0] else ("partly" if any(better) else "does not hold")
+        if not better[0] and any(better):
+            verdict += (f". At the thesis' budget it does not hold; it holds at the budget of "
+                        f"'{panels[1 + better.index(True)]['label']}'")
         for p, f in zip(panels, finals, strict=True):
             data[p["label"]] = {"error": p["error"].tolist(), "final_error": f.tolist()}
     elif spec.kind.startswith("cartpole"):
