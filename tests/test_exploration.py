@@ -1,0 +1,209 @@
+"""Algorithm 5's exploration: greedy optimality, the exact records, the inner solvers' floors,
+the departures from the thesis' pseudo-code, and one end-to-end run per target row."""
+
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, prepare, run, summarize
+from pgexplore.algorithms.driver import advance, greedy_optimal, initial_states, run_keys
+from pgexplore.algorithms.schedules import KIND_INNER, explore_shape
+from pgexplore.exact import optimal_actions, solve
+from pgexplore.exact.gradients import softmax
+from pgexplore.mdp.io import load_mdp
+
+SMALL = dict(mdp="crossroads:depth=4", algorithm="explore", runs=3, episodes=1200,
+             explore_steps=3, estimate_episodes=20, checkpoint_every=400, metrics=False)
+
+
+def test_greedy_optimality_needs_a_unique_optimal_argmax():
+    m = load_mdp("crossroads:depth=3")
+    acts = optimal_actions(solve(m).Q)
+    relevant = ~m.terminal
+    theta = np.zeros((m.n_states, m.n_actions))
+    # argmax of all-zero logits is a0, crossroads' good action everywhere: still not optimal.
+    assert not greedy_optimal(theta, acts, relevant)
+    theta[:, 0] = 1.0
+    assert greedy_optimal(theta, acts, relevant)
+    theta[2, 1] = 1.0  # a tie at s2 between the good action and a trap
+    assert not greedy_optimal(theta, acts, relevant)
+
+
+def test_solved_is_final_error_within_a_tenth_of_v_star():
+    program, states, _ = run(RunConfig(mdp="crossroads:depth=3", runs=2, episodes=50,
+                                       checkpoint_every=50))
+    s = summarize(program, states)
+    v = float(program.rho @ program.v_star)
+    assert s["solved"] == [e <= 0.1 * v for e in s["final_error"]]
+
+
+def _brute_inner_ratio(mdp, gamma, members, K, mu):
+    """The inner ratio by plain loops: V* of the reward 1{K} by value iteration, each iterate's
+    V by iterating its Bellman equation, no linear solve."""
+    S, A = mdp.n_states, mdp.n_actions
+    r = np.repeat(K[:, None].astype(float), A, axis=1)
+    r[mdp.terminal] = 0.0
+    V = np.zeros(S)
+    for _ in range(3000):
+        V = ((1 - gamma) * r + gamma * mdp.P @ V).max(axis=1)
+    values = []
+    for pi in members:
+        pi = pi / pi.sum(axis=1, keepdims=True)
+        W = np.zeros(S)
+        for _ in range(3000):
+            W = (pi * ((1 - gamma) * r + gamma * mdp.P @ W)).sum(axis=1)
+        values.append(mu @ W)
+    return float(np.mean(values) / (mu @ V))
+
+
+def test_inner_ratio_matches_a_brute_force_evaluation():
+    cfg = RunConfig(**SMALL)
+    program, states, _ = run(cfg)
+    ex = summarize(program, states)["exploration"]
+    ens = np.asarray(states.ensemble, np.float64)
+    checked = 0
+    for r in range(cfg.runs):
+        for n in range(cfg.explore_steps):
+            got = ex["inner_ratio"][r][n]
+            if got is None or not np.isfinite(got):
+                continue
+            K = np.asarray(states.k_hist)[r, n]
+            mu = np.asarray(ex["mu_exact"])[r, n]
+            want = _brute_inner_ratio(program.mdp, program.gamma, ens[r, n + 1], K, mu)
+            assert got == pytest.approx(want, rel=1e-6)
+            checked += 1
+    assert checked >= 2
+
+
+def test_warm_start_is_the_last_iterate_projected_onto_the_floor():
+    """theta^{n,0} of step 1 is the last iterate of step 0 mixed toward uniform until
+    pi >= explore_epsilon_pp (Alg 5 line 8), not 0; the thesis' preset starts from 0."""
+    for eps in (0.05, 0.2):
+        program = prepare(RunConfig(**SMALL).replace(explore_epsilon_pp=eps))
+        sch = program.schedule
+        first = np.flatnonzero((sch.kind == KIND_INNER) & (sch.phase == 1))[0]
+        assert not sch.apply[first]  # a minibatch of 4: theta is still theta^{1,0} after it
+        states = initial_states(program, 3)
+        keys = run_keys(0, range(3))
+        states, _ = advance(program, states, keys, 0, first)
+        before = np.asarray(states.theta)
+        states, _ = advance(program, states, keys, first, 1)
+        pi = softmax(np.asarray(states.theta, np.float64))
+        assert pi.min() >= eps - 1e-6
+        assert not np.allclose(np.asarray(states.theta), 0.0)
+        np.testing.assert_allclose(softmax(before).argmax(-1), pi.argmax(-1))
+    theory = prepare(RunConfig(**SMALL).replace(preset="theory"))
+    states = initial_states(theory, 3)
+    first = np.flatnonzero((theory.schedule.kind == KIND_INNER) & (theory.schedule.phase == 1))[0]
+    states, _ = advance(theory, states, run_keys(0, range(3)), 0, first + 1)
+    assert np.isfinite(np.asarray(states.theta)).all()
+
+
+def test_kept_iterates_never_keep_only_the_first():
+    shape = explore_shape(4000, 10, 0.5, 50, 1)
+    assert shape.kept_iterates("spaced").tolist() == [shape.inner_episodes - 1]
+    assert shape.kept_iterates("last").tolist() == [shape.inner_episodes - 1]
+    shape = explore_shape(4000, 10, 0.5, 50, 4)
+    assert shape.kept_iterates("last").tolist() == list(range(146, 150))
+    spaced = shape.kept_iterates("spaced")
+    assert spaced[0] == 0 and spaced[-1] == 149 and spaced.size == 4
+
+
+def test_k_is_the_counts_threshold_and_shrinks():
+    """With cumulative counts d-hat^{pi~^n} = counts / (D |pi~^n|) and beta_n = beta / |pi~^n|
+    (the thesis' beta/n with |pi~^0| = 1), so K^n = {counts <= beta D}: K^{n+1} is inside K^n,
+    as the analysis after (5.29) assumes."""
+    cfg = RunConfig(**SMALL).replace(explore_stop=False, episodes=2000, explore_steps=5)
+    program, states, _ = run(cfg)
+    K = np.asarray(states.k_hist)
+    dhat = np.asarray(states.dhat_hist)
+    beta, D = float(program.params.explore_beta), cfg.estimate_episodes
+    for n in range(cfg.explore_steps):
+        counts = dhat[:, n] * D * (n + 1)
+        want = (counts <= beta * D + 1e-6) & ~program.mdp.terminal
+        np.testing.assert_array_equal(K[:, n], want)
+        if n:
+            assert not (K[:, n] & ~K[:, n - 1]).any()
+
+
+def test_an_empty_k_ends_exploration_and_adds_no_member():
+    """On crossroads depth 2 the uniform policy's Visits see every state, K^n soon empties: the
+    practical preset then spends the rest on the final stage (the calls stay the budget); the
+    thesis' preset keeps adding members (uniform ones when r^n = 0)."""
+    base = dict(mdp="crossroads:depth=2", algorithm="explore", runs=2, episodes=1000,
+                explore_steps=4, estimate_episodes=20, checkpoint_every=500, metrics=False)
+    program, states, curves = run(RunConfig(**base))
+    ex = summarize(program, states)["exploration"]
+    assert max(ex["members"]) < 5 and all(np.asarray(states.final))
+    assert (np.asarray(states.counters.resets) == 1000).all()
+    stop = min(ex["members"]) - 1  # the first step that found K empty
+    assert ex["K_size"][0][stop] == 0
+    # after the stop the returns are the task's, episodes are gradient episodes
+    assert np.isfinite(curves["ret"][:, -10:]).all()
+    theory_program, theory_states, _ = run(RunConfig(**base, preset="theory"))
+    assert summarize(theory_program, theory_states)["exploration"]["members"] == [5, 5]
+
+
+def test_visit_ending_in_a_terminal_state_spends_its_call_on_an_empty_episode():
+    """Why Visit may return a terminal state: the walk stepped into it in the real MDP, which
+    then ends; returning the state before would not be where the environment is, and a fresh
+    Visit would be another call. The episode is charged (one call, the Visit's steps) and its
+    trajectory is empty."""
+    import jax
+    import jax.numpy as jnp
+
+    from pgexplore.policies import policy_cdf
+    from pgexplore.sampling.models import visit_runs
+    from pgexplore.sampling.tables import env_tables
+
+    m = load_mdp("crossroads:depth=2")
+    env = env_tables(m, 0.99)
+    good = np.zeros((m.n_states, m.n_actions))
+    good[:, 0] = 1.0  # always forward: the walk reaches the terminal state often
+    keys = jax.random.split(jax.random.key(0), 2000)
+    cdf = jnp.broadcast_to(policy_cdf(jnp.asarray(good, jnp.float32)), (2000, m.n_states, m.n_actions))
+    s, steps = visit_runs(keys, env, cdf, jnp.zeros(2000, jnp.int32))
+    s, steps = np.asarray(s), np.asarray(steps)
+    ended = s == m.n_states - 1
+    assert ended.mean() > 0.9  # gamma^3: the walk rarely stops before the end
+    assert (steps[ended] == 3).all()  # and it took (and is charged) every step to get there
+
+
+def test_the_final_stage_resets_from_the_last_ensemble():
+    """Alg 5 line 17 writes pi~^{N-1}; the proof of Theorem 5.9 uses pi~^N, which holds the
+    last step's member too: the final stage Visits every stored member."""
+    cfg = RunConfig(**SMALL).replace(preset="theory")
+    program, states, _ = run(cfg)
+    assert np.asarray(states.members).tolist() == [cfg.explore_steps + 1] * cfg.runs
+
+
+# One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
+# layouts and seeds that were not used to choose the defaults; ``-m slow`` runs the rows as
+# stated (10 runs).
+TARGETS = [
+    ("crossroads:depth=10,layout_seed=3", 4000, 0.9),
+    ("crossroads:depth=20,layout_seed=3", 20000, 0.9),
+    ("crossroads:depth=50,layout_seed=3", 100_000, 0.9),
+    ("combination-lock:horizon=8,layout_seed=3", 20000, 0.8),
+    ("deepsea:size=10,layout_seed=3", 6000, 0.8),
+]
+
+
+def _solved(spec, episodes, runs, seed):
+    program, states, _ = run(RunConfig(mdp=spec, algorithm="explore", sampling="start", runs=runs,
+                                       episodes=episodes, seed=seed, metrics=False,
+                                       checkpoint_every=min(episodes, 20000)))
+    s = summarize(program, states)
+    assert s["sampling_calls"] == [episodes] * runs
+    return sum(s["solved"])
+
+
+@pytest.mark.parametrize(("spec", "episodes", "share"), TARGETS)
+def test_target_row_reduced(spec, episodes, share):
+    runs = 2 if "depth=50" in spec else 4
+    assert _solved(spec, episodes, runs, seed=3) >= int(share * runs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("spec", "episodes", "share"), TARGETS)
+def test_target_row(spec, episodes, share):
+    assert _solved(spec, episodes, 10, seed=4) >= round(share * 10)
