@@ -205,15 +205,15 @@ def test_device_split_gives_each_device_at_most_its_share(runs, devices, expecte
 
 # Each MDP failed one way before: the gridworld with YNNPACK's reductions (R <= 8 against 13),
 # the random MDP with a lone run's metrics compiled as a batch of one (R = 1 and 2). At R = 100
-# XLA compiles fewer of the loops as single kernels than at R <= 13 (_runtime's small-loop
+# XLA compiles fewer of the loops as single kernels than at R <= 13 (runtime.configure's small-loop
 # threshold is in bytes), which must not change a number either.
 @pytest.mark.parametrize("mdp", ["gridworld", "random:n_states=40,n_actions=3"])
 def test_exact_metrics_do_not_depend_on_the_number_of_runs(mdp):
     """Run i's curves are the same bits for R = 1, 2, 4, 13 and 100 (last bits changed)."""
-    from pgexplore._runtime import jaxlib_is_tested
+    from pgexplore.runtime import jaxlib_is_tested
 
     if not jaxlib_is_tested():
-        pytest.skip("the bit-for-bit claim is made for the jaxlib releases _runtime knows")
+        pytest.skip("the bit-for-bit claim is made for the jaxlib releases pgexplore.runtime knows")
     base = RunConfig(mdp=mdp, algorithm="pg", sampling="uniform", runs=1, episodes=60,
                      checkpoint_every=60)
     curves = {R: run(base.replace(runs=R))[2] for R in (1, 2, 4, 13, 100)}
@@ -329,21 +329,25 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
 
 def test_only_algorithm_5_compiles_with_the_older_emitters(monkeypatch):
     """Algorithm 5's program gets XLA's older fusion emitters (compile time), on the tested
-    jaxlib releases, unless XLA_FLAGS names the option; the others keep XLA's defaults."""
+    jaxlib releases, unless XLA_FLAGS names the option; the others keep XLA's defaults. Every
+    program carries ``runtime.program_options``."""
     from pgexplore.algorithms import driver
 
     small = dict(mdp="crossroads:depth=3", runs=2, episodes=300, checkpoint_every=100)
     explore = prepare(RunConfig(algorithm="explore", explore_steps=2, estimate_episodes=10,
                                 **small)).static
+    emitter = "xla_cpu_use_fusion_emitters"
     for algorithm in ("pg", "phased"):
-        assert driver.compiler_options(prepare(RunConfig(algorithm=algorithm, **small)).static) is None
+        options = driver.compiler_options(prepare(RunConfig(algorithm=algorithm, **small)).static)
+        assert emitter not in (options or {})
+        assert (options or {}) == driver.program_options()
     monkeypatch.setattr(driver, "jaxlib_is_tested", lambda: True)
-    assert driver.compiler_options(explore) == {"xla_cpu_use_fusion_emitters": False}
+    assert driver.compiler_options(explore)[emitter] is False
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
-    assert driver.compiler_options(explore) is None
+    assert emitter not in (driver.compiler_options(explore) or {})
     monkeypatch.delenv("XLA_FLAGS")
     monkeypatch.setattr(driver, "jaxlib_is_tested", lambda: False)
-    assert driver.compiler_options(explore) is None
+    assert emitter not in (driver.compiler_options(explore) or {})
 
 
 @pytest.mark.parametrize("mdp", ["crossroads:depth=5", "random:n_states=9,n_actions=3"])

@@ -123,3 +123,40 @@ def test_gradcheck_json_report(capsys):
 def test_gradcheck_bad_options_exit_2(capsys, argv, message):
     code, _, err = run(capsys, "gradcheck", "crossroads:depth=2", *argv)
     assert code == 2 and message in err
+
+
+@pytest.mark.parametrize(("command", "good", "extra"), [
+    ("solve", 'mdp = "crossroads:depth=3"\ngamma = 0.9\n', ["--json"]),
+    ("gradcheck", 'mdp = "crossroads:depth=2"\nepisodes = 50\nlambda = 0.01\n', ["--json"]),
+])
+def test_config_file_for_other_commands(tmp_path, capsys, command, good, extra):
+    """``--config`` takes the command's option names; the command line wins; an unknown key
+    or a wrong type is one error line naming it (exit 2), as for ``run --config``."""
+    path = tmp_path / "c.toml"
+    path.write_text(good)
+    code, out, err = run(capsys, command, "--config", str(path), *extra)
+    assert code == 0, err
+    data = json.loads(out)
+    if command == "solve":
+        assert data["gamma"] == 0.9 and len(data["states"]) == 5
+    else:
+        assert data["episodes"] == 50
+        code, out, _ = run(capsys, command, "--config", str(path), "--episodes", "40", *extra)
+        assert json.loads(out)["episodes"] == 40
+    path.write_text(good + "bogus = 1\n")
+    code, _, err = run(capsys, command, "--config", str(path), *extra)
+    assert code == 2 and "unknown key 'bogus'" in err and "Traceback" not in err
+    path.write_text(good.replace("0.9", '"high"') if command == "solve" else good.replace("50", '"many"'))
+    code, _, err = run(capsys, command, "--config", str(path), *extra)
+    assert code == 2 and "must be" in err and "Traceback" not in err
+
+
+def test_reproduce_config_file(tmp_path, capsys):
+    path = tmp_path / "r.toml"
+    path.write_text(f'only = ["6.2"]\nquick = true\nout = "{tmp_path / "rq"}"\n')
+    code, _, err = run(capsys, "reproduce", "--config", str(path))
+    assert code == 0, err
+    assert (tmp_path / "rq" / "report.html").exists()
+    path.write_text('jobs = "two"\n')
+    code, _, err = run(capsys, "reproduce", "--config", str(path))
+    assert code == 2 and "config key 'jobs' must be int" in err

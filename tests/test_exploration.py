@@ -172,7 +172,7 @@ def test_the_final_stage_resets_from_the_last_ensemble():
     """Alg 5 line 17 writes pi~^{N-1}; the proof of Theorem 5.9 uses pi~^N, which holds the
     last step's member too: the final stage Visits every stored member."""
     cfg = RunConfig(**SMALL).replace(preset="theory")
-    program, states, _ = run(cfg)
+    _, states, _ = run(cfg)
     assert np.asarray(states.members).tolist() == [cfg.explore_steps + 1] * cfg.runs
 
 

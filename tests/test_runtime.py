@@ -1,40 +1,111 @@
-"""Process set-up of ``pgexplore._runtime``: the XLA flags it adds and the ones it leaves."""
+"""Library manners: importing pgexplore changes nothing global; ``runtime.configure`` is the
+process-wide set-up, and pgexplore's programs carry their own XLA options."""
 
 import os
 import subprocess
 import sys
 
-from pgexplore._runtime import SMALL_LOOP_BYTES, SMALL_LOOP_OPTION, YNN_FLAG, jaxlib_is_tested
+import pytest
+
+from pgexplore.runtime import (
+    OPT_OPTION,
+    SMALL_LOOP_BYTES,
+    SMALL_LOOP_OPTION,
+    YNN_OPTION,
+    jaxlib_is_tested,
+)
 
 
-def _flags_after_import(xla_flags: str) -> str:
-    env = {**os.environ, "XLA_FLAGS": xla_flags, "PGEXPLORE_HOST_DEVICES": "2"}
-    code = "import os, pgexplore; print(os.environ['XLA_FLAGS'])"
-    return subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True,
+def _python(code: str, **env) -> str:
+    """Run ``code`` in a fresh interpreter without the suite's XLA_FLAGS."""
+    base = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "PGEXPLORE_HOST_DEVICES")}
+    base.update(env)
+    return subprocess.run([sys.executable, "-c", code], env=base, check=True, capture_output=True,
                           text=True).stdout.strip()
 
 
-def test_the_ynn_flag_is_added_only_where_tested_and_never_over_the_users():
-    flags = _flags_after_import("").split()
-    assert (f"{YNN_FLAG}=" in flags) == jaxlib_is_tested()
-    assert "--xla_force_host_platform_device_count=2" in flags
-    mine = f"{YNN_FLAG}=dot"
-    flags = _flags_after_import(mine).split()
-    assert flags.count(mine) == 1 and f"{YNN_FLAG}=" not in flags
+def test_import_leaves_xla_flags_devices_and_the_users_programs_alone():
+    code = (
+        "import os, jax, jax.numpy as jnp\n"
+        "f = lambda x: (jnp.sin(x) * 2).sum()\n"
+        "x = jnp.ones(8)\n"
+        "before = jax.jit(f).lower(x).as_text(), jax.jit(f).lower(x).compile().as_text()\n"
+        "flags = os.environ.get('XLA_FLAGS')\n"
+        "import pgexplore\n"
+        "after = jax.jit(f).lower(x).as_text(), jax.jit(f).lower(x).compile().as_text()\n"
+        "print(flags == os.environ.get('XLA_FLAGS'), len(jax.devices()), before == after)\n"
+    )
+    assert _python(code) == "True 1 True"
+    assert _python(code, XLA_FLAGS="--xla_cpu_enable_fast_math=false") == "True 1 True"
 
 
-def test_the_small_loop_option_joins_the_users_backend_options_and_never_overrides_them():
+def test_import_before_jax_sets_no_flag_and_one_device():
+    code = ("import os, pgexplore, jax\n"
+            "print(repr(os.environ.get('XLA_FLAGS')), len(jax.devices()))\n")
+    assert _python(code) == "None 1"
+
+
+def test_configure_gives_one_device_per_core_and_the_small_loop_option():
+    code = ("import pgexplore, jax\n"
+            "flags = pgexplore.runtime.configure(host_devices=2)\n"
+            "print(flags)\n"
+            "print(len(jax.devices()))\n")
+    flags, devices = _python(code).splitlines()
+    assert devices == "2" and "--xla_force_host_platform_device_count=2" in flags.split()
     option = f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}"
-    flags = _flags_after_import("").split()
-    assert (f"--xla_backend_extra_options={option}" in flags) == jaxlib_is_tested()
+    assert (f"--xla_backend_extra_options={option}" in flags.split()) == jaxlib_is_tested()
+    # PGEXPLORE_HOST_DEVICES still chooses the count; 1 turns the split off
+    code = "import pgexplore, jax; pgexplore.runtime.configure(); print(len(jax.devices()))"
+    assert _python(code, PGEXPLORE_HOST_DEVICES="1") == "1"
+    assert _python(code, PGEXPLORE_HOST_DEVICES="3") == "3"
+
+
+def test_configure_never_overrides_the_users_flags():
     if not jaxlib_is_tested():
-        return
-    flags = _flags_after_import("--xla_backend_extra_options=xla_cpu_disable_loop_unrolling").split()
-    assert f"--xla_backend_extra_options=xla_cpu_disable_loop_unrolling,{option}" in flags
-    assert sum(f.startswith("--xla_backend_extra_options") for f in flags) == 1
-    mine = f"--xla_backend_extra_options={SMALL_LOOP_OPTION}=0"
-    assert _flags_after_import(mine).split().count(mine) == 1
-    assert option not in _flags_after_import(mine)
+        pytest.skip("the small-loop option is set only on tested jaxlib releases")
+    code = "import pgexplore; print(pgexplore.runtime.configure(host_devices=2))"
+    mine = "--xla_backend_extra_options=xla_cpu_disable_loop_unrolling"
+    flags = _python(code, XLA_FLAGS=mine).split()
+    assert f"{mine},{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}" in flags
+    mine = f"--xla_backend_extra_options={SMALL_LOOP_OPTION}=0 --xla_force_host_platform_device_count=3"
+    assert _python(code, XLA_FLAGS=mine) == mine
+
+
+def test_configure_after_jax_started_is_an_error_naming_the_fix():
+    code = ("import jax, pgexplore\n"
+            "jax.devices()\n"
+            "try:\n"
+            "    pgexplore.runtime.configure()\n"
+            "except pgexplore.runtime.ConfigureError as e:\n"
+            "    print('refused:', e)\n")
+    out = _python(code)
+    assert out.startswith("refused:") and "before JAX starts its backends" in out
+
+
+def test_pgexplore_works_with_the_same_numbers_when_jax_was_used_first():
+    code = ("import json, sys, jax, jax.numpy as jnp\n"
+            "{first}\n"
+            "from pgexplore.algorithms import RunConfig, run\n"
+            "_, st, c = run(RunConfig(mdp='crossroads:depth=4', sampling='uniform', runs=3, "
+            "episodes=100, checkpoint_every=100))\n"
+            "print(json.dumps([c['error'][:, -1].tolist(), st.theta.sum().item()]))\n")
+    used_first = _python(code.format(first="jnp.ones(3).sum().block_until_ready()"))
+    fresh = _python(code.format(first=""))
+    assert used_first == fresh
+
+
+def test_program_options_leave_the_users_xla_flags_in_charge(monkeypatch):
+    from pgexplore import runtime
+
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    monkeypatch.setattr(runtime, "_has_gpu_plugin", lambda: False)
+    options = runtime.program_options()
+    assert options[OPT_OPTION] == 1 and (YNN_OPTION in options) == jaxlib_is_tested()
+    monkeypatch.setenv("XLA_FLAGS", f"--{OPT_OPTION}=2 --{YNN_OPTION}=dot")
+    assert runtime.program_options() == {}
+    monkeypatch.setattr(runtime, "_has_gpu_plugin", lambda: True)
+    monkeypatch.delenv("XLA_FLAGS")
+    assert OPT_OPTION not in runtime.program_options()
 
 
 def test_tested_jaxlib_reads_the_installed_jaxlib(monkeypatch):
@@ -52,22 +123,12 @@ def test_tested_jaxlib_reads_the_installed_jaxlib(monkeypatch):
     assert not jaxlib_is_tested()
 
 
-def test_no_flag_to_add_leaves_xla_flags_unset():
-    """A GPU build (no opt-level flag) with a jaxlib the YNN flag was not tested on and one
-    host device: nothing to add, and no KeyError on the unset XLA_FLAGS (there was one)."""
-    code = (
-        "import importlib.util, os, sys\n"
-        "spec = importlib.util.spec_from_file_location('rt', sys.argv[1])\n"
-        "rt = importlib.util.module_from_spec(spec); spec.loader.exec_module(rt)\n"
-        "rt._has_gpu_plugin = lambda: True\n"
-        "rt.jaxlib_is_tested = lambda: False\n"
-        "rt.configure_host_devices()\n"
-        "print(repr(os.environ.get('XLA_FLAGS')))\n"
-    )
-    import pgexplore._runtime as rt
-
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["PGEXPLORE_HOST_DEVICES"] = "1"
-    out = subprocess.run([sys.executable, "-c", code, rt.__file__], env=env, check=True,
-                         capture_output=True, text=True).stdout.strip()
-    assert out == "None"
+def test_gymnasium_ids_are_registered_on_import():
+    code = ("import gymnasium as gym, pgexplore\n"
+            "gym.register_envs(pgexplore)\n"
+            "env = gym.make('pgexplore/crossroads-v0')\n"
+            "obs, _ = env.reset(seed=0)\n"
+            "print(type(obs).__name__, env.action_space.n)\n")
+    assert _python(code).split() == ["int", "4"]
+    code = "import pgexplore.gym, gymnasium as gym; print('pgexplore/deepsea-v0' in gym.registry)"
+    assert _python(code) == "True"

@@ -8,23 +8,29 @@ Main entry points (the command line mirrors them, ``pgexplore --help``):
 - ``RunConfig`` and ``run(config)``: Algorithms 1, 2, 5 in memory; ``run_experiment(config,
   out)``: the resumable results directory; ``read_results(out)``: its curves as a table.
 - ``reproduce(out, quick=True)``: chapter 6 with figures and an HTML report.
+- ``runtime.configure()``: the process-wide XLA set-up the command line uses (host devices
+  per core); call it first thing, before JAX starts. Importing pgexplore sets nothing global.
+
+Importing pgexplore registers its Gymnasium ids (``pgexplore/NAME-v0``), as Gymnasium plugins
+do, so ``gym.make("pgexplore/crossroads-v0")`` works after ``import pgexplore``.
 """
 
 __version__ = "0.1.0"
 
-from pgexplore._runtime import configure_host_devices
+from pgexplore import runtime
+from pgexplore.algorithms.config import RunConfig
+from pgexplore.algorithms.driver import run
+from pgexplore.envs.registry import from_spec, make
+from pgexplore.errors import PgexploreError
+from pgexplore.exact.optimality import solve
+from pgexplore.experiments.runner import read_results, run_experiment
+from pgexplore.gym.finite_env import register_envs
+from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.io import load_mdp, save
+from pgexplore.report.reproduce import reproduce
 
-configure_host_devices()  # before JAX is imported anywhere below
-
-from pgexplore.algorithms.config import RunConfig  # noqa: E402
-from pgexplore.algorithms.driver import run  # noqa: E402
-from pgexplore.envs.registry import from_spec, make  # noqa: E402
-from pgexplore.errors import PgexploreError  # noqa: E402
-from pgexplore.exact.optimality import solve  # noqa: E402
-from pgexplore.experiments.runner import read_results, run_experiment  # noqa: E402
-from pgexplore.mdp.finite import FiniteMDP  # noqa: E402
-from pgexplore.mdp.io import load_mdp, save  # noqa: E402
-from pgexplore.report.reproduce import reproduce  # noqa: E402
+register_envs()
 
 __all__ = ["FiniteMDP", "PgexploreError", "RunConfig", "__version__", "from_spec", "load_mdp",
-           "make", "read_results", "reproduce", "run", "run_experiment", "save", "solve"]
+           "make", "read_results", "register_envs", "reproduce", "run", "run_experiment",
+           "runtime", "save", "solve"]

@@ -215,7 +215,8 @@ def run_end_to_end(runs: int = 100, episodes: int = 20_000) -> dict:
 
 _COMPILE_PROBE = """
 import json, sys, time
-from pgexplore._runtime import enable_compilation_cache
+from pgexplore.runtime import configure, enable_compilation_cache
+configure()
 enable_compilation_cache()
 from pgexplore.algorithms import RunConfig, prepare
 from pgexplore.algorithms.driver import advance, initial_states, run_keys

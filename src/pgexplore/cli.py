@@ -5,6 +5,7 @@ Every input error (file, spec, parameter, option) ends as one line on stderr and
 
 from __future__ import annotations
 
+import functools
 import inspect
 import json
 import math
@@ -26,6 +27,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 
 MDPArg = Annotated[str, typer.Argument(metavar="SPEC_OR_FILE",
                                        help="Built-in spec (e.g. crossroads:depth=20) or .json/.npz")]
+OptionalMDPArg = Annotated[str | None, typer.Argument(
+    metavar="[SPEC_OR_FILE]", help="Built-in spec or .json/.npz (or 'mdp' in --config)")]
 GammaOpt = Annotated[float | None, typer.Option("--gamma", help="Discount in [0, 1).")]
 
 
@@ -69,9 +72,54 @@ def _finite(x: float) -> float | None:
     return None if not math.isfinite(x) else float(x)
 
 
+def with_config_file(func):
+    """The command ``func`` with a ``--config FILE.toml`` option: the file's keys are the
+    command's option names (underscores; ``lambda`` for ``--lambda``; ``mdp`` for the MDP
+    argument) and fill the options the command line leaves at their defaults; an unknown key or
+    a value of the wrong type is an error naming the key, as for ``run --config``."""
+    from pgexplore.algorithms.config import coerce, read_toml
+
+    hints = typing.get_type_hints(func, include_extras=True)
+    plain = typing.get_type_hints(func)
+    sig = inspect.signature(func)
+
+    @functools.wraps(func)
+    def wrapper(ctx: typer.Context, config: Path | None = None, **kwargs):
+
+        if config is not None:
+            data = read_toml(config)
+            for key, value in data.items():
+                name = "lambda_" if key == "lambda" else key
+                if name not in sig.parameters or key == "lambda_" or name == "as_json":
+                    known = sorted("lambda" if k == "lambda_" else k for k in sig.parameters
+                                   if k != "as_json")
+                    raise InvalidArgumentError(f"{config}: unknown key {key!r}; known: {', '.join(known)}")
+                # By name: typer's context may carry its own copy of click's enum.
+                if getattr(ctx.get_parameter_source(name), "name", "DEFAULT") == "DEFAULT":
+                    kwargs[name] = coerce(name, value, plain[name])
+        return func(**kwargs)
+
+    ctx_param = inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)
+    cfg_option = typer.Option("--config", help="TOML file with any of these options")
+    cfg_param = inspect.Parameter("config", inspect.Parameter.KEYWORD_ONLY, default=None,
+                                  annotation=Annotated[Path | None, cfg_option])
+    params = [ctx_param] + [p.replace(annotation=hints[p.name], kind=inspect.Parameter.KEYWORD_ONLY)
+                            for p in sig.parameters.values()] + [cfg_param]
+    wrapper.__signature__ = sig.replace(parameters=params, return_annotation=None)
+    wrapper.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
+    return wrapper
+
+
+def _need_mdp(mdp: str | None) -> str:
+    if mdp is None:
+        raise InvalidArgumentError("no MDP: give SPEC_OR_FILE or set mdp in --config")
+    return mdp
+
+
 @app.command()
+@with_config_file
 def solve(
-    mdp: MDPArg,
+    mdp: OptionalMDPArg = None,
     gamma: GammaOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
 ) -> None:
@@ -86,7 +134,7 @@ def solve(
     )
     from pgexplore.mdp.io import load_mdp
 
-    m = load_mdp(mdp)
+    m = load_mdp(_need_mdp(mdp))
     g = m.resolve_gamma(gamma)
     sol = solve(m, g)
     acts = optimal_actions(sol.Q)
@@ -140,8 +188,9 @@ def _require(cond: bool, message: str) -> None:
 
 
 @app.command()
+@with_config_file
 def gradcheck(
-    mdp: MDPArg,
+    mdp: OptionalMDPArg = None,
     estimator: Annotated[str, typer.Option(help="reinforce | reinforce-baseline | actor-critic | "
                                                 "nstep | td-lambda")] = "reinforce",
     theta_seed: Annotated[int | None, typer.Option(
@@ -166,6 +215,7 @@ def gradcheck(
     from pgexplore.estimators.diagnostics import gradcheck as run_gradcheck
     from pgexplore.mdp.io import load_mdp
 
+    mdp = _need_mdp(mdp)
     _require(sampling in ("start", "uniform"), f"--sampling {sampling!r} must be start or uniform")
     _require(critic in ("exact", "zero"), f"--critic {critic!r} must be exact or zero")
     _require(episodes >= 2, f"--episodes {episodes} must be at least 2")
@@ -315,6 +365,7 @@ app.command("run")(_with_config_options(run_cmd))
 
 
 @app.command()
+@with_config_file
 def reproduce(
     quick: Annotated[bool, Opt("--quick", help="fewer runs and episodes (a few minutes)")] = False,
     only: Annotated[list[str] | None, Opt("--only", help="figure number or name (repeatable)")] = None,
@@ -419,8 +470,10 @@ if __name__ == "__main__":
 
 
 def console_main() -> None:
-    """Console-script entry point (with the on-disk compilation cache, ``_runtime``)."""
-    from pgexplore._runtime import enable_compilation_cache
+    """Console-script entry point: the process-wide XLA set-up (``runtime.configure``: host
+    devices, loop threshold) and the on-disk compilation cache, then the command."""
+    from pgexplore.runtime import configure, enable_compilation_cache
 
+    configure()
     enable_compilation_cache()
     sys.exit(main())

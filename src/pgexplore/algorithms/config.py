@@ -240,9 +240,10 @@ def _field_types() -> dict[str, object]:
     return typing.get_type_hints(RunConfig)
 
 
-def coerce(key: str, value: object) -> object:
-    """Check a TOML value's type against the field's annotation (ints for floats are fine)."""
-    ann = _field_types()[key]
+def coerce(key: str, value: object, ann: object = None) -> object:
+    """Check a TOML value's type against an annotation (the RunConfig field's by default; ints
+    for floats are fine; a Path takes a string)."""
+    ann = _field_types()[key] if ann is None else ann
     args = typing.get_args(ann) if typing.get_origin(ann) in (types.UnionType, typing.Union) else (ann,)
     for t in args:
         if t is type(None) and value is None:
@@ -255,6 +256,10 @@ def coerce(key: str, value: object) -> object:
             return float(value)
         if t is str and isinstance(value, str):
             return value
+        if t is Path and isinstance(value, str):
+            return Path(value)
+        if typing.get_origin(t) is list and isinstance(value, list):
+            return [coerce(key, v, typing.get_args(t)[0]) for v in value]
     names = " or ".join(getattr(t, "__name__", str(t)) for t in args if t is not type(None))
     raise InvalidArgumentError(f"config key {key!r} must be {names}, got {value!r}")
 
@@ -272,8 +277,8 @@ def config_from_mapping(data: dict, source: str = "config") -> dict:
     return out
 
 
-def load_toml(path: str | Path) -> dict:
-    """Read a TOML config file into RunConfig keyword arguments (errors name the key)."""
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; a missing, unreadable or invalid file is an error naming it."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -283,7 +288,12 @@ def load_toml(path: str | Path) -> dict:
         raise InvalidArgumentError(f"cannot read {path}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidArgumentError(f"{path} is not valid TOML: {exc}") from None
-    return config_from_mapping(data, str(path))
+    return data
+
+
+def load_toml(path: str | Path) -> dict:
+    """Read a TOML config file into RunConfig keyword arguments (errors name the key)."""
+    return config_from_mapping(read_toml(path), str(path))
 
 
 def to_toml(config: RunConfig) -> str:

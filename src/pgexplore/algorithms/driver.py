@@ -15,7 +15,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore._runtime import jaxlib_is_tested
 from pgexplore.algorithms.config import RunConfig
 from pgexplore.algorithms.engine import (
     EngineParams,
@@ -51,6 +50,7 @@ from pgexplore.exact import (
 from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
+from pgexplore.runtime import jaxlib_is_tested, program_options
 from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
 
 # The exact metrics (``algorithms.metrics``): dense up to this many states, sparse beyond.
@@ -330,11 +330,13 @@ EMITTER_OPTION = "xla_cpu_use_fusion_emitters"
 
 
 def compiler_options(static: EngineStatic) -> dict | None:
-    """XLA options for the program of ``static`` (None: XLA's defaults)."""
-    if (not static.explore or not jaxlib_is_tested() or jax.default_backend() != "cpu"
-            or EMITTER_OPTION in os.environ.get("XLA_FLAGS", "")):
-        return None
-    return {EMITTER_OPTION: False}
+    """XLA options for the program of ``static``: ``runtime.program_options()`` (every
+    program) and, for Algorithm 5 on CPU, the older emitters (None: XLA's defaults)."""
+    options = program_options()
+    if (static.explore and jaxlib_is_tested() and jax.default_backend() == "cpu"
+            and EMITTER_OPTION not in os.environ.get("XLA_FLAGS", "")):
+        options[EMITTER_OPTION] = False
+    return options or None
 
 
 @lru_cache(maxsize=16)

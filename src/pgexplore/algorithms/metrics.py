@@ -76,7 +76,7 @@ def dense_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     takes log2(max_horizon) squarings (the bits of H pick which factors apply). No loop over
     t, so R runs stay a few batched ops.
     Run i's numbers are the same bits for any batch of two or more runs (with YNNPACK's
-    reductions off, ``pgexplore._runtime``; ``run_chunk`` gives a lone run two copies; tested).
+    reductions off, ``pgexplore.runtime.program_options``; ``run_chunk`` gives a lone run two copies; tested).
     """
     S = pi.shape[-2]
     # Products as multiply-and-reduce: batched GEMM kernels block differently per batch size

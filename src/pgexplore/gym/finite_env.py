@@ -18,7 +18,7 @@ from gymnasium import spaces
 from pgexplore.mdp.finite import FiniteMDP
 
 REGISTERED = ("crossroads", "gridworld", "recycling", "recycling-levels", "multipath",
-              "combination-lock", "nonconcave")
+              "combination-lock", "nonconcave", "deepsea")
 
 
 class FiniteMDPEnv(gymnasium.Env):
