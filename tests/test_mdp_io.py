@@ -68,10 +68,16 @@ def test_npz_refuses_garbage(tmp_path):
 
 
 def test_huge_sparse_mdp_is_refused_before_allocating(tmp_path):
+    """10^6 x 10 loads as successor lists (a dense P would need 74505.8 GiB); 10^8 x 10 cannot
+    fit even as lists, and the refusal names both sizes."""
     path = tmp_path / "big.json"
     path.write_text(json.dumps({"n_states": 10**6, "n_actions": 10, "transitions": [],
                                 "rewards": []}))
-    with pytest.raises(InvalidMDPError, match=r"needs a dense P of 74505\.8 GiB"):
+    with pytest.raises(InvalidMDPError, match="no successor for state 0, action 0"):
+        load_mdp(path)
+    path.write_text(json.dumps({"n_states": 10**8, "n_actions": 10, "transitions": [],
+                                "rewards": []}))
+    with pytest.raises(InvalidMDPError, match=r"needs at least 18\.6 GiB as successor lists"):
         load_mdp(path)
 
 

@@ -47,11 +47,14 @@ from pgexplore.exact import (
     solve,
     state_visitation,
 )
+from pgexplore.exact import sparse as sparse_exact
 from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
+from pgexplore.mdp.sparse import SparseMDP
+from pgexplore.mdp.sparse import as_distribution as sparse_distribution
 from pgexplore.runtime import jaxlib_is_tested, program_options
-from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf, sparse_env_tables
 
 # The exact metrics (``algorithms.metrics``): dense up to this many states, sparse beyond.
 DENSE_METRICS_MAX_STATES = 32
@@ -92,7 +95,7 @@ class Program:
     """
 
     config: RunConfig
-    mdp: FiniteMDP | None
+    mdp: FiniteMDP | SparseMDP | None
     gamma: float
     schedule: Schedule
     static: EngineStatic
@@ -152,8 +155,9 @@ def metric_sweeps(gamma: float) -> int:
 
 
 def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: float,
-                exact: bool) -> MetricPlan:
-    """The metric way and grid of a program. ``exact``: V* is known (else metrics are off).
+                exact: bool, dense_ok: bool = True) -> MetricPlan:
+    """The metric way and grid of a program. ``exact``: V* is known (else metrics are off);
+    ``dense_ok``: a dense kernel exists (not for a ``SparseMDP``).
     The default grid is the coarser of ``METRIC_POINTS`` points and the grid whose modelled
     cost is at most METRIC_SHARE of the episodes' (``EPISODE_OVERHEAD`` and the costs above);
     ``metrics_every`` overrides it."""
@@ -162,7 +166,7 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
         return MetricPlan("off", schedule.episodes, 1)
     H = schedule.max_horizon
     sweeps = metric_sweeps(gamma)
-    if S <= DENSE_METRICS_MAX_STATES:
+    if S <= DENSE_METRICS_MAX_STATES and dense_ok:
         mode, cost = "dense", DENSE_COST * S**3 * (math.log2(max(H, 1)) + 2)
     else:
         mode, cost = "sparse", SWEEP_COST * S * A * K * (H + sweeps / 4)
@@ -225,9 +229,12 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     return static, params
 
 
-def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
-    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params."""
+def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:
+    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params.
+    A ``SparseMDP`` takes the successor-list solvers (``pgexplore.exact.sparse``)."""
     mdp = load_mdp(config.mdp) if mdp is None else mdp
+    if isinstance(mdp, SparseMDP):
+        return _prepare_sparse(config, mdp)
     g = mdp.resolve_gamma(config.gamma)
     sol = solve(mdp, g)
     rho = as_distribution(mdp, config.rho)
@@ -242,6 +249,31 @@ def prepare(config: RunConfig, mdp: FiniteMDP | None = None) -> Program:
     static, params = _engine(config, env, schedule, steps, ens, plan, mdp.P,
                              jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ sol.V)
     return Program(config, mdp, g, schedule, static, params, sol.V, rho, mismatch, plan)
+
+
+def _prepare_sparse(config: RunConfig, mdp: SparseMDP) -> Program:
+    """``prepare`` for successor lists: V* by value iteration, the mismatch coefficient from
+    the visitation of the optimal policy, the sparse metrics."""
+    if config.algorithm == "explore":
+        raise InvalidArgumentError(
+            f"algorithm 'explore' needs a dense MDP (its exact records do); {mdp.name!r} is stored "
+            f"as successor lists ({mdp.n_states} states)")
+    g = mdp.resolve_gamma(config.gamma)
+    V, Q = sparse_exact.optimal_values(mdp, g)
+    rho = sparse_distribution(mdp, config.rho)
+    mu = sparse_distribution(mdp, "uniform" if config.sampling in ("uniform", "generative") else "start")
+    d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, rho)
+    seen = d_star > 0
+    mismatch = (float("inf") if (seen & (mu == 0)).any()
+                else float(np.max(d_star[seen] / mu[seen])) if seen.any() else 0.0)
+    schedule, steps, ens = _schedule(config, _step_rule(config, g, mdp.n_states, mdp.n_actions,
+                                                        mismatch, config.lambda_))
+    env = sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g)
+    plan = metric_plan(config, env, schedule, g, exact=True, dense_ok=False)
+    schedule = schedule.with_metric_grid(plan.every)
+    static, params = _engine(config, env, schedule, steps, ens, plan, None,
+                             jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ V)
+    return Program(config, mdp, g, schedule, static, params, V, rho, mismatch, plan)
 
 
 def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:
@@ -446,12 +478,20 @@ def summarize(program: Program, states: RunState) -> dict:
     each run is solved (final err_rho <= SOLVED_SHARE V*(rho)), and Algorithm 5's records."""
     mdp, g = program.mdp, program.gamma
     thetas = np.asarray(states.theta, np.float64)
-    sol = solve(mdp, g)
-    acts = optimal_actions(sol.Q)
-    d_star = state_visitation(mdp, optimal_policy_uniform(sol.Q), g, program.rho)
-    relevant = (d_star > 0) & ~mdp.terminal
-    v_star = float(program.rho @ sol.V)
-    final_error = [v_star - policy_value(mdp, softmax(theta), g, program.rho) for theta in thetas]
+    if isinstance(mdp, SparseMDP):
+        V, Q = sparse_exact.optimal_values(mdp, g)
+        d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
+        values = [float(program.rho @ sparse_exact.policy_values(mdp, softmax(t), g, V0=V))
+                  for t in thetas]
+    else:
+        sol = solve(mdp, g)
+        V, Q = sol.V, sol.Q
+        d_star = state_visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
+        values = [policy_value(mdp, softmax(t), g, program.rho) for t in thetas]
+    acts = optimal_actions(Q)
+    relevant = (d_star > 0) & ~np.asarray(mdp.terminal)
+    v_star = float(program.rho @ V)
+    final_error = [v_star - v for v in values]
     out = {"final_error": final_error,
            "greedy_optimal": [greedy_optimal(theta, acts, relevant) for theta in thetas],
            "solved": [bool(e <= SOLVED_SHARE * v_star) for e in final_error],

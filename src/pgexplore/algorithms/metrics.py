@@ -104,26 +104,24 @@ def dense_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
 
 
 
-def _sweep(weights: jax.Array, succ: jax.Array, base: jax.Array, gamma: jax.Array,
+def _sweep(pi: jax.Array, succ: jax.Array, prob: jax.Array, base: jax.Array, gamma: jax.Array,
            V: jax.Array) -> jax.Array:
-    """One Bellman sweep T V = (1 - gamma) r_pi + gamma P_pi V for runs (R, S): weights
-    (R, S, A K) = pi(a|s) P(succ|s, a), succ (S, A K) the successor of each entry."""
-    nxt = jnp.take(V, succ, axis=-1)  # (R, S, A K)
-    return base + gamma * pairwise_sum(weights * nxt)
+    """One Bellman sweep T V = (1 - gamma) r_pi + gamma P_pi V for runs (R, S): the successor
+    values gathered (R, S, A, K), weighted by the shared P (S, A, K), then by pi (R, S, A)."""
+    nxt = jnp.take(V, succ, axis=-1)
+    return base + gamma * row_sum(pi * pairwise_sum(prob * nxt))[..., 0]
 
 
 def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: jax.Array,
                   pi: jax.Array, rho: jax.Array, horizon: jax.Array, V0: jax.Array,
                   max_sweeps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(V^pi(rho), truncated V_H(rho), V^pi) for policies pi (R, S, A), by sweeps over the
-    successor lists succ / prob (S, A, K); V0 (R, S) is the warm start, ``max_sweeps`` caps
-    the warm-started loop (enough from any start: gamma^max_sweeps < 1e-7)."""
-    R, S, A = pi.shape
-    K = succ.shape[-1]
-    weights = (pi[..., None] * prob).reshape(R, S, A * K)
-    flat = succ.reshape(S, A * K)
+    successor lists succ / prob (S, A, K); V0 (R, S) is the warm start (a run whose V0 is all
+    zeros, its first point, starts from V_H instead), ``max_sweeps`` caps the warm-started
+    loop (enough from any start: gamma^max_sweeps < 1e-7)."""
+    R = pi.shape[0]
     base = (1.0 - gamma) * row_sum(pi * reward)[..., 0]
-    sweep = lambda V: _sweep(weights, flat, base, gamma, V)  # noqa: E731
+    sweep = lambda V: _sweep(pi, succ, prob, base, gamma, V)  # noqa: E731
 
     V_H = jax.lax.fori_loop(0, horizon, lambda _, V: sweep(V), jnp.zeros_like(base))
 
@@ -136,6 +134,7 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
         V = jnp.where(done[:, None], V, new)
         return V, done | (change <= tol) | (it + 1 >= max_sweeps), it + 1
 
+    first = jnp.all(V0 == 0.0, axis=-1, keepdims=True)
     V, _, _ = jax.lax.while_loop(lambda c: ~jnp.all(c[1]), body,
-                                 (V0, jnp.zeros(R, bool), jnp.int32(0)))
+                                 (jnp.where(first, V_H, V0), jnp.zeros(R, bool), jnp.int32(0)))
     return pairwise_sum(rho * V), pairwise_sum(rho * V_H), V

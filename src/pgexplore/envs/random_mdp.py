@@ -6,6 +6,7 @@ import numpy as np
 
 from pgexplore.envs._checks import require_gamma, require_int
 from pgexplore.mdp.finite import FiniteMDP, check_dense_size
+from pgexplore.mdp.sparse import SparseMDP, sparse_mdp
 
 
 def random_mdp(
@@ -56,3 +57,20 @@ def random_successors(
     prob = rng.dirichlet(np.ones(k), size=(n_states, n_actions))
     r = rng.uniform(size=(n_states, n_actions))
     return succ.astype(np.int32), prob, r
+
+
+def random_sparse(
+    n_states: int = 2000,
+    n_actions: int = 4,
+    successors: int = 5,
+    seed: int = 0,
+    gamma: float = 0.9,
+) -> SparseMDP:
+    """A random MDP stored as successor lists: each (s, a) has ``successors`` distinct random
+    successors with Dirichlet(1) probabilities, r(s, a) ~ Uniform[0, 1] (``random_successors``);
+    start: state 0 (an s0-reset model). Up to 10 million states (100,000 x 4 x 5 take 25 MB; a
+    dense kernel would take 320 GB)."""
+    n_states = require_int("n_states", n_states, 1, 10_000_000)
+    succ, prob, r = random_successors(n_states, n_actions, successors, seed)
+    return sparse_mdp(succ, prob, r, np.eye(1, n_states)[0], (), require_gamma("gamma", gamma),
+                      "random-sparse")

@@ -19,13 +19,14 @@ from pgexplore.envs.deepsea import deepsea
 from pgexplore.envs.gridworld import gridworld
 from pgexplore.envs.multipath import multipath
 from pgexplore.envs.nonconcave import nonconcave
-from pgexplore.envs.random_mdp import random_mdp
+from pgexplore.envs.random_mdp import random_mdp, random_sparse
 from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
 from pgexplore.envs.toy_text import cliffwalking, frozenlake, taxi
 from pgexplore.errors import InvalidArgumentError, SpecError
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
-REGISTRY: dict[str, Callable[..., FiniteMDP]] = {
+REGISTRY: dict[str, Callable[..., FiniteMDP | SparseMDP]] = {
     "recycling": recycling_robot,
     "recycling-levels": recycling_robot_levels,
     "gridworld": gridworld,
@@ -35,6 +36,7 @@ REGISTRY: dict[str, Callable[..., FiniteMDP]] = {
     "combination-lock": combination_lock,
     "deepsea": deepsea,
     "random": random_mdp,
+    "random-sparse": random_sparse,
     "frozenlake": frozenlake,
     "cliffwalking": cliffwalking,
     "taxi": taxi,

@@ -10,6 +10,8 @@ JSON object keys (all arrays as nested lists):
   states, actions  optional lists of unique names;  n_states, n_actions  sizes.
 The .npz format uses the same names as arrays (states/actions as string arrays). Unknown
 keys, NaN/Infinity literals and strings where numbers belong are errors naming the key.
+A ``transitions`` file whose dense kernel would exceed ``SPARSE_FROM_BYTES`` (256 MiB, about
+2,900 states with 4 actions) loads as a ``SparseMDP`` (successor lists), never densely.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.errors import InvalidMDPError, MDPFileError
-from pgexplore.mdp.finite import FiniteMDP, check_dense_size
+from pgexplore.mdp.finite import MAX_DENSE_BYTES, FiniteMDP, check_dense_size
+from pgexplore.mdp.sparse import SPARSE_FROM_BYTES, SparseMDP, sparse_mdp
 
 KEYS = ("P", "transitions", "r", "rewards", "start", "terminal", "gamma", "states", "actions",
         "n_states", "n_actions", "name")
@@ -93,6 +96,8 @@ def mdp_from_dict(data: dict, source: str = "<dict>") -> FiniteMDP:
     else:
         if n_states is None or n_actions is None:
             raise MDPFileError(f"{source}: transitions needs n_states and n_actions")
+        if n_states * n_actions * n_states * 8 > SPARSE_FROM_BYTES:
+            return _sparse_from_dict(data, n_states, n_actions, source)
         check_dense_size(n_states, n_actions)
         P = np.zeros((n_states, n_actions, n_states))
         rows = _numbers("transitions", data["transitions"])
@@ -132,6 +137,65 @@ def mdp_from_dict(data: dict, source: str = "<dict>") -> FiniteMDP:
     name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
     return FiniteMDP(P=P, r=r, start=start, gamma=gamma, terminal=terminal,
                      state_names=names.get("states"), action_names=names.get("actions"), name=name)
+
+
+def _index_rows(key: str, rows: np.ndarray, width: int, bounds: tuple) -> np.ndarray:
+    """The index columns of a ``transitions``/``rewards`` list as ints, checked all at once;
+    the first bad row gets the message ``_index_triplet`` gives."""
+    if rows.size and (rows.ndim != 2 or rows.shape[1] != width):
+        raise MDPFileError(f"{key} must be a list of {width}-entry rows, got shape {rows.shape}")
+    rows = rows.reshape(-1, width)
+    idx = rows[:, :len(bounds)]
+    bad = (idx != np.floor(idx)) | (idx < 0) | (idx >= np.asarray(bounds))
+    if bad.any():
+        k = int(np.flatnonzero(bad.any(axis=1))[0])
+        _index_triplet(key, k, tuple(idx[k]), bounds)
+    return idx.astype(np.int64)
+
+
+def _sparse_from_dict(data: dict, S: int, A: int, source: str) -> SparseMDP:
+    """A ``transitions`` file as successor lists (the dense kernel would be too large); one
+    whose lists cannot fit either (S A (4 + 8 + 8) bytes at one successor per pair, above the
+    dense limit) is refused naming the size, before anything is allocated."""
+    least = S * A * 20
+    if least > MAX_DENSE_BYTES:
+        raise InvalidMDPError(
+            f"an MDP with n_states={S} and n_actions={A} needs at least {least / 2**30:.1f} GiB as "
+            f"successor lists (a dense P would need {S * A * S * 8 / 2**30:.1f} GiB), above the "
+            f"limit of {MAX_DENSE_BYTES / 2**30:.0f} GiB")
+    rows = _numbers("transitions", data["transitions"])
+    idx = _index_rows("transitions", rows, 4, (S, A, S))
+    p = rows.reshape(-1, 4)[:, 3]
+    # Repeated (s, a, s') entries add up; each (s, a) keeps its successors in state order.
+    key = (idx[:, 0] * A + idx[:, 1]) * S + idx[:, 2]
+    uniq, inv = np.unique(key, return_inverse=True)
+    prob = np.bincount(inv, weights=p)
+    pair, succ = uniq // S, uniq % S
+    counts = np.bincount(pair, minlength=S * A)
+    if (counts == 0).any():
+        s, a = divmod(int(np.flatnonzero(counts == 0)[0]), A)
+        raise InvalidMDPError(f"transitions give no successor for state {s}, action {a}")
+    K = int(counts.max())
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot = np.arange(uniq.size) - first[pair]
+    succ_l = np.repeat(succ[first + counts - 1][:, None], K, axis=1)
+    prob_l = np.zeros((S * A, K))
+    succ_l[pair, slot] = succ
+    prob_l[pair, slot] = prob
+    if "r" in data:
+        r = _numbers("r", data["r"])
+    else:
+        r = np.zeros((S, A))
+        rrows = _numbers("rewards", data["rewards"])
+        ridx = _index_rows("rewards", rrows, 3, (S, A))
+        np.add.at(r, (ridx[:, 0], ridx[:, 1]), rrows.reshape(-1, 3)[:, 2])
+    start = _numbers("start", data["start"]) if "start" in data else np.eye(S)[0]
+    given = np.asarray(data.get("terminal", ())).tolist()
+    terminal = [_int(f"terminal[{i}]", t) for i, t in enumerate(given)]
+    gamma = data.get("gamma")
+    name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
+    return sparse_mdp(succ_l.reshape(S, A, K), prob_l.reshape(S, A, K), r, start, terminal, gamma,
+                      name)
 
 
 def _index_triplet(key: str, k: int, values: tuple, bounds: tuple) -> tuple[int, ...]:
@@ -213,8 +277,9 @@ def save(mdp: FiniteMDP, path: str | os.PathLike) -> Path:
     return path
 
 
-def load_mdp(spec_or_file: str | os.PathLike, gamma: float | None = None) -> FiniteMDP:
+def load_mdp(spec_or_file: str | os.PathLike, gamma: float | None = None) -> FiniteMDP | SparseMDP:
     """Resolve a CLI argument: an existing .json/.npz file, else a built-in spec string.
+    Large ``transitions`` files and ``random-sparse`` give a ``SparseMDP``.
 
     ``gamma``, when given, replaces the MDP's default discount.
     """

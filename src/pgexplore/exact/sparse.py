@@ -1,0 +1,89 @@
+"""Exact quantities of a ``SparseMDP`` by iterations on its successor lists, float64.
+
+The dense solvers of ``pgexplore.exact`` need the S x A x S kernel; these need only the lists,
+held as a SciPy CSR matrix P (S A x S, S A K entries) or P_pi (S x S): each Bellman sweep is
+one sparse product. They iterate to a tolerance on the sweep's change: a sweep that moves V
+by at most ``tol`` (1 - gamma) leaves |V - V_limit| <= tol (the contraction bound); each
+stops after enough sweeps to converge from any start, an error then, naming the MDP.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from pgexplore.errors import NumericalError
+from pgexplore.mdp.sparse import SparseMDP
+
+TOLERANCE = 1e-10
+
+
+def _cap(gamma: float, tol: float) -> int:
+    return 10 if gamma == 0 else math.ceil(math.log(tol * (1 - gamma) / 2) / math.log(gamma)) + 10
+
+
+def kernel(mdp: SparseMDP) -> sp.csr_matrix:
+    """P as an (S A) x S CSR matrix: row s A + a holds P(.|s, a)."""
+    S, A, K = mdp.succ.shape
+    # Copies: SciPy sorts its index arrays in place, and the MDP's arrays are read-only.
+    return sp.csr_matrix((mdp.prob.reshape(-1).copy(), mdp.succ.reshape(-1).copy(),
+                          np.arange(0, S * A * K + 1, K)), shape=(S * A, S))
+
+
+def policy_kernel(mdp: SparseMDP, pi: np.ndarray) -> sp.csr_matrix:
+    """P_pi(s, s') = sum_a pi(a|s) P(s'|s, a) as an S x S CSR matrix (duplicates summed)."""
+    S, A, K = mdp.succ.shape
+    w = (pi[..., None] * mdp.prob).reshape(-1)
+    m = sp.csr_matrix((w, mdp.succ.reshape(-1).copy(), np.arange(0, S * A * K + 1, A * K)),
+                      shape=(S, S))
+    m.sum_duplicates()
+    return m
+
+
+def q_values(mdp: SparseMDP, V: np.ndarray, gamma: float, P: sp.csr_matrix | None = None) -> np.ndarray:
+    """Q(s, a) = (1 - gamma) r(s, a) + gamma sum_s' P(s'|s, a) V(s'), (1.14); (S, A)."""
+    P = kernel(mdp) if P is None else P
+    return (1.0 - gamma) * mdp.r + gamma * (P @ V).reshape(mdp.r.shape)
+
+
+def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(V*, Q*) by value iteration, the Bellman optimality operator (Theorem 1.30)."""
+    P = kernel(mdp)
+    V = np.zeros(mdp.n_states)
+    for _ in range(_cap(gamma, tol)):
+        new = q_values(mdp, V, gamma, P).max(axis=1)
+        if np.max(np.abs(new - V)) <= tol * (1 - gamma):
+            return new, q_values(mdp, new, gamma, P)
+        V = new
+    raise NumericalError(f"value iteration on {mdp.name!r} did not converge")
+
+
+def policy_values(mdp: SparseMDP, pi: np.ndarray, gamma: float, tol: float = TOLERANCE,
+                  V0: np.ndarray | None = None) -> np.ndarray:
+    """V^pi (1.11) by iterating V = (1 - gamma) r_pi + gamma P_pi V from ``V0``; (S,)."""
+    P_pi = policy_kernel(mdp, pi)
+    base = (1.0 - gamma) * (pi * mdp.r).sum(axis=1)
+    V = np.zeros(mdp.n_states) if V0 is None else np.asarray(V0, dtype=np.float64)
+    for _ in range(_cap(gamma, tol)):
+        new = base + gamma * (P_pi @ V)
+        if np.max(np.abs(new - V)) <= tol * (1 - gamma):
+            return new
+        V = new
+    raise NumericalError(f"policy evaluation on {mdp.name!r} did not converge")
+
+
+def visitation(mdp: SparseMDP, pi: np.ndarray, gamma: float, rho: np.ndarray,
+               tol: float = TOLERANCE) -> np.ndarray:
+    """d^pi_rho = (1 - gamma) sum_t gamma^t rho P_pi^t (1.5), by the fixed point
+    d = (1 - gamma) rho + gamma P_pi^T d (it contracts by gamma in l1); (S,)."""
+    P_t = policy_kernel(mdp, pi).T.tocsr()
+    d = (1.0 - gamma) * rho
+    for _ in range(_cap(gamma, tol)):
+        new = (1.0 - gamma) * rho + gamma * (P_t @ d)
+        if np.abs(new - d).sum() <= tol * (1 - gamma):
+            return np.clip(new, 0.0, None)
+        d = new
+    raise NumericalError(f"visitation on {mdp.name!r} did not converge")
