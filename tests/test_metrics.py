@@ -114,6 +114,12 @@ def test_the_default_grid_is_bounded_by_points_and_by_cost():
     assert taxi.params.P.shape == (1, 1, 1)  # no dense kernel for the metrics
     off = prepare(RunConfig(mdp="taxi", runs=2, episodes=2000, metrics=False))
     assert off.static.metrics == "off"
+    # where even the first and last points would cost more than the share, the default is
+    # none, and the plan says why; asking for a grid computes it anyway
+    deep = prepare(RunConfig(mdp="crossroads:depth=1000", runs=2, episodes=2000))
+    assert deep.static.metrics == "off" and "metrics-every" in deep.metrics.reason
+    asked = prepare(RunConfig(mdp="crossroads:depth=1000", runs=2, episodes=2000, metrics_every=1000))
+    assert asked.static.metrics == "sparse"
 
 
 def test_sparse_metrics_of_run_i_do_not_depend_on_the_number_of_runs():

@@ -93,7 +93,8 @@ def test_deep_crossroads_and_random_sparse_run_without_a_dense_kernel():
     V, _ = sparse_exact.optimal_values(deep, deep.gamma, tol=1e-12)
     assert V[0] == pytest.approx((1 - deep.gamma) * deep.gamma**3000, rel=1e-6)
     program, states, curves = run(RunConfig(mdp="random-sparse:n_states=3000,n_actions=3",
-                                            runs=2, episodes=60, checkpoint_every=60))
+                                            runs=2, episodes=60, checkpoint_every=60,
+                                            metrics_every=30))
     assert program.static.metrics == "sparse" and program.params.P.shape == (1, 1, 1)
     assert np.isfinite(summarize(program, states)["final_error"]).all()
     assert np.isfinite(curves["value"][:, -1]).all()

@@ -63,24 +63,29 @@ METRIC_POINTS = 500
 # ... and the metrics' modelled cost at most this share of the episodes' (20% of the run).
 METRIC_SHARE = 0.25
 # The cost model, in units of one rollout step of one run (measured on the 2-core machine of
-# benchmarks/RESULTS.md, "Metric grid"): an episode costs its H steps plus this overhead; a
-# dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K per
-# sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap).
+# benchmarks/RESULTS.md, "Scaling"): an episode costs its H steps, this overhead, and
+# TABLE_COST per entry of the (S, A) table (the policy table and the update touch every
+# entry); a dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K
+# per sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap).
 EPISODE_OVERHEAD = 16
+TABLE_COST = 0.08
 DENSE_COST = 0.004
 SWEEP_COST = 0.04
-# Practical step constant of Algorithm 5's inner problems, whose reward 1{s in K^n} is dense.
+# Step constant of Algorithm 5's inner problems under the ``decay`` rule (their reward 1{K^n}
+# is dense).
 INNER_STEP_SIZE = 300.0
 
 
 @dataclass(frozen=True)
 class MetricPlan:
     """How a program computes its exact metrics: ``mode`` off | dense | sparse, on every
-    ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps."""
+    ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps;
+    ``reason`` says why the default turned them off."""
 
     mode: str
     every: int
     sweeps: int
+    reason: str = ""
 
     @property
     def on(self) -> bool:
@@ -172,7 +177,12 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
         mode, cost = "sparse", SWEEP_COST * S * A * K * (H + sweeps / 4)
     every = config.metrics_every
     if every is None:
-        episode = H + EPISODE_OVERHEAD
+        episode = H + EPISODE_OVERHEAD + TABLE_COST * S * A
+        budget = METRIC_SHARE * episode * schedule.episodes
+        if 2 * cost > budget:  # even the first and the last point would cost too much
+            return MetricPlan("off", schedule.episodes, 1, reason=(
+                f"two {mode} metric points would cost about {2 * cost / budget * METRIC_SHARE:.0%} "
+                f"of the episodes' time; --metrics-every K computes them anyway"))
         every = max(math.ceil(schedule.episodes / METRIC_POINTS),
                     math.ceil(cost / (METRIC_SHARE * episode)), 1)
     return MetricPlan(mode, min(every, schedule.episodes), sweeps)

@@ -147,7 +147,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
         summary["exploration"].update(exploration_costs(program, curves))
     regret = curves["regret"][:, -1].astype(float)
     summary.update({"runs": config.runs, "out": str(out),
-                    "metrics": {"mode": program.metrics.mode, "every": program.metrics.every},
+                    "metrics": {"mode": program.metrics.mode, "every": program.metrics.every,
+                                **({"reason": program.metrics.reason} if program.metrics.reason else {})},
                     "regret": [float(x) if np.isfinite(x) else None for x in regret],
                     "v_star": float(program.rho @ program.v_star),
                     "mismatch_coefficient": program.mismatch
