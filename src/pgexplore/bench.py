@@ -1,4 +1,5 @@
-"""Benchmarks: the JAX engine side by side with the plain-NumPy reference, in one run.
+"""Benchmarks: the JAX engine side by side with the plain-NumPy reference and a careful
+plain-Python loop, in one run.
 
 Workloads (issue "Performance"): (a) REINFORCE (4.10) on crossroads depth 20, R = 100, H = 200,
 2000 episodes; (b) the same at R = 1, 10, 1000; (c) Algorithm 5 on crossroads depth 20, 10 runs,
@@ -14,12 +15,21 @@ states, built before both) is timed, and compile seconds are the difference. The
 ``pgexplore.reference`` (scalar loops, each episode's policy table computed once, inverse-CDF
 sampling over successor lists) doing the same per-episode work on the same MDP, timed on a
 slice of it; ratios compare steps/s.
+
+``plain_python`` is the loop a careful user writes without NumPy: lists of floats,
+``random.random``, each visited state's softmax row computed when needed (6-13 times faster
+than NumPy on scalars), the same reset, horizon and terminal states; its ratio column is
+``ratio_to_plain``. The scaling rows (``scaling``) run ``pgexplore run SPEC --runs 10
+--episodes 2000`` (Algorithm 1 from s0, default options) in fresh processes, from 22 to
+100,002 states, with and without the exact metrics, next to the plain loop on each MDP.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import random
 import resource
 import subprocess
 import sys
@@ -128,6 +138,68 @@ def reference_reinforce(succ, cdf, r, terminal, gamma: float, runs: int, episode
     return _row(workload, runs, episodes, steps, wall, compile_s=0.0, peak_mb=_peak_mb())
 
 
+def plain_python(succ, cdf, r, terminal, gamma: float, episodes: int, horizon: int,
+                 start: int | None, workload: str, alpha: float = 50.0, seed: int = 0,
+                 max_seconds: float = 3.0) -> dict:
+    """Algorithm 1 with REINFORCE (4.10) in plain Python: reset to ``start`` (None: uniform),
+    at most ``horizon`` steps, stop at a terminal state, alpha^k = alpha / (sqrt(k+3) log2(k+3)).
+    Timed over at most ``episodes`` episodes or ``max_seconds``, whichever ends first."""
+    S, A = len(r), len(r[0])
+    succ = [[list(dict.fromkeys(row)) for row in srow] for srow in np.asarray(succ).tolist()]
+    cum = [[row[:len(succ[s][a])] for a, row in enumerate(crow)]
+           for s, crow in enumerate(np.asarray(cdf, np.float64).tolist())]
+    rew = np.asarray(r, np.float64).tolist()
+    term = np.asarray(terminal, bool).tolist()
+    rand = random.Random(seed).random
+    theta = [[0.0] * A for _ in range(S)]
+    steps, done = 0, 0
+    t0 = time.perf_counter()
+    for k in range(episodes):
+        s = int(rand() * S) if start is None else start
+        path = []
+        for _ in range(horizon):
+            if term[s]:
+                break
+            row = theta[s]
+            m = max(row)
+            e = [math.exp(x - m) for x in row]
+            z = sum(e)
+            p = [x / z for x in e]
+            u, a, acc = rand(), 0, p[0]
+            while u >= acc and a < A - 1:
+                a += 1
+                acc += p[a]
+            path.append((s, a, p))
+            nxt = succ[s][a]
+            if len(nxt) == 1:
+                s_next = nxt[0]
+            else:
+                u, c, i = rand(), cum[s][a], 0
+                while u >= c[i] and i < len(nxt) - 1:
+                    i += 1
+                s_next = nxt[i]
+            rw = rew[s][a]
+            path[-1] = (s, a, p, rw)
+            s = s_next
+        steps += len(path)
+        step = alpha / (math.sqrt(k + 3.0) * math.log2(k + 3.0))
+        G = 0.0
+        for t in range(len(path) - 1, -1, -1):
+            s_t, a_t, p, rw = path[t]
+            G = rw + gamma * G
+            w = step * gamma**t * (1.0 - gamma) * G
+            if w:
+                row = theta[s_t]
+                for b in range(A):
+                    row[b] -= w * p[b]
+                row[a_t] += w
+        done += 1
+        if time.perf_counter() - t0 > max_seconds:
+            break
+    wall = time.perf_counter() - t0
+    return _row(workload, 1, done, steps, wall, compile_s=0.0, peak_mb=_peak_mb())
+
+
 def _lists(env, gamma: float):
     """(succ, cdf, r, terminal, gamma) of the engine's tables, as NumPy for the reference."""
     return (np.asarray(env.succ), np.asarray(env.succ_cdf), np.asarray(env.r),
@@ -189,6 +261,101 @@ def engine_explore(runs: int = 10, quick: bool = False) -> dict:
     steps = float(np.asarray(states.counters.steps).sum())
     return _row(f"explore depth 20 R={runs}", runs, cfg.episodes, steps, wall,
                 compile_s=float("nan"), peak_mb=_peak_mb())
+
+
+# The scaling rows: Algorithm 1 from s0, 10 runs x 2000 episodes, default options.
+SCALING = ("crossroads:depth=20", "crossroads:depth=100", "crossroads:depth=1000",
+           "crossroads:depth=10000", "taxi", "deepsea:size=20", "random-sparse:n_states=2000",
+           "random-sparse:n_states=20000", "random-sparse:n_states=100000")
+
+_MEASURED_CLI = """
+import atexit, sys
+def peak():
+    with open('/proc/self/status') as f:
+        for line in f:
+            if line.startswith('VmHWM:'):
+                print('PEAK_MB', int(line.split()[1]) / 1024.0, file=sys.stderr)
+atexit.register(peak)
+sys.argv = ['pgexplore', *sys.argv[1:]]
+from pgexplore.cli import console_main
+console_main()
+"""
+
+
+def _cli_run(spec: str, *options: str, runs: int = 10, episodes: int = 2000) -> dict:
+    """``pgexplore run SPEC`` in a fresh process (empty compilation cache): wall seconds, the
+    loop's seconds (manifest), decision epochs, peak memory (the child's own VmHWM)."""
+    out = tempfile.mkdtemp()
+    cmd = [sys.executable, "-c", _MEASURED_CLI, "run", spec, "--runs", str(runs), "--episodes",
+           str(episodes), "--out", out, *options]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_cold_env())
+    wall = time.perf_counter() - t0
+    if proc.returncode:
+        return {"failed": proc.stderr[-300:]}
+    peak = [float(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("PEAK_MB")]
+    with open(f"{out}/summary.json") as f:
+        summary = json.load(f)
+    with open(f"{out}/manifest.json") as f:
+        loop = json.load(f)["seconds"]
+    return {"wall": wall, "loop": loop, "steps": float(sum(summary["decision_epochs"])),
+            "peak_mb": peak[-1] if peak else float("nan"), "metrics": summary["metrics"]}
+
+
+def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
+    """One row per MDP: end-to-end wall, steps/s, peak memory, the metrics' share of the
+    loop's time (with against ``--no-metrics``), and the ratio to the plain-Python loop."""
+    from pgexplore.algorithms.schedules import practical_horizon
+    from pgexplore.mdp.io import load_mdp
+    from pgexplore.mdp.sparse import SparseMDP
+    from pgexplore.sampling.tables import env_tables, sparse_env_tables
+
+    rows = []
+    for spec in specs:
+        on, off = _cli_run(spec), _cli_run(spec, "--no-metrics")
+        if "failed" in on or "failed" in off:
+            failed = on.get("failed") or off.get("failed")
+            rows.append({"workload": f"scaling {spec}", "note": f"failed: {failed}"})
+            continue
+        mdp = load_mdp(spec)
+        g = mdp.gamma
+        env = (sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g)
+               if isinstance(mdp, SparseMDP) else env_tables(mdp, g))
+        start = int(np.argmax(np.asarray(mdp.start)))
+        plain = plain_python(*_lists(env, g), episodes=2000, horizon=practical_horizon(g),
+                             start=start, workload="plain")
+        share = max(on["loop"] - off["loop"], 0.0) / on["loop"]
+        row = _row(f"scaling {spec}", 10, 2000, on["steps"], on["wall"], compile_s=float("nan"),
+                   peak_mb=on["peak_mb"], states=mdp.n_states, metrics_share=share,
+                   ratio_to_plain=(on["steps"] / on["wall"]) / plain["steps_per_s"],
+                   note=(f"metrics {on['metrics']['mode']} every {on['metrics']['every']}; "
+                         f"--no-metrics {off['wall']:.1f} s; plain {plain['steps_per_s']:.3g} steps/s"))
+        rows.append(row)
+    return rows
+
+
+def scaling_plot(rows: list[dict], path: str) -> str:
+    """Log-log plot of end-to-end seconds and peak memory against the number of states."""
+    from pgexplore.plots.figures import COLORS, plt
+
+    pts = sorted((r["states"], r["seconds"], r["peak_mb"], r["workload"]) for r in rows if "states" in r)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    for ax, i, label in ((axes[0], 1, "seconds, end to end"), (axes[1], 2, "peak memory (MB)")):
+        for family, marker in (("crossroads", "o"), ("random-sparse", "s"), ("taxi", "^"), ("deepsea", "v")):
+            sel = [p for p in pts if family in p[3]]
+            if sel:
+                ax.plot([p[0] for p in sel], [p[i] for p in sel], marker=marker, label=family,
+                        color=COLORS[len(ax.lines) % 7])
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("states S")
+        ax.set_ylabel(label)
+    axes[0].legend(loc="upper left")
+    fig.suptitle("pgexplore run, Algorithm 1 from s0, 10 runs x 2000 episodes, default options")
+    fig.tight_layout()
+    fig.savefig(path, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def _cold_env() -> dict:
@@ -285,9 +452,14 @@ def run_all(quick: bool = False) -> list[dict]:
     rows.extend(compile_times())
     rows.extend(random_large_subprocess())
     e2e = run_end_to_end()
-    # The reference at the run's horizon (practical preset: ceil(3 / (1 - gamma)) = 63).
+    # The reference and the plain loop at the run's horizon (practical preset:
+    # ceil(3 / (1 - gamma)) = 63) with its uniform resets.
     ref63 = reference_reinforce(*lists, runs=2, episodes=100, horizon=63, workload="reference H=63")
+    plain63 = plain_python(*lists, episodes=20_000, horizon=63, start=None,
+                           workload="plain Python H=63")
     if "steps_per_s" in e2e:
         e2e["ratio_to_reference"] = e2e["steps_per_s"] / ref63["steps_per_s"]
-    rows.extend([e2e, ref63, reproduce_quick()])
+        e2e["ratio_to_plain"] = e2e["steps_per_s"] / plain63["steps_per_s"]
+    rows.extend([e2e, ref63, plain63, reproduce_quick()])
+    rows.extend(scaling())
     return rows

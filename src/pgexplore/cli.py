@@ -419,6 +419,7 @@ def bench(
     as_json: Annotated[bool, Opt("--json", help="JSON on stdout")] = False,
     from_json: Annotated[Path | None, Opt("--from-json", help="print a saved --json run")] = None,
     markdown: Annotated[bool, Opt("--markdown", help="a Markdown table (for RESULTS.md)")] = False,
+    plot: Annotated[Path | None, Opt("--plot", help="write the scaling rows' log-log plot here")] = None,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
     from pgexplore.bench import run_all
@@ -430,11 +431,15 @@ def bench(
             raise InvalidArgumentError(f"cannot read benchmark results {from_json}: {exc}") from exc
     else:
         rows = run_all(quick)
+    if plot is not None:
+        from pgexplore.bench import scaling_plot
+
+        scaling_plot(rows, str(plot))
     if as_json:
         sys.stdout.write(json.dumps(rows) + "\n")
         return
     cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
-            "ratio_to_reference", "compile_s", "peak_mb", "note"]
+            "ratio_to_reference", "ratio_to_plain", "metrics_share", "compile_s", "peak_mb", "note"]
 
     def cell(row: dict, c: str) -> str:
         v = row.get(c, "")

@@ -5,6 +5,9 @@ held as a SciPy CSR matrix P (S A x S, S A K entries) or P_pi (S x S): each Bell
 one sparse product. They iterate to a tolerance on the sweep's change: a sweep that moves V
 by at most ``tol`` (1 - gamma) leaves |V - V_limit| <= tol (the contraction bound); each
 stops after enough sweeps to converge from any start, an error then, naming the MDP.
+Where that would take more than ``DIRECT_SWEEPS`` sweeps (gamma near 1: crossroads depth
+10,000 has gamma = 0.9999, about 320,000 sweeps), the linear systems are solved directly by
+SciPy's sparse LU (``spsolve``) and V* by policy iteration on them.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pgexplore.errors import NumericalError
 from pgexplore.mdp.sparse import SparseMDP
 
 TOLERANCE = 1e-10
+DIRECT_SWEEPS = 5000
 
 
 def _cap(gamma: float, tol: float) -> int:
@@ -48,10 +52,34 @@ def q_values(mdp: SparseMDP, V: np.ndarray, gamma: float, P: sp.csr_matrix | Non
     return (1.0 - gamma) * mdp.r + gamma * (P @ V).reshape(mdp.r.shape)
 
 
+def _direct(gamma: float, tol: float) -> bool:
+    return _cap(gamma, tol) > DIRECT_SWEEPS
+
+
+def _solve(P_pi: sp.csr_matrix, b: np.ndarray, gamma: float, transpose: bool = False) -> np.ndarray:
+    """x with (I - gamma P_pi) x = b (or its transpose), by sparse LU."""
+    from scipy.sparse.linalg import spsolve
+
+    M = sp.identity(P_pi.shape[0], format="csc") - gamma * (P_pi.T if transpose else P_pi).tocsc()
+    return np.asarray(spsolve(M, b))
+
+
 def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """(V*, Q*) by value iteration, the Bellman optimality operator (Theorem 1.30)."""
+    """(V*, Q*) by value iteration, the Bellman optimality operator (Theorem 1.30), or by
+    policy iteration with direct solves when gamma is near 1."""
     P = kernel(mdp)
+    if _direct(gamma, tol):
+        actions = np.zeros(mdp.n_states, int)
+        for _ in range(10 * mdp.n_states + 10):
+            pi = np.eye(mdp.n_actions)[actions]
+            V = _solve(policy_kernel(mdp, pi), (1.0 - gamma) * mdp.r[np.arange(mdp.n_states), actions], gamma)
+            Q = q_values(mdp, V, gamma, P)
+            better = Q.max(axis=1) > Q[np.arange(mdp.n_states), actions] + tol * (1 - gamma)
+            if not better.any():
+                return V, Q
+            actions = np.where(better, Q.argmax(axis=1), actions)
+        raise NumericalError(f"policy iteration on {mdp.name!r} did not converge")
     V = np.zeros(mdp.n_states)
     for _ in range(_cap(gamma, tol)):
         new = q_values(mdp, V, gamma, P).max(axis=1)
@@ -66,6 +94,8 @@ def policy_values(mdp: SparseMDP, pi: np.ndarray, gamma: float, tol: float = TOL
     """V^pi (1.11) by iterating V = (1 - gamma) r_pi + gamma P_pi V from ``V0``; (S,)."""
     P_pi = policy_kernel(mdp, pi)
     base = (1.0 - gamma) * (pi * mdp.r).sum(axis=1)
+    if _direct(gamma, tol):
+        return _solve(P_pi, base, gamma)
     V = np.zeros(mdp.n_states) if V0 is None else np.asarray(V0, dtype=np.float64)
     for _ in range(_cap(gamma, tol)):
         new = base + gamma * (P_pi @ V)
@@ -79,6 +109,8 @@ def visitation(mdp: SparseMDP, pi: np.ndarray, gamma: float, rho: np.ndarray,
                tol: float = TOLERANCE) -> np.ndarray:
     """d^pi_rho = (1 - gamma) sum_t gamma^t rho P_pi^t (1.5), by the fixed point
     d = (1 - gamma) rho + gamma P_pi^T d (it contracts by gamma in l1); (S,)."""
+    if _direct(gamma, tol):
+        return np.clip(_solve(policy_kernel(mdp, pi), (1.0 - gamma) * rho, gamma, transpose=True), 0.0, None)
     P_t = policy_kernel(mdp, pi).T.tocsr()
     d = (1.0 - gamma) * rho
     for _ in range(_cap(gamma, tol)):
