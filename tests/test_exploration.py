@@ -207,3 +207,23 @@ def test_target_row_reduced(spec, episodes, share):
 @pytest.mark.parametrize(("spec", "episodes", "share"), TARGETS)
 def test_target_row(spec, episodes, share):
     assert _solved(spec, episodes, 10, seed=4) >= round(share * 10)
+
+
+def test_reuse_learns_during_exploration_and_starts_the_final_stage():
+    """With reuse the task policy learns from the inner trajectories: its error falls before
+    the final stage begins (the curve is no longer flat during exploration), and the final
+    stage starts from it floored at epsilon_pp; without reuse the curve follows the inner
+    policies, which chase the exploration reward, not the task's."""
+    base = dict(mdp="crossroads:depth=8", algorithm="explore", runs=4, episodes=3000, seed=5,
+                checkpoint_every=3000, metrics_every=25, explore_stop=False)
+    errors = {}
+    for reuse in (False, True):
+        program, states, curves = run(RunConfig(**base, explore_reuse=reuse))
+        final = int(np.flatnonzero(program.schedule.final_start)[0])
+        before = curves["error"][:, :final]
+        errors[reuse] = np.nanmin(before, axis=1) / float(program.rho @ program.v_star)
+        if reuse:
+            assert np.asarray(states.theta_task).shape == (4, 10, 4)
+        else:
+            assert np.asarray(states.theta_task).shape == (4, 1, 1)
+    assert np.median(errors[True]) < 0.5 < np.median(errors[False])

@@ -414,6 +414,7 @@ def sweep(
 
 
 @app.command()
+@with_config_file
 def bench(
     quick: Annotated[bool, Opt("--quick", help="smaller workloads, no end-to-end runs")] = False,
     as_json: Annotated[bool, Opt("--json", help="JSON on stdout")] = False,

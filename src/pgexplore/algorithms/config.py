@@ -65,6 +65,8 @@ class RunConfig:
     ensemble_keep: str | None = None      # which iterates form pi^{n+1}: last | spaced
     explore_counts: str | None = None     # d-hat from each member's Visits (cumulative) or per step
     explore_stop: bool | None = None      # an empty K^n ends the run's exploration
+    explore_reuse: bool | None = None     # the task policy learns from the inner trajectories
+    reuse_truncation: float = 1.0         # c-bar of the reuse weights (inf: none)
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
@@ -127,6 +129,9 @@ class RunConfig:
         number("explore_fraction", self.explore_fraction, 0, 1, lo_open=True, hi_open=True)
         number("explore_threshold", self.explore_threshold, 0, lo_open=True, optional=True)
         number("visit_prob", self.visit_prob, 0, 1)
+        c = self.reuse_truncation
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
+            raise InvalidArgumentError(f"reuse_truncation = {c!r} must be a number > 0")
         number("final_visit_prob", self.final_visit_prob, 0, 1)
         if self.constant_step and self.step_size is None:
             raise InvalidArgumentError("constant_step = true needs a step_size")
@@ -163,18 +168,19 @@ class Resolved:
     ensemble_keep: str
     explore_counts: str
     explore_stop: bool
+    explore_reuse: bool
 
 
 # The practical preset's Algorithm 5 (docs/exploration.md has the measurements behind each):
 # REINFORCE with a running baseline (4.12), both stages with the rms rule over minibatches
 # of 4, a warm start floored at 0.05, the last E iterates, counts accumulated over the
-# members, and an early end of exploration.
+# members, an early end of exploration, and the task policy learning from the exploration.
 PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.05, "last",
-                             "cumulative", True)
+                             "cumulative", True, True)
 # The thesis as written (and Algorithms 1 and 2 under either preset): REINFORCE (4.10), one
 # trajectory per decaying step, theta^{n,0} = 0, every iterate (thinned evenly), D fresh
 # Visits per step.
-THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "step", False)
+THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "step", False, False)
 
 
 def resolve(config: RunConfig) -> Resolved:
@@ -225,6 +231,9 @@ HELP = {
     "ensemble_keep": "iterates forming pi^{n+1}: last | spaced (default last)",
     "explore_counts": "d-hat from every member's Visits (cumulative) or per step (step)",
     "explore_stop": "an empty K^n ends the run's exploration (default on)",
+    "explore_reuse": "the task policy also learns from the inner trajectories by truncated "
+                     "per-decision importance weights (the thesis' further improvement; default on)",
+    "reuse_truncation": "c-bar of those weights, min(c-bar, pi/b) (default 1; inf: untruncated)",
     "final_algorithm": "Algorithm 5's last stage: pg | phased",
     "visit_prob": "Visit share of the simulated resets",
     "final_visit_prob": "same, for the final stage",

@@ -29,6 +29,7 @@ from pgexplore.algorithms.exploration import exploration_records
 from pgexplore.algorithms.schedules import (
     INNER_RMS_STEP_SIZE,
     KIND_ESTIMATE,
+    RMS_STEP_SIZE,
     Schedule,
     StepRule,
     explore_schedule,
@@ -212,7 +213,8 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
                           accumulates=bool((~schedule.apply & gradient_rows).any()
                                            or (explore and res.explore_stop and res.minibatch > 1)),
                           normalizes=bool(schedule.normalize.any()),
-                          cumulative_counts=explore and res.explore_counts == "cumulative")
+                          cumulative_counts=explore and res.explore_counts == "cumulative",
+                          reuse=explore and res.explore_reuse)
     # A run that ends its exploration early takes the final stage's first step on the
     # exploration rows left (its rule has no step count of its own there).
     first = int(np.flatnonzero(schedule.final_start)[0]) if explore else 0
@@ -235,6 +237,9 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
         final_alpha=jnp.float32(final_alpha),
         final_normalize=jnp.asarray(res.step_rule == "rms"),
         final_batch=jnp.int32(res.minibatch),
+        reuse_truncation=jnp.float32(config.reuse_truncation),
+        reuse_alpha=jnp.float32(final_alpha if res.step_rule == "rms" else RMS_STEP_SIZE),
+        reuse_floor=jnp.float32(_epsilon_pp(config, A)),
     )
     return static, params
 

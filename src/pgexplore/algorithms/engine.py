@@ -25,6 +25,7 @@ from pgexplore.estimators.estimators import (
     init_critic,
 )
 from pgexplore.estimators.returns import discounted_returns
+from pgexplore.estimators.reuse import reuse_gradient
 from pgexplore.policies import policy_cdf, row_max, row_sum, sample_from_cdf, softmax_policy
 from pgexplore.sampling.models import Counters, visit_runs
 from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms
@@ -48,6 +49,8 @@ class EngineStatic:
     normalizes: some update follows the ``rms`` rule (its running scale is carried).
     cumulative_counts: Algorithm 5 estimates d^{pi~^n} from the Visits of every member so
     far, each member's D Visits drawn when it joined (else D fresh Visits of pi~^n per step).
+    reuse: Algorithm 5's task policy learns from the inner trajectories too
+    (``estimators.reuse``), and the final stage starts from it.
     """
 
     n_states: int
@@ -66,6 +69,7 @@ class EngineStatic:
     accumulates: bool = False
     normalizes: bool = False
     cumulative_counts: bool = False
+    reuse: bool = False
 
 
 class EngineParams(NamedTuple):
@@ -76,7 +80,9 @@ class EngineParams(NamedTuple):
     the row's floor) instead of 0; stop_empty: a run whose K^n is empty ends its exploration
     there and spends the rest of its exploration calls on the final stage, with
     final_alpha / final_normalize / final_batch (the final stage's first step, its rule and
-    its minibatch)."""
+    its minibatch). reuse_truncation: c-bar of the reuse weights; reuse_alpha: the task policy's
+    step length there (the ``rms`` rule); reuse_floor: epsilon_pp, the floor the final stage
+    starts from."""
 
     env: EnvTables
     P: jax.Array
@@ -94,6 +100,9 @@ class EngineParams(NamedTuple):
     final_alpha: jax.Array
     final_normalize: jax.Array
     final_batch: jax.Array
+    reuse_truncation: jax.Array
+    reuse_alpha: jax.Array
+    reuse_floor: jax.Array
 
 
 class RunState(NamedTuple):
@@ -104,7 +113,9 @@ class RunState(NamedTuple):
     its update count, reset at each restart.  Algorithm 5: members: policies in the ensemble
     pi~ that Visit follows (pi^0 included); step_on: this step's iterates are being stored;
     final: the run is in its final optimization (Alg 5 line 18 on).  metric_v: V^{pi_k} at
-    the last metric row, the sparse metrics' warm start ((1,) otherwise)."""
+    the last metric row, the sparse metrics' warm start ((1,) otherwise).  theta_task /
+    task_rms: with reuse, the task policy learned from the inner trajectories and its rms
+    state ((1, 1) / unused otherwise)."""
 
     theta: jax.Array
     critic: CriticState
@@ -121,6 +132,8 @@ class RunState(NamedTuple):
     step_on: jax.Array
     final: jax.Array
     metric_v: jax.Array
+    theta_task: jax.Array
+    task_rms: jax.Array
 
 
 class EpisodeRecord(NamedTuple):
@@ -188,6 +201,8 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         members=jnp.ones((), jnp.int32), step_on=jnp.zeros((), bool),
         final=jnp.asarray(not static.explore),
         metric_v=jnp.zeros(S if static.metrics == "sparse" else 1, jnp.float32),
+        theta_task=jnp.zeros((S, A) if static.reuse else (1, 1), jnp.float32),
+        task_rms=jnp.zeros(2, jnp.float32),
     )
 
 
@@ -311,6 +326,23 @@ def episode_noises(static: EngineStatic, keys: jax.Array, env: EnvTables) -> Epi
 NOISE_AXES = EpisodeNoise(0, 1, 1, 1)  # one run's numbers: key i, column i of the rest
 
 
+def rms_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Array,
+              normalize: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(the step's alpha, the new running state) of the ``rms`` rule for ``grad``: alpha /
+    sqrt(v-hat) with v the running mean of ||grad||^2 (decay RMS_DECAY, bias-corrected), rms =
+    (v, updates so far); ``alpha`` as it is where not ``normalize``."""
+    # A sum of exactly zero (no reward seen) carries no scale and is not averaged in. The
+    # scale is one number per run, applied by a product (a division fused into the table's
+    # update rounded differently under XLA's two CPU emitters).
+    norm2 = pairwise_sum((grad * grad).reshape(-1))
+    v = RMS_DECAY * rms[0] + (1.0 - RMS_DECAY) * norm2
+    n = rms[1] + 1.0
+    v_hat = v / (1.0 - RMS_DECAY ** n)
+    inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
+    return (jnp.where(normalize, alpha * inv, alpha),
+            jnp.where(apply & normalize & (norm2 > 0.0), jnp.stack([v, n]), rms))
+
+
 def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Array,
             apply: jax.Array, normalize: jax.Array) -> RunState:
     """theta after one more estimate: summed into the minibatch, applied when ``apply``
@@ -320,16 +352,7 @@ def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Arra
         grad = st.grad_sum + grad
     rms = st.rms
     if static.normalizes:
-        # A sum of exactly zero (no reward seen) carries no scale and is not averaged in. The
-        # scale is one number per run, applied by a product (a division fused into the
-        # table's update rounded differently under XLA's two CPU emitters).
-        norm2 = pairwise_sum((grad * grad).reshape(-1))
-        v = RMS_DECAY * rms[0] + (1.0 - RMS_DECAY) * norm2
-        n = rms[1] + 1.0
-        v_hat = v / (1.0 - RMS_DECAY ** n)
-        inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
-        alpha = jnp.where(normalize, alpha * inv, alpha)
-        rms = jnp.where(apply & normalize & (norm2 > 0.0), jnp.stack([v, n]), rms)
+        alpha, rms = rms_scale(rms, grad, alpha, apply, normalize)
     step = alpha * grad
     if static.accumulates:
         theta = jnp.where(apply, st.theta + step, st.theta)
@@ -373,6 +396,13 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     if static.explore:
         states = states._replace(ensemble=None)
 
+    # Alg 5 line 18: theta^0 of the final stage, 0 (uniform) or, with reuse, the task policy
+    # learned from the inner trajectories, floored at epsilon_pp.
+    def _final_start(st: RunState) -> jax.Array:
+        if not static.reuse:
+            return jnp.zeros_like(st.theta)
+        return safe_theta(st.theta_task, params.reuse_floor)
+
     # Algorithm 5 lines 6-8: a new exploration step n. K^n = {s: d-hat(s) <= beta_n}, beta_n =
     # beta / |pi~^n| (the thesis' beta/n, counted from |pi~^0| = 1), r^n = 1{K^n}; theta^{n,0}
     # is 0 or (warm start) the last iterate, floored by the restart below. A run whose K^n is
@@ -389,12 +419,12 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
             theta=jnp.where(params.warm_start, st.theta, 0.0), step_on=jnp.asarray(True),
             reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
             d_counts=st.d_counts if static.cumulative_counts else jnp.zeros_like(st.d_counts))
-        final = st._replace(theta=jnp.zeros_like(st.theta), reward=env.r, final=jnp.asarray(True))
+        final = st._replace(theta=_final_start(st), reward=env.r, final=jnp.asarray(True))
         return _select(stop, final, inner)
 
     # Alg 5 line 18 (runs that ended their exploration early are there already).
     def begin_final(st: RunState) -> RunState:
-        fresh = _fresh_optimizer(st._replace(theta=jnp.zeros_like(st.theta), critic=init_critic(S),
+        fresh = _fresh_optimizer(st._replace(theta=_final_start(st), critic=init_critic(S),
                                              reward=env.r, final=jnp.asarray(True)))
         return _select(st.final, st, fresh)
 
@@ -445,6 +475,16 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
             apply = jnp.where(early, st.grad_n + 1 >= params.final_batch, apply)
             normalize = jnp.where(early, params.final_normalize, normalize)
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps + traj.length)
+        if static.reuse:
+            # The task policy learns from this inner trajectory (behaviour pi, known exactly).
+            target = softmax_policy(st.theta_task)
+            g_task = reuse_gradient(traj, target, pi, env.r[traj.states, traj.actions], env.gamma,
+                                    params.reuse_truncation)
+            learn = ~st.final & (row["kind"] == KIND_INNER)
+            step, task_rms = rms_scale(st.task_rms, g_task, params.reuse_alpha, learn,
+                                       jnp.asarray(True))
+            st = st._replace(theta_task=jnp.where(learn, st.theta_task + step * g_task, st.theta_task),
+                             task_rms=task_rms)
         st = _update(static, st._replace(critic=critic, counters=counters), grad, alpha, apply,
                      normalize)
         return st, (_discounted_return(traj, env.gamma, static.spec), traj.length)
@@ -486,6 +526,9 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     done = row["step_end"] & states.step_on & row["active"]
     states = states._replace(members=states.members + done.astype(jnp.int32),
                              step_on=states.step_on & ~done)
+    if static.reuse:
+        # The metrics follow the task policy: the one learning from the exploration.
+        pi = _select(states.final, pi, jax.vmap(softmax_policy)(states.theta_task))
     return states._replace(ensemble=ensemble), (ret, length), pi
 
 
