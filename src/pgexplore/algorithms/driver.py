@@ -433,16 +433,17 @@ def run_chunk_placed(static: EngineStatic, params: EngineParams, states: RunStat
 
 
 def place(tree, runs: int):
-    """Put arrays with a leading run axis on the run sharding (no-op on one device)."""
+    """Put arrays with a leading run axis on the run sharding (on the default device when
+    there is none), one transfer per leaf."""
     sharding = run_sharding(runs)
     if sharding is None:
-        return tree
+        return jax.tree.map(jnp.asarray, tree)
     return jax.tree.map(lambda x: jax.device_put(x, sharding), tree)
 
 
 def initial_states(program: Program, runs: int) -> RunState:
     one = init_state(program.static, program.params)
-    return place(jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *x.shape)), one), runs)
+    return place(jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], runs, axis=0), one), runs)
 
 
 def chunk_rows(program: Program, start: int, size: int) -> tuple[dict, jax.Array]:

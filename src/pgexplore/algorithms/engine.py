@@ -188,21 +188,25 @@ def regret_curve(term: np.ndarray) -> np.ndarray:
 
 
 def init_state(static: EngineStatic, params: EngineParams) -> RunState:
+    """One run's starting state, as NumPy arrays (the driver stacks and places them; building
+    them with jnp compiled a small program per leaf, about 1 s of a run's start-up)."""
     S, A, N, E = static.n_states, static.n_actions, static.steps, static.ensemble_size
+    f32 = np.float32
     return RunState(
-        theta=jnp.zeros((S, A), jnp.float32), critic=init_critic(S), counters=Counters.zero(),
-        reward=params.env.r,
-        d_counts=jnp.zeros(S, jnp.float32),
-        ensemble=jnp.full((N + 1, E, S, A), 1.0 / A, jnp.float32),
-        dhat_hist=jnp.zeros((max(N, 1), S), jnp.float32),
-        k_hist=jnp.zeros((max(N, 1), S), bool),
-        grad_sum=jnp.zeros((S, A) if static.accumulates else (1, 1), jnp.float32),
-        grad_n=jnp.zeros((), jnp.int32), rms=jnp.zeros(2, jnp.float32),
-        members=jnp.ones((), jnp.int32), step_on=jnp.zeros((), bool),
-        final=jnp.asarray(not static.explore),
-        metric_v=jnp.zeros(S if static.metrics == "sparse" else 1, jnp.float32),
-        theta_task=jnp.zeros((S, A) if static.reuse else (1, 1), jnp.float32),
-        task_rms=jnp.zeros(2, jnp.float32),
+        theta=np.zeros((S, A), f32), critic=CriticState(np.zeros(S, f32), np.zeros(S, f32)),
+        counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
+        reward=np.asarray(params.env.r),
+        d_counts=np.zeros(S, f32),
+        ensemble=np.full((N + 1, E, S, A), 1.0 / A, f32),
+        dhat_hist=np.zeros((max(N, 1), S), f32),
+        k_hist=np.zeros((max(N, 1), S), bool),
+        grad_sum=np.zeros((S, A) if static.accumulates else (1, 1), f32),
+        grad_n=np.zeros((), np.int32), rms=np.zeros(2, f32),
+        members=np.ones((), np.int32), step_on=np.zeros((), bool),
+        final=np.asarray(not static.explore),
+        metric_v=np.zeros(S if static.metrics == "sparse" else 1, f32),
+        theta_task=np.zeros((S, A) if static.reuse else (1, 1), f32),
+        task_rms=np.zeros(2, f32),
     )
 
 

@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
 
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact.evaluation import as_distribution, policy_value, truncated_value
@@ -140,6 +139,8 @@ def optimal_explorative_policy(
     A_ub = np.hstack([-np.repeat(np.eye(S), A, axis=1)[rows], np.ones((rows.size, 1))])
     c = np.zeros(S * A + 1)
     c[-1] = -1.0
+    from scipy.optimize import linprog  # lazy: importing SciPy's optimize costs 0.3 s
+
     res = linprog(c, A_ub=A_ub, b_ub=np.zeros(rows.size), A_eq=A_eq, b_eq=b_eq,
                   bounds=[(0, None)] * (S * A + 1), method="highs")
     if res.status != 0:

@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
 
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact.evaluation import evaluate_policy
@@ -82,6 +81,8 @@ def solve_lp(mdp: FiniteMDP, gamma: float | None = None) -> np.ndarray:
     # rows (s, a): -(e_s - gamma P[s, a]) V <= -(1 - gamma) r(s, a)
     A_ub = -(eye[:, None, :] - g * mdp.P).reshape(S * A, S)
     b_ub = -(1.0 - g) * mdp.r.reshape(S * A)
+    from scipy.optimize import linprog  # lazy: importing SciPy's optimize costs 0.3 s
+
     res = linprog(np.ones(S), A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * S, method="highs")
     if res.status != 0:
         raise InvalidArgumentError(f"the LP for V* failed: {res.message}")

@@ -3,7 +3,9 @@
 Layout of ``OUT``:
   config.toml      the resolved RunConfig
   manifest.json    version, library versions, device, status, episodes done, timings
-  checkpoint.npz   the runs' state and curves so far (every ``checkpoint_every`` episodes)
+  checkpoint.npz   the runs' state after the last finished chunk (every ``checkpoint_every``
+                   episodes), written after that chunk's records
+  checkpoint-curves/START.npz  the records of the chunk that starts at episode START
   curves.parquet   long format (run, episode, metric, value) once finished
   final.npz        final theta per run, counters, ensembles and exploration records
   summary.json     per-run final error, regret, greedy optimality, calls and steps
@@ -75,22 +77,34 @@ def _differences(old: dict, new: RunConfig) -> list[str]:
     return out
 
 
-def _save_checkpoint(out: Path, states: RunState, curves: dict, done: int) -> None:
+CHUNKS = "checkpoint-curves"
+
+
+def _save_checkpoint(out: Path, states: RunState, records: dict, start: int, done: int) -> None:
+    """The chunk's records [start, done) to their own file, then the states: a checkpoint
+    costs its chunk, not the run so far (rewriting every curve each time grew as the square of
+    the run: 1.4 s of a 100 x 20,000-episode run). The states name the chunks they follow."""
+    (out / CHUNKS).mkdir(exist_ok=True)
+    atomic_write_npz(out / CHUNKS / f"{start:012d}.npz", records)
     leaves = jax.tree.leaves(states)
     arrays = {f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)}
-    arrays.update({f"curve_{k}": v for k, v in curves.items()})
     arrays["episodes_done"] = np.asarray(done)
     atomic_write_npz(out / "checkpoint.npz", arrays)
 
 
-def _load_checkpoint(out: Path, template: RunState) -> tuple[RunState, dict, int]:
+def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
     with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
         treedef = jax.tree.structure(template)
         n = treedef.num_leaves
-        states = jax.tree.unflatten(treedef, [jax.numpy.asarray(z[f"state_{i}"]) for i in range(n)])
+        states = jax.tree.unflatten(treedef, [np.asarray(z[f"state_{i}"]) for i in range(n)])
         states = place(states, jax.tree.leaves(states)[0].shape[0])
-        curves = {k[len("curve_"):]: z[k] for k in z.files if k.startswith("curve_")}
-        return states, curves, int(z["episodes_done"])
+        done = int(z["episodes_done"])
+    parts: dict[str, list] = {}
+    for start in range(0, done, every):
+        with np.load(out / CHUNKS / f"{start:012d}.npz", allow_pickle=False) as z:
+            for k in z.files:
+                parts.setdefault(k, []).append(z[k])
+    return states, {k: np.concatenate(v, axis=1) for k, v in parts.items()}, done
 
 
 def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
@@ -124,7 +138,7 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
     curves: dict[str, np.ndarray] = {}
     done = 0
     if (out / "checkpoint.npz").exists():
-        states, curves, done = _load_checkpoint(out, states)
+        states, curves, done = _load_checkpoint(out, states, config.checkpoint_every)
     manifest = {"pgexplore": __version__, "versions": library_versions(), "device": _device(),
                 "machine": platform.machine(), "argv": sys.argv, "status": "running",
                 "episodes_total": total, "episodes_done": done, "seed": config.seed,
@@ -132,16 +146,16 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
     atomic_write_bytes(out / "config.toml", to_toml(config).encode())
     atomic_write_json(out / "manifest.json", manifest)
     t0 = time.time()
+    parts = [curves] if curves else []
     while done < total:
         states, rec = advance(program, states, keys, done, config.checkpoint_every)
-        curves = {k: np.concatenate([curves[k], v], axis=1) if k in curves else v
-                  for k, v in rec.items()}
-        done = min(done + config.checkpoint_every, total)
-        _save_checkpoint(out, states, curves, done)
+        parts.append(rec)
+        start, done = done, min(done + config.checkpoint_every, total)
+        _save_checkpoint(out, states, rec, start, done)
         atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done})
         if progress is not None:
             progress(done, total)
-    curves = finish_curves(curves)
+    curves = finish_curves({k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]})
     summary = summarize(program, states)
     if program.static.explore:
         summary["exploration"].update(exploration_costs(program, curves))

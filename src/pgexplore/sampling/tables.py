@@ -99,10 +99,13 @@ def sparse_env_tables(
     order = np.argsort(succ, axis=-1, kind="stable")
     succ = np.take_along_axis(succ, order, axis=-1)
     prob = np.take_along_axis(prob, order, axis=-1)
+    # Converted on the host: a conversion on the device compiles a small program per array.
+    np_dtype = np.dtype(dtype)
     return EnvTables(
-        succ=jnp.asarray(succ, jnp.int32), succ_cdf=jnp.asarray(exact_cdf(prob), dtype=dtype),
-        r=jnp.asarray(r, dtype=dtype), terminal=jnp.asarray(terminal, bool),
-        start_cdf=jnp.asarray(exact_cdf(start), dtype=dtype), gamma=jnp.asarray(gamma, dtype=dtype),
+        succ=jnp.asarray(succ.astype(np.int32)), succ_cdf=jnp.asarray(exact_cdf(prob).astype(np_dtype)),
+        r=jnp.asarray(np.asarray(r, np_dtype)), terminal=jnp.asarray(terminal),
+        start_cdf=jnp.asarray(exact_cdf(start).astype(np_dtype)),
+        gamma=jnp.asarray(np.asarray(gamma, np_dtype)),
     )
 
 
