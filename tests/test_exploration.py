@@ -7,6 +7,7 @@ import pytest
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
 from pgexplore.algorithms.driver import advance, greedy_optimal, initial_states, run_keys
 from pgexplore.algorithms.schedules import KIND_INNER, explore_shape
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import optimal_actions, solve
 from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.io import load_mdp
@@ -227,3 +228,27 @@ def test_reuse_learns_during_exploration_and_starts_the_final_stage():
         else:
             assert np.asarray(states.theta_task).shape == (4, 1, 1)
     assert np.median(errors[True]) < 0.5 < np.median(errors[False])
+
+
+def test_a_bounded_pool_never_exceeds_its_size_and_replaces_the_least_useful():
+    """A pool of 3 members: the ensemble has 3 slots, the cover never holds more, steps go
+    on replacing members after it fills, and the member replaced is the one with the least
+    share of the Visits, sum_s n_j(s) / n(s)."""
+    import jax.numpy as jnp
+
+    from pgexplore.algorithms.engine import _victim
+
+    cfg = RunConfig(mdp="crossroads:depth=8", algorithm="explore", runs=3, episodes=3000,
+                    explore_steps=6, estimate_episodes=20, metrics=False, explore_stop=False,
+                    ensemble_pool=3, checkpoint_every=500)
+    program, states, _ = run(cfg)
+    assert np.asarray(states.ensemble).shape[1] == 3
+    assert np.asarray(states.members).tolist() == [3, 3, 3]
+    ex = summarize(program, states)["exploration"]
+    assert all(np.isfinite(ex["cover_deep_mass"])) and len(ex["cover_min"]) == 3
+    counts = jnp.asarray([[5.0, 0.0, 1.0], [1.0, 1.0, 0.0], [4.0, 3.0, 9.0]])
+    # shares: member 0: 5/10 + 0 + 1/10 = 0.6; member 1: 0.1 + 0.25 + 0 = 0.35; member 2: 1.8
+    assert int(_victim(counts, counts.sum(axis=0), jnp.int32(3))) == 1
+    assert int(_victim(counts, counts.sum(axis=0), jnp.int32(1))) == 0  # only slot 0 is filled
+    with pytest.raises(InvalidArgumentError, match="ensemble_pool needs explore_counts"):
+        RunConfig(algorithm="explore", ensemble_pool=3, explore_counts="step")

@@ -63,6 +63,7 @@ class RunConfig:
     explore_warm_start: bool | None = None  # theta^{n,0} from the last inner iterate
     explore_epsilon_pp: float | None = None  # floor of theta^{n,0} (Alg 5 line 8)
     ensemble_keep: str | None = None      # which iterates form pi^{n+1}: last | spaced
+    ensemble_pool: int | None = None      # at most this many members in pi~ (default: all)
     explore_counts: str | None = None     # d-hat from each member's Visits (cumulative) or per step
     explore_stop: bool | None = None      # an empty K^n ends the run's exploration
     explore_reuse: bool | None = None     # the task policy learns from the inner trajectories
@@ -135,6 +136,11 @@ class RunConfig:
         number("final_visit_prob", self.final_visit_prob, 0, 1)
         if self.constant_step and self.step_size is None:
             raise InvalidArgumentError("constant_step = true needs a step_size")
+        if self.ensemble_pool is not None:
+            positive_int("ensemble_pool", self.ensemble_pool, 2)
+            if self.resolved().explore_counts != "cumulative":
+                raise InvalidArgumentError("ensemble_pool needs explore_counts = cumulative (each "
+                                           "member's own Visits decide which one to replace)")
         if self.algorithm == "explore" and self.sampling == "generative":
             raise InvalidArgumentError("algorithm = explore simulates resets from the real reset "
                                        "model: use sampling = start or uniform, not generative")
@@ -230,6 +236,8 @@ HELP = {
     "explore_epsilon_pp": "floor on pi of a warm start (default 0.05)",
     "ensemble_keep": "iterates forming pi^{n+1}: last | spaced (default last)",
     "explore_counts": "d-hat from every member's Visits (cumulative) or per step (step)",
+    "ensemble_pool": "keep at most this many members in the cover, replacing the one with the "
+                     "least share of the Visits (default: all N + 1)",
     "explore_stop": "an empty K^n ends the run's exploration (default on)",
     "explore_reuse": "the task policy also learns from the inner trajectories by truncated "
                      "per-decision importance weights (the thesis' further improvement; default on)",

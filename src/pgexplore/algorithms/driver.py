@@ -68,10 +68,10 @@ METRIC_SHARE = 0.25
 # TABLE_COST per entry of the (S, A) table (the policy table and the update touch every
 # entry); a dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K
 # per sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap).
-EPISODE_OVERHEAD = 16
+EPISODE_OVERHEAD = 48
 TABLE_COST = 0.08
-DENSE_COST = 0.004
-SWEEP_COST = 0.04
+DENSE_COST = 0.005
+SWEEP_COST = 0.05
 # Step constant of Algorithm 5's inner problems under the ``decay`` rule (their reward 1{K^n}
 # is dense).
 INNER_STEP_SIZE = 300.0
@@ -214,7 +214,8 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
                                            or (explore and res.explore_stop and res.minibatch > 1)),
                           normalizes=bool(schedule.normalize.any()),
                           cumulative_counts=explore and res.explore_counts == "cumulative",
-                          reuse=explore and res.explore_reuse)
+                          reuse=explore and res.explore_reuse,
+                          pool=(config.ensemble_pool or 0) if explore else 0)
     # A run that ends its exploration early takes the final stage's first step on the
     # exploration rows left (its rule has no step count of its own there).
     first = int(np.flatnonzero(schedule.final_start)[0]) if explore else 0
@@ -525,7 +526,8 @@ def exploration_summary(program: Program, states: RunState) -> dict:
     return exploration_records(
         program.mdp, program.gamma, np.asarray(states.ensemble, np.float64),
         np.asarray(states.members), np.asarray(states.k_hist), np.asarray(states.dhat_hist),
-        float(program.config.visit_prob), float(program.params.explore_beta))
+        float(program.config.visit_prob), float(program.params.explore_beta),
+        pooled=bool(program.static.pool))
 
 
 def finish_curves(curves: dict) -> dict:

@@ -51,6 +51,8 @@ class EngineStatic:
     far, each member's D Visits drawn when it joined (else D fresh Visits of pi~^n per step).
     reuse: Algorithm 5's task policy learns from the inner trajectories too
     (``estimators.reuse``), and the final stage starts from it.
+    pool: the cover keeps at most this many members (0: all N + 1): once full, each step's
+    member replaces the one with the least share of the Visits (``_victim``).
     """
 
     n_states: int
@@ -70,6 +72,7 @@ class EngineStatic:
     normalizes: bool = False
     cumulative_counts: bool = False
     reuse: bool = False
+    pool: int = 0
 
 
 class EngineParams(NamedTuple):
@@ -115,7 +118,10 @@ class RunState(NamedTuple):
     final: the run is in its final optimization (Alg 5 line 18 on).  metric_v: V^{pi_k} at
     the last metric row, the sparse metrics' warm start ((1,) otherwise).  theta_task /
     task_rms: with reuse, the task policy learned from the inner trajectories and its rms
-    state ((1, 1) / unused otherwise)."""
+    state ((1, 1) / unused otherwise).  target: the ensemble slot this step's member goes to;
+    newest: the slot of the last completed member; exclude: a slot Visit leaves out (the one
+    being replaced, -1: none); member_counts: with a pool, each slot's Visit counts ((1, 1)
+    otherwise)."""
 
     theta: jax.Array
     critic: CriticState
@@ -134,6 +140,10 @@ class RunState(NamedTuple):
     metric_v: jax.Array
     theta_task: jax.Array
     task_rms: jax.Array
+    target: jax.Array
+    newest: jax.Array
+    exclude: jax.Array
+    member_counts: jax.Array
 
 
 class EpisodeRecord(NamedTuple):
@@ -197,7 +207,7 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
         reward=np.asarray(params.env.r),
         d_counts=np.zeros(S, f32),
-        ensemble=np.full((N + 1, E, S, A), 1.0 / A, f32),
+        ensemble=np.full((static.pool or N + 1, E, S, A), 1.0 / A, f32),
         dhat_hist=np.zeros((max(N, 1), S), f32),
         k_hist=np.zeros((max(N, 1), S), bool),
         grad_sum=np.zeros((S, A) if static.accumulates else (1, 1), f32),
@@ -207,6 +217,9 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         metric_v=np.zeros(S if static.metrics == "sparse" else 1, f32),
         theta_task=np.zeros((S, A) if static.reuse else (1, 1), f32),
         task_rms=np.zeros(2, f32),
+        target=np.ones((), np.int32), newest=np.zeros((), np.int32),
+        exclude=np.full((), -1, np.int32),
+        member_counts=np.zeros((static.pool, S) if static.pool else (1, 1), f32),
     )
 
 
@@ -260,14 +273,19 @@ def _uniform_index(u: jax.Array, n: jax.Array | int) -> jax.Array:
 
 
 def _member_cdf(u_step: jax.Array, u_slot: jax.Array, ensemble: jax.Array,
-                n_valid: jax.Array, newest: jax.Array) -> jax.Array:
-    """The CDF of an ensemble member of pi~^n: a step uniformly among the first n_valid (or
-    the newest, n_valid - 1, when ``newest``), then an iterate uniformly (the ensemble of
-    ensembles, Definition 5.7 and Alg 5 line 15).
+                n_valid: jax.Array, newest: jax.Array, newest_slot: jax.Array,
+                exclude: jax.Array) -> jax.Array:
+    """The CDF of an ensemble member of pi~^n: a slot uniformly among the first n_valid but
+    ``exclude`` (a pool's slot being rewritten; -1: none), or ``newest_slot`` when
+    ``newest``, then an iterate uniformly (the ensemble of ensembles, Definition 5.7 and Alg 5
+    line 15).
 
     The CDF is taken of the chosen (S, A) table only, not of the whole (N + 1, E, S, A)
     ensemble (row by row, so the same bits)."""
-    step = jnp.where(newest, n_valid - 1, _uniform_index(u_step, n_valid))
+    skip = exclude >= 0
+    pick = _uniform_index(u_step, n_valid - skip.astype(n_valid.dtype))
+    pick = pick + (skip & (pick >= exclude)).astype(pick.dtype)
+    step = jnp.where(newest, newest_slot, pick)
     member = ensemble[step, _uniform_index(u_slot, ensemble.shape[1])]
     return policy_cdf(member)
 
@@ -288,8 +306,8 @@ def _start_states(noise: EpisodeNoise, static: EngineStatic, params: EngineParam
         return s, jnp.zeros(s.shape, jnp.int32)
     estimating = (row["kind"] == KIND_ESTIMATE) & ~states.final
     newest = estimating & static.cumulative_counts
-    member_cdf = jax.vmap(_member_cdf, in_axes=(0, 0, 0, 0, 0))(u_step, u_slot, ensemble,
-                                                               states.members, newest)
+    member_cdf = jax.vmap(_member_cdf)(u_step, u_slot, ensemble, states.members, newest,
+                                       states.newest, states.exclude)
     s_v, steps = visit_runs(noise.key, params.env, member_cdf, s)
     visit_prob = jnp.where(estimating, 1.0,
                            jnp.where((row["kind"] == KIND_INNER) & ~states.final, params.visit_prob,
@@ -365,6 +383,15 @@ def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Arra
     return st._replace(theta=st.theta + step, rms=rms)
 
 
+def _victim(member_counts: jax.Array, counts: jax.Array, members: jax.Array) -> jax.Array:
+    """The pool slot to replace: the member with the least share of the Visits, sum_s
+    n_j(s) / n(s) (n_j its D Visits' counts, n all members'): the one whose states the others
+    visit anyway (the thesis' Conclusions: fitness = visitation of poorly visited states)."""
+    share = (member_counts / jnp.maximum(counts, 1.0)).sum(axis=1)
+    valid = jnp.arange(member_counts.shape[0]) < members
+    return jnp.argmin(jnp.where(valid, share, jnp.inf)).astype(jnp.int32)
+
+
 def _fresh_optimizer(st: RunState) -> RunState:
     """A stage starts: no minibatch in progress, no running scale."""
     return st._replace(grad_sum=jnp.zeros_like(st.grad_sum), grad_n=jnp.zeros_like(st.grad_n),
@@ -423,8 +450,21 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
             theta=jnp.where(params.warm_start, st.theta, 0.0), step_on=jnp.asarray(True),
             reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
             d_counts=st.d_counts if static.cumulative_counts else jnp.zeros_like(st.d_counts))
+        if static.pool:
+            inner = _make_room(inner)
         final = st._replace(theta=_final_start(st), reward=env.r, final=jnp.asarray(True))
         return _select(stop, final, inner)
+
+    # A full pool: this step's member replaces the one owning the least of the Visits.
+    def _make_room(st: RunState) -> RunState:
+        full = st.members >= static.pool
+        victim = _victim(st.member_counts, st.d_counts, st.members)
+        target = jnp.where(full, victim, st.members)
+        counts = jnp.where(full, st.member_counts[victim], 0.0)
+        return st._replace(target=target, exclude=jnp.where(full, victim, -1),
+                           d_counts=st.d_counts - counts,
+                           member_counts=st.member_counts.at[target].set(
+                               jnp.where(full, 0.0, st.member_counts[target])))
 
     # Alg 5 line 18 (runs that ended their exploration early are there already).
     def begin_final(st: RunState) -> RunState:
@@ -459,6 +499,8 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
     def estimate_episode(st: RunState, s0, vsteps):
         counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps)
         st = st._replace(d_counts=st.d_counts.at[s0].add(1.0), counters=counters)
+        if static.pool:
+            st = st._replace(member_counts=st.member_counts.at[st.newest, s0].add(1.0))
         return st, (jnp.float32(jnp.nan), jnp.int32(0))
 
     def gradient_episode(st: RunState, noise: EpisodeNoise, pi, s0, vsteps):
@@ -522,14 +564,20 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
         # a test checks).
         keep = ((row["kind"] == KIND_INNER) & (row["slot"] >= 0) & row["active"] & st.step_on
                 & (s0 >= 0))
-        step = jnp.minimum(st.members, static.steps)
+        step = jnp.minimum(st.target, ens.shape[0] - 1)
         return ens.at[step, slot].set(jnp.where(keep, pi, ens[step, slot]))
 
     ensemble = jax.vmap(store)(ensemble, pi, s0, states)
-    # The step's last iterate is stored: pi^{n+1} joins pi~.
+    # The step's last iterate is stored: pi^{n+1} joins pi~ (in a new slot, or in place of the
+    # member it replaced).
     done = row["step_end"] & states.step_on & row["active"]
-    states = states._replace(members=states.members + done.astype(jnp.int32),
-                             step_on=states.step_on & ~done)
+    grew = done & (states.target == states.members)
+    states = states._replace(members=states.members + grew.astype(jnp.int32),
+                             step_on=states.step_on & ~done,
+                             newest=jnp.where(done, states.target, states.newest),
+                             target=jnp.where(done, states.members + grew.astype(jnp.int32),
+                                              states.target),
+                             exclude=jnp.where(done, -1, states.exclude))
     if static.reuse:
         # The metrics follow the task policy: the one learning from the exploration.
         pi = _select(states.final, pi, jax.vmap(softmax_policy)(states.theta_task))

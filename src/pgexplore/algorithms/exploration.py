@@ -14,7 +14,9 @@ For each run and exploration step n (Algorithms 4 and 5, section 5.2), in float6
   (BFS depth at least floor(2/3 of the largest depth), terminal states left out).
 Steps a run did not take (it ended its exploration at an empty K^n) are NaN, and the
 visitation stays that of its last ensemble. ``cover_deep_mass`` is the deep mass of the
-final cover pi~ that the last stage resets from.
+final cover pi~ that the last stage resets from, ``cover_min`` the least visitation it gives
+a reachable non-terminal state. With a bounded pool of members (``pooled``) the members that
+were replaced are gone, so the per-step records are NaN; the final cover's are kept.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ def visitations(mdp: FiniteMDP, pis: np.ndarray, gamma: float, rhos: np.ndarray)
 
 def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, members: np.ndarray,
                         k_hist: np.ndarray, dhat: np.ndarray, visit_prob: float,
-                        beta: float) -> dict:
+                        beta: float, pooled: bool = False) -> dict:
     """The records above for R runs: ``ensemble`` (R, N + 1, E, S, A), ``members`` (R,) the
     members each run's pi~ holds, ``k_hist`` / ``dhat`` (R, N, S) the estimated K^n and
     d-hat; ``beta`` the threshold constant (beta_n = beta / |pi~^n|)."""
@@ -71,8 +73,9 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
     depth = bfs_depth(mdp)
     nan = np.full((R, N), np.nan)
     out = {k: nan.copy() for k in ("inner_ratio", "frontier", "deep_mass", "K_exact_size")}
-    d_exact = np.zeros((R, N, S))
-    cover = np.zeros(R)
+    d_exact = np.full((R, N, S), np.nan) if pooled else np.zeros((R, N, S))
+    cover, cover_min = np.zeros(R), np.zeros(R)
+    reachable = np.isfinite(depth) & ~mdp.terminal
     for r in range(R):
         m = int(members[r])
         pis = ensemble[r, :m].reshape(m * E, S, A)
@@ -80,6 +83,9 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
         d_iter = visitations(mdp, pis, gamma, start[None])[:, 0].reshape(m, E, S)
         d_member = d_iter.mean(axis=1)  # (m, S): d^{pi^j}, the mean over its iterates
         cover[r] = d_member.mean(axis=0)[deep].sum()
+        cover_min[r] = d_member.mean(axis=0)[reachable].min()
+        if pooled:
+            continue
         for n in range(N):
             size = min(n + 1, m)  # |pi~^n|: the members the run had at step n
             d_n = d_member[:size].mean(axis=0)
@@ -104,5 +110,5 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
             "d_exact": d_exact.tolist(),
             "mu_exact": ((1 - visit_prob) * start + visit_prob * d_exact).tolist(),
             "members": np.asarray(members).tolist(),
-            "cover_deep_mass": cover.tolist(),
+            "cover_deep_mass": cover.tolist(), "cover_min": cover_min.tolist(),
             **{k: v.tolist() for k, v in out.items()}}
