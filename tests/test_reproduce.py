@@ -1,11 +1,10 @@
 """`pgexplore reproduce`: figures, data, verdicts and an offline report that a browser loads."""
 
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
+from tests.browser import loaded_images
 
 from pgexplore.plots.figures import moving_average
 
@@ -45,29 +44,8 @@ def test_reproduce_writes_figures_data_and_report(report):
     assert np.array(data["balanced_timesteps"]).shape == (10, 300)
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 def test_report_loads_every_figure_in_headless_chromium(report, tmp_path):
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("Chromium is not installed (Debian: apt-get install chromium); report not opened")
-    proc = subprocess.run(
-        [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom",
-         report.as_uri()], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    import html
-    import re
-
-    m = re.search(r'data-figures="([^"]*)"', proc.stdout)
-    assert m, "the report's load probe did not run"
-    sizes = json.loads(html.unescape(m.group(1)))
+    sizes = loaded_images(report, tmp_path)
     assert len(sizes) >= 4
     for name, width, height, complete in sizes:
         assert complete and width > 0 and height > 0, name

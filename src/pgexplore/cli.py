@@ -312,7 +312,8 @@ def run_cmd(
     as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
     **options,
 ) -> None:
-    """Run Algorithm 1, 2 or 5 for R independent runs and write a results directory."""
+    """Run Algorithm 1, 2 or 5 (or a baseline: random, qlearning, ucb-q) for R independent runs
+    and write a results directory."""
     from pgexplore.algorithms.config import RunConfig, config_from_mapping, load_toml
     from pgexplore.experiments.runner import run_experiment
 
@@ -411,6 +412,37 @@ def sweep(
         table.add_row(*[f"{row[c]:.4g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
                         for c in cols])
     Console(width=200).print(table)
+
+
+@app.command()
+@with_config_file
+def benchmark(
+    quick: Annotated[bool, Opt("--quick", help="a small grid, 4 runs per cell (minutes)")] = False,
+    only: Annotated[list[str] | None, Opt("--only", help="an algorithm, MDP family or row "
+                                                         "(repeatable)")] = None,
+    runs: Annotated[int | None, Opt("--runs", help="runs per cell (default 20; quick 4)")] = None,
+    out: Annotated[Path, Opt("--out", help="output directory (resumable)")] = Path("benchmark"),
+    jobs: Annotated[int, Opt("--jobs", help="processes running cells in parallel")] = 1,
+    backend: Annotated[str, Opt(help="local | ray")] = "local",
+    address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
+    as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
+    markdown: Annotated[bool, Opt("--markdown", help="the table as Markdown (for the README)")] = False,
+) -> None:
+    """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved,
+    lower bounds; writes OUT/benchmark.html, .json, .parquet and plots."""
+    from pgexplore.experiments.benchmark import markdown_table, run_benchmark
+
+    _require(jobs >= 1, f"--jobs {jobs} must be at least 1")
+    _require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
+    err = Console(stderr=True)
+    table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
+                          address=address, log=lambda m: err.print(m))
+    if as_json:
+        sys.stdout.write(json.dumps(table) + "\n")
+    elif markdown:
+        sys.stdout.write(markdown_table(table))
+    else:
+        typer.echo(markdown_table(table) + f"wrote {out / 'benchmark.html'}")
 
 
 @app.command()

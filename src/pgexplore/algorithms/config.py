@@ -18,7 +18,12 @@ from pgexplore.algorithms.schedules import KEEPS, RULES
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
 
-ALGORITHMS = ("pg", "phased", "explore")
+# The field's baselines on the same sampler (``algorithms.baselines``).
+BASELINE_ALGORITHMS = ("random", "qlearning", "ucb-q")
+# ucb-q's bonus constant c (docs/baselines.md: the sweep behind it; the paper's proof uses
+# 4 sqrt(2)).
+UCB_BONUS_SCALE = 1e-4
+ALGORITHMS = ("pg", "phased", "explore", *BASELINE_ALGORITHMS)
 SAMPLINGS = ("start", "uniform", "generative")
 COUNTS = ("cumulative", "step")
 
@@ -30,7 +35,7 @@ class RunConfig:
     presets; every default below is stated there or in the thesis section it cites."""
 
     mdp: str = "crossroads:depth=10"
-    algorithm: str = "pg"                 # pg (Alg 1) | phased (Alg 2) | explore (Alg 5)
+    algorithm: str = "pg"                 # pg | phased | explore | random | qlearning | ucb-q
     sampling: str = "start"               # start (s0-reset) | uniform (coverage) | generative
     rho: str = "start"                    # error distribution: start | uniform
     estimator: str | None = None          # section 4.3 (default: reinforce; explore: reinforce-baseline)
@@ -71,6 +76,9 @@ class RunConfig:
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
+    epsilon_greedy: float = 0.1           # qlearning: exploration rate
+    learning_rate: float = 0.1            # qlearning: constant step alpha
+    bonus_scale: float = UCB_BONUS_SCALE  # ucb-q: c of the Hoeffding bonus
     metrics: bool = True                  # exact V, err, regret per grid episode
     metrics_every: int | None = None      # the grid: every K-th episode (default: by cost)
     checkpoint_every: int = 1000          # episodes between checkpoints (and jit chunk size)
@@ -134,6 +142,9 @@ class RunConfig:
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
             raise InvalidArgumentError(f"reuse_truncation = {c!r} must be a number > 0")
         number("final_visit_prob", self.final_visit_prob, 0, 1)
+        number("epsilon_greedy", self.epsilon_greedy, 0, 1)
+        number("learning_rate", self.learning_rate, 0, 1, lo_open=True)
+        number("bonus_scale", self.bonus_scale, 0)
         if self.constant_step and self.step_size is None:
             raise InvalidArgumentError("constant_step = true needs a step_size")
         if self.ensemble_pool is not None:
@@ -201,7 +212,8 @@ def resolve(config: RunConfig) -> Resolved:
 # What each option means, for ``pgexplore run --help`` (the CLI's options are these fields).
 HELP = {
     "mdp": "built-in spec (e.g. crossroads:depth=20) or .json/.npz file",
-    "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5)",
+    "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5) | baselines random | "
+                 "qlearning | ucb-q",
     "sampling": "start (s0-reset) | uniform | generative",
     "rho": "error distribution: start | uniform",
     "estimator": "reinforce | reinforce-baseline | actor-critic | nstep | td-lambda "
@@ -245,6 +257,9 @@ HELP = {
     "final_algorithm": "Algorithm 5's last stage: pg | phased",
     "visit_prob": "Visit share of the simulated resets",
     "final_visit_prob": "same, for the final stage",
+    "epsilon_greedy": "qlearning: probability of a uniform action (default 0.1)",
+    "learning_rate": "qlearning: constant step alpha (default 0.1)",
+    "bonus_scale": "ucb-q: c of the bonus c r_max/(1 - gamma) sqrt(H iota/k)",
     "metrics": "exact V^pi_k(rho), err and regret on a grid of episodes (default on)",
     "metrics_every": "metric grid: every K-th episode and the last (default: at most ~500 "
                      "points and about 20% of the run's time)",

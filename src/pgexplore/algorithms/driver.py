@@ -15,7 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore.algorithms.config import RunConfig
+from pgexplore.algorithms import baselines
+from pgexplore.algorithms.baselines import BaselineParams, BaselineStatic
+from pgexplore.algorithms.config import BASELINE_ALGORITHMS, RunConfig
 from pgexplore.algorithms.engine import (
     EngineParams,
     EngineStatic,
@@ -133,7 +135,7 @@ def _epsilon_pp(config: RunConfig, n_actions: int) -> float:
 
 def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
     """(schedule, exploration steps N, iterates kept per step E) of ``config.algorithm``."""
-    if config.algorithm == "pg":
+    if config.algorithm == "pg" or config.algorithm in BASELINE_ALGORITHMS:
         return pg_schedule(config.episodes, rule), 0, 1
     if config.algorithm == "phased":
         return phased_schedule(config.episodes, rule, config.t0), 0, 1
@@ -242,7 +244,24 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
         reuse_alpha=jnp.float32(final_alpha if res.step_rule == "rms" else RMS_STEP_SIZE),
         reuse_floor=jnp.float32(_epsilon_pp(config, A)),
     )
+    if config.algorithm in BASELINE_ALGORITHMS:
+        return _baseline(config, static, params)
     return static, params
+
+
+def _baseline(config: RunConfig, static: EngineStatic, params: EngineParams
+              ) -> tuple[BaselineStatic, BaselineParams]:
+    """A baseline's program (``algorithms.baselines``) on the engine's tables and metrics."""
+    g = float(params.env.gamma)
+    r_max = max(float(jnp.max(jnp.abs(params.env.r))), 1e-30)
+    bstatic = BaselineStatic(method=config.algorithm, n_states=static.n_states,
+                             n_actions=static.n_actions, max_horizon=static.max_horizon,
+                             sampling=static.sampling, metrics=static.metrics,
+                             metric_grid=static.metric_grid, metric_sweeps=static.metric_sweeps)
+    return bstatic, BaselineParams(
+        engine=params, epsilon=jnp.float32(config.epsilon_greedy),
+        alpha=jnp.float32(config.learning_rate), bonus=jnp.float32(config.bonus_scale),
+        ucb_horizon=jnp.float32(baselines.ucb_horizon(g)), r_max=jnp.float32(r_max))
 
 
 def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:
@@ -395,11 +414,12 @@ def chunk_program(static: EngineStatic, mesh):
     from jax.sharding import PartitionSpec as P
 
     options = compiler_options(static)
+    body = partial(baselines.run_chunk if isinstance(static, BaselineStatic) else run_chunk, static)
     if mesh is None:
-        return jax.jit(partial(run_chunk, static), compiler_options=options)
+        return jax.jit(body, compiler_options=options)
     runs = P("runs")
     records = P(None, None, "runs")  # PackedRecords: (T, fields, R)
-    body = jax.shard_map(partial(run_chunk, static), mesh=mesh,
+    body = jax.shard_map(body, mesh=mesh,
                          in_specs=(P(), runs, runs, P(), P()), out_specs=(runs, records),
                          check_vma=False)
     return jax.jit(body, compiler_options=options)
@@ -443,7 +463,10 @@ def place(tree, runs: int):
 
 
 def initial_states(program: Program, runs: int) -> RunState:
-    one = init_state(program.static, program.params)
+    if isinstance(program.static, BaselineStatic):
+        one = baselines.init_state(program.static, float(program.params.r_max), program.gamma)
+    else:
+        one = init_state(program.static, program.params)
     return place(jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], runs, axis=0), one), runs)
 
 
@@ -495,16 +518,19 @@ def summarize(program: Program, states: RunState) -> dict:
     each run is solved (final err_rho <= SOLVED_SHARE V*(rho)), and Algorithm 5's records."""
     mdp, g = program.mdp, program.gamma
     thetas = np.asarray(states.theta, np.float64)
+    if isinstance(program.static, BaselineStatic):
+        pis = [baselines.evaluated_policy(program.static.method, t) for t in thetas]
+    else:
+        pis = [softmax(t) for t in thetas]
     if isinstance(mdp, SparseMDP):
         V, Q = sparse_exact.optimal_values(mdp, g)
         d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
-        values = [float(program.rho @ sparse_exact.policy_values(mdp, softmax(t), g, V0=V))
-                  for t in thetas]
+        values = [float(program.rho @ sparse_exact.policy_values(mdp, pi, g, V0=V)) for pi in pis]
     else:
         sol = solve(mdp, g)
         V, Q = sol.V, sol.Q
         d_star = state_visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
-        values = [policy_value(mdp, softmax(t), g, program.rho) for t in thetas]
+        values = [policy_value(mdp, pi, g, program.rho) for pi in pis]
     acts = optimal_actions(Q)
     relevant = (d_star > 0) & ~np.asarray(mdp.terminal)
     v_star = float(program.rho @ V)

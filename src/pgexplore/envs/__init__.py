@@ -9,6 +9,7 @@ from pgexplore.envs.nonconcave import nonconcave
 from pgexplore.envs.random_mdp import random_mdp
 from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
 from pgexplore.envs.registry import REGISTRY, from_spec, make, params_of, parse_spec
+from pgexplore.envs.riverswim import riverswim
 from pgexplore.envs.toy_text import cliffwalking, from_toy_text, frozenlake, taxi
 
 __all__ = [
@@ -29,5 +30,6 @@ __all__ = [
     "random_mdp",
     "recycling_robot",
     "recycling_robot_levels",
+    "riverswim",
     "taxi",
 ]

@@ -21,6 +21,7 @@ from pgexplore.envs.multipath import multipath
 from pgexplore.envs.nonconcave import nonconcave
 from pgexplore.envs.random_mdp import random_mdp, random_sparse
 from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
+from pgexplore.envs.riverswim import riverswim
 from pgexplore.envs.toy_text import cliffwalking, frozenlake, taxi
 from pgexplore.errors import InvalidArgumentError, SpecError
 from pgexplore.mdp.finite import FiniteMDP
@@ -35,6 +36,7 @@ REGISTRY: dict[str, Callable[..., FiniteMDP | SparseMDP]] = {
     "multipath": multipath,
     "combination-lock": combination_lock,
     "deepsea": deepsea,
+    "riverswim": riverswim,
     "random": random_mdp,
     "random-sparse": random_sparse,
     "frozenlake": frozenlake,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import os
 from pathlib import Path
 
@@ -70,5 +71,33 @@ def write_report(path: Path, results: list, header: dict) -> Path:
             + f"<p class='verdict {cls}'><b>{html.escape(r.holds)}</b>: {html.escape(r.verdict)}</p>"
             f"<p>{links} &middot; built in {r.seconds:.1f} s</p></section>")
     parts.append("</body></html>")
+    atomic_write_bytes(path, "\n".join(parts).encode())
+    return path
+
+
+def write_benchmark_report(path: Path, columns: tuple[str, ...], rows: list[tuple[str, ...]],
+                           settings: dict, images: list[Path]) -> Path:
+    """``pgexplore benchmark``'s offline page: the table (rows as text), one plot per MDP
+    family, the settings."""
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in row) + "</tr>"
+                   for row in rows)
+    cols = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+    pngs = [p for p in images if p.suffix == ".png"]
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>pgexplore benchmark</title><style>{STYLE}</style>"
+             f"<script>{PROBE}</script></head><body>",
+             "<header><h1>Exploration from s0: pgexplore's methods and the baselines</h1>",
+             "<p>Every method on the same sampler: one call is one reset of the real model, every "
+             "call counted. Calls to solve: the first call after which the final error stays "
+             "at most 0.1 V*(s0) until the end of the budget (median over runs; not solved: a "
+             "majority of runs not solved at the end). Lower bound (crossroads): 1 + H (A - 1)/2 "
+             "episodes. DeepSea score (bsuite): share of runs solved within min(2^N + 100, "
+             "10,000) calls. First reward: the first call with a positive return (not recorded "
+             "for Algorithm 5, whose episodes carry the reward they optimize).</p>",
+             f"<table><tr>{cols}</tr>{body}</table></header>"]
+    for p in pngs:
+        parts.append(f"<section><h2>{html.escape(p.stem)}</h2>{_img(p)}</section>")
+    parts.append("<section><h2>Settings</h2><pre>"
+                 + html.escape(json.dumps(settings, indent=1)) + "</pre></section></body></html>")
     atomic_write_bytes(path, "\n".join(parts).encode())
     return path

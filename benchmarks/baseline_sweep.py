@@ -1,0 +1,52 @@
+"""The sweep behind the baselines' defaults (docs/baselines.md): runs solved and median calls
+to solve on the exploration targets, 10 runs, seed 7, from s0.
+
+    python benchmarks/baseline_sweep.py ALGORITHM ['{"key": value, ...}']
+
+Calls to solve: the first call after which err <= 0.1 V*(s0) holds on the metric grid until
+the end of the budget (inf: not by the end); the grid's spacing bounds its resolution.
+"""
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from pgexplore.runtime import configure
+
+configure()
+
+from pgexplore.algorithms import RunConfig, run, summarize  # noqa: E402
+
+ROWS = [("crossroads:depth=10,layout_seed=1", 4000), ("crossroads:depth=20,layout_seed=1", 20000),
+        ("crossroads:depth=50,layout_seed=1", 100000),
+        ("combination-lock:horizon=8,layout_seed=1", 20000),
+        ("deepsea:size=10,layout_seed=1", 6000), ("riverswim", 4000)]
+
+
+def calls_to_solve(err: np.ndarray, calls: np.ndarray, v_star: float) -> float:
+    grid = np.flatnonzero(~np.isnan(err))
+    bad = grid[err[grid] > 0.1 * v_star]
+    if bad.size and bad[-1] == grid[-1]:
+        return float("inf")
+    first = grid[np.searchsorted(grid, bad[-1]) + 1] if bad.size else grid[0]
+    return float(calls[first])
+
+
+def main(algorithm: str, extra: dict) -> None:
+    for spec, episodes in ROWS:
+        t = time.time()
+        cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=episodes, seed=7,
+                        checkpoint_every=min(episodes, 20000), **extra)
+        program, states, curves = run(cfg)
+        v = float(program.rho @ program.v_star)
+        solve = [calls_to_solve(e, c, v) for e, c in zip(curves["error"], curves["calls"], strict=True)]
+        print(json.dumps({"algorithm": algorithm, **extra, "mdp": spec, "calls": episodes,
+                          "solved": sum(summarize(program, states)["solved"]),
+                          "median_calls_to_solve": float(np.median(solve)),
+                          "seconds": round(time.time() - t, 1)}), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], json.loads(sys.argv[2]) if len(sys.argv) > 2 else {})

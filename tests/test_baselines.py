@@ -1,0 +1,154 @@
+"""The baselines (``algorithms.baselines``) against independent computations, and RiverSwim
+against its source's table."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, run, summarize
+from pgexplore.algorithms.baselines import greedy_policy, ucb_bonus, ucb_horizon
+from pgexplore.envs import from_spec
+from pgexplore.exact import policy_value
+from pgexplore.experiments.runner import run_experiment
+
+# A deterministic random MDP (one successor per pair): 3 states, 2 actions.
+DET3 = "random:n_states=3,n_actions=2,branching=1,seed=4"
+
+
+def _q_star(mdp, sweeps: int = 3000) -> np.ndarray:
+    """Unnormalized Q* by plain value iteration over Python floats (independent of
+    pgexplore.exact)."""
+    S, A, g = mdp.n_states, mdp.n_actions, mdp.gamma
+    P, r = mdp.P.tolist(), mdp.r.tolist()
+    V = [0.0] * S
+    for _ in range(sweeps):
+        Q = [[r[s][a] + g * sum(P[s][a][t] * V[t] for t in range(S)) for a in range(A)]
+             for s in range(S)]
+        V = [max(row) for row in Q]
+    return np.array(Q)
+
+
+def test_qlearning_reaches_the_fixed_point_on_a_deterministic_mdp():
+    """Uniform behaviour (epsilon 1) from the generative model visits every pair; on a
+    deterministic MDP Q-learning's constant-step iteration contracts to Q* (no noise)."""
+    cfg = RunConfig(mdp=DET3, algorithm="qlearning", sampling="generative", runs=2,
+                    episodes=3000, epsilon_greedy=1.0, learning_rate=0.5, metrics=False, seed=3)
+    program, states, _ = run(cfg)
+    q = np.asarray(states.theta, np.float64)
+    want = _q_star(from_spec(DET3))
+    np.testing.assert_allclose(q, np.broadcast_to(want, q.shape), rtol=1e-4, atol=1e-4)
+    assert all(summarize(program, states)["greedy_optimal"])
+
+
+def test_ucb_constants_match_the_papers_formulas_by_hand():
+    # H = ln(1/((1 - 0.9) 0.1)) / ln(1/0.9) = ln 100 / 0.1053605 = 43.7086
+    assert ucb_horizon(0.9) == pytest.approx(43.7086, abs=1e-4)
+    # k = 4, S = 3, A = 2, delta = 0.1: iota = ln(6 * 5 * 6 / 0.1) = ln 1800 = 7.495542;
+    # b = 2 * 1/(1 - 0.9) * sqrt(43.7086 * 7.495542 / 4) = 20 * sqrt(81.90491) = 181.00266
+    b = float(ucb_bonus(4.0, 3, 2, 0.9, 43.7086, 2.0))
+    assert b == pytest.approx(181.00266, rel=1e-5)
+    assert float(ucb_bonus(4.0, 3, 2, 0.9, 43.7086, 2.0, r_max=5.0)) == pytest.approx(5 * b, rel=1e-6)
+
+
+def test_ucb_q_stays_optimistic_and_learns_without_a_bonus():
+    """On a deterministic MDP the optimistic iterates stay above Q* for any c >= 0 (each target
+    r + b + gamma V-hat(s') is >= r + gamma V*(s') by induction) and Q-hat never rises above
+    its start r_max/(1 - gamma); with c = 0 optimism alone finds the optimal actions here."""
+    mdp = from_spec(DET3)
+    cap = np.abs(mdp.r).max() / (1 - mdp.gamma)
+    want = _q_star(mdp)
+    for c in (0.0, 0.05):
+        cfg = RunConfig(mdp=DET3, algorithm="ucb-q", runs=2, episodes=1500, bonus_scale=c,
+                        sampling="uniform", metrics=False, seed=1)
+        program, states, _ = run(cfg)
+        q_hat = np.asarray(states.theta, np.float64)
+        assert np.all(q_hat >= want - 1e-3) and np.all(q_hat <= cap + 1e-4)
+        assert all(summarize(program, states)["greedy_optimal"]) or c > 0
+
+
+def test_random_is_the_uniform_policy_and_greedy_splits_ties():
+    cfg = RunConfig(mdp="crossroads:depth=4", algorithm="random", runs=2, episodes=50, seed=0)
+    program, states, curves = run(cfg)
+    mdp = from_spec("crossroads:depth=4")
+    uniform = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
+    err = program.rho @ program.v_star - policy_value(mdp, uniform, program.gamma, program.rho)
+    grid = ~np.isnan(curves["error"])
+    np.testing.assert_allclose(curves["error"][grid], err, rtol=1e-5)
+    np.testing.assert_allclose(summarize(program, states)["final_error"], err, rtol=1e-9)
+    pi = np.asarray(greedy_policy(np.array([[1.0, 3.0, 3.0], [0.0, 0.0, 0.0]])))
+    np.testing.assert_allclose(pi, [[0, 0.5, 0.5], [1 / 3, 1 / 3, 1 / 3]])
+
+
+def test_qlearning_learns_a_shallow_chain_from_s0():
+    cfg = RunConfig(mdp="crossroads:depth=5", algorithm="qlearning", runs=4, episodes=2000, seed=1)
+    program, states, _ = run(cfg)
+    s = summarize(program, states)
+    assert sum(s["solved"]) >= 3
+    assert s["sampling_calls"] == [2000] * 4
+
+
+def test_ucb_q_with_its_default_bonus_explores_a_deep_chain_from_s0():
+    """Optimism tries every action of the chain (docs/baselines.md: median 105 calls to solve
+    crossroads depth 10 over 10 runs); epsilon-greedy Q-learning solves none in 4000."""
+    solved = {}
+    for algorithm in ("ucb-q", "qlearning"):
+        cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=3", algorithm=algorithm, runs=4,
+                        episodes=1000, seed=2, metrics=False)
+        program, states, _ = run(cfg)
+        solved[algorithm] = sum(summarize(program, states)["solved"])
+    assert solved == {"ucb-q": 4, "qlearning": 0}
+
+
+@pytest.mark.parametrize("algorithm", ["qlearning", "ucb-q"])
+def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm):
+    cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=3, episodes=300,
+                    checkpoint_every=100, seed=2)
+    whole = run_experiment(cfg, tmp_path / "a")
+
+    class StopError(Exception):
+        pass
+
+    def progress(done, total):
+        if done == 200:
+            raise StopError
+
+    with pytest.raises(StopError):
+        run_experiment(cfg, tmp_path / "b", progress=progress)
+    resumed = run_experiment(cfg, tmp_path / "b", resume=True)
+    whole.pop("out"), resumed.pop("out")
+    assert json.dumps(whole) == json.dumps(resumed)
+    _, one, _ = run(cfg.replace(runs=1))
+    _, three, _ = run(cfg)
+    np.testing.assert_array_equal(np.asarray(one.theta)[0], np.asarray(three.theta)[0])
+
+
+def test_riverswim_is_the_sources_table():
+    """Strehl and Littman (2008), Figure 3, six states: left moves down (5 in s0), right
+    against the current (0.3 up / 0.6 stay / 0.1 down; 0.3 / 0.7 in s0; s5 stays with 0.3
+    paying 10,000, else down)."""
+    mdp = from_spec("riverswim")
+    right = np.array([
+        [0.7, 0.3, 0, 0, 0, 0],
+        [0.1, 0.6, 0.3, 0, 0, 0],
+        [0, 0.1, 0.6, 0.3, 0, 0],
+        [0, 0, 0.1, 0.6, 0.3, 0],
+        [0, 0, 0, 0.1, 0.6, 0.3],
+        [0, 0, 0, 0, 0.7, 0.3],
+    ])
+    left = np.eye(6, k=-1)
+    left[0, 0] = 1
+    np.testing.assert_allclose(mdp.P[:, 1], right)
+    np.testing.assert_allclose(mdp.P[:, 0], left)
+    want_r = np.zeros((6, 2))
+    want_r[0, 0], want_r[5, 1] = 5, 3000
+    np.testing.assert_allclose(mdp.r, want_r)
+    np.testing.assert_allclose(mdp.start, [0, 0.5, 0.5, 0, 0, 0])
+    assert mdp.gamma == 0.95 and not np.any(mdp.terminal)
+    # Swimming upstream everywhere is optimal (the MDP's point): Q* from plain iteration.
+    assert np.all(np.argmax(_q_star(mdp), axis=1) == 1)
+    assert from_spec("riverswim:n_states=12,start=bank").start[0] == 1
+    with pytest.raises(Exception, match="start"):
+        from_spec("riverswim:start=middle")
+    assert math.isclose(from_spec("riverswim:n_states=12").P[11, 1, 11], 0.3)
