@@ -160,3 +160,19 @@ def test_reproduce_config_file(tmp_path, capsys):
     path.write_text('jobs = "two"\n')
     code, _, err = run(capsys, "reproduce", "--config", str(path))
     assert code == 2 and "config key 'jobs' must be int" in err
+
+
+def test_benchmark_config_file(tmp_path, capsys):
+    path = tmp_path / "b.toml"
+    path.write_text(f'quick = true\nonly = ["crossroads:depth=5", "random"]\nruns = 2\n'
+                    f'out = "{tmp_path / "bq"}"\n')
+    code, out, err = run(capsys, "benchmark", "--config", str(path), "--json")
+    assert code == 0, err
+    assert [(r["algorithm"], r["mdp"], r["runs"]) for r in json.loads(out)] == [
+        ("random", "crossroads:depth=5", 2)]
+    path.write_text('runs = "many"\n')
+    code, _, err = run(capsys, "benchmark", "--config", str(path))
+    assert code == 2 and "config key 'runs' must be" in err and "Traceback" not in err
+    path.write_text("bogus = 1\n")
+    code, _, err = run(capsys, "benchmark", "--config", str(path))
+    assert code == 2 and "unknown key 'bogus'" in err

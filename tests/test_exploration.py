@@ -252,3 +252,25 @@ def test_a_bounded_pool_never_exceeds_its_size_and_replaces_the_least_useful():
     assert int(_victim(counts, counts.sum(axis=0), jnp.int32(1))) == 0  # only slot 0 is filled
     with pytest.raises(InvalidArgumentError, match="ensemble_pool needs explore_counts"):
         RunConfig(algorithm="explore", ensemble_pool=3, explore_counts="step")
+
+
+def test_records_by_sparse_solves_equal_the_dense_ones():
+    """Beyond DENSE_RECORDS_MAX_STATES the records solve sparse LUs on the successor lists; on
+    DeepSea 9 (82 states) both ways give the same records to rounding."""
+    from pgexplore.algorithms import exploration as records
+    from pgexplore.algorithms.driver import exploration_summary
+
+    cfg = RunConfig(mdp="deepsea:size=9,layout_seed=2", algorithm="explore", runs=2, episodes=900,
+                    explore_steps=3, estimate_episodes=20, metrics=False, seed=1)
+    program, states, _ = run(cfg)
+    assert program.mdp.n_states > records.DENSE_RECORDS_MAX_STATES
+    sparse = exploration_summary(program, states)
+    saved = records.DENSE_RECORDS_MAX_STATES
+    try:
+        records.DENSE_RECORDS_MAX_STATES = 10**9
+        dense = exploration_summary(program, states)
+    finally:
+        records.DENSE_RECORDS_MAX_STATES = saved
+    for key in dense:
+        np.testing.assert_allclose(np.asarray(sparse[key], float), np.asarray(dense[key], float),
+                                   atol=1e-12, err_msg=key)

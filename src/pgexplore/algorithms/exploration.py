@@ -24,7 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.exact import solve
+from pgexplore.exact import sparse as sparse_exact
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP, sparse_from_dense
 
 
 def bfs_depth(mdp: FiniteMDP) -> np.ndarray:
@@ -50,14 +52,32 @@ def deep_states(mdp: FiniteMDP) -> np.ndarray:
     return finite & (depth >= np.floor(2 * top / 3))
 
 
-def visitations(mdp: FiniteMDP, pis: np.ndarray, gamma: float, rhos: np.ndarray) -> np.ndarray:
+# Beyond this many states the records' visitations are sparse LU solves (one per policy) on
+# the successor lists: a dense batched solve costs S^3 per policy, and a run's records take
+# (N + 1) E + N E of them (DeepSea 20, 4 runs: 59 s dense).
+DENSE_RECORDS_MAX_STATES = 64
+
+
+def visitations(mdp: FiniteMDP, pis: np.ndarray, gamma: float, rhos: np.ndarray,
+                sparse: SparseMDP | None = None) -> np.ndarray:
     """d^{pi_i}_{rho_j} for a batch of policies (n, S, A) and start distributions (k, S):
-    (n, k, S), by one batched solve of (I - gamma P_pi)^T d = (1 - gamma) rho."""
-    P_pi = np.einsum("nsa,sat->nst", pis, mdp.P)
-    M = np.eye(mdp.n_states) - gamma * P_pi
-    rhs = np.broadcast_to((1 - gamma) * rhos.T, (pis.shape[0], *rhos.T.shape))
-    d = np.linalg.solve(np.swapaxes(M, 1, 2), rhs)  # (n, S, k)
-    return np.clip(np.swapaxes(d, 1, 2), 0.0, None)
+    (n, k, S), solving (I - gamma P_pi)^T d = (1 - gamma) rho: one batched dense solve, or
+    with ``sparse`` (the MDP's successor lists) one sparse LU per policy."""
+    rhs = (1 - gamma) * rhos.T  # (S, k)
+    if sparse is None:
+        P_pi = np.einsum("nsa,sat->nst", pis, mdp.P)
+        M = np.eye(mdp.n_states) - gamma * P_pi
+        d = np.linalg.solve(np.swapaxes(M, 1, 2), np.broadcast_to(rhs, (pis.shape[0], *rhs.shape)))
+        return np.clip(np.swapaxes(d, 1, 2), 0.0, None)  # (n, S, k) -> (n, k, S)
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    eye = sp.identity(mdp.n_states, format="csc")
+    out = np.empty((pis.shape[0], rhos.shape[0], mdp.n_states))
+    for i, pi in enumerate(pis):
+        M = (eye - gamma * sparse_exact.policy_kernel(sparse, pi).T).tocsc()
+        out[i] = np.asarray(splu(M).solve(np.ascontiguousarray(rhs))).T
+    return np.clip(out, 0.0, None)
 
 
 def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, members: np.ndarray,
@@ -76,11 +96,12 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
     d_exact = np.full((R, N, S), np.nan) if pooled else np.zeros((R, N, S))
     cover, cover_min = np.zeros(R), np.zeros(R)
     reachable = np.isfinite(depth) & ~mdp.terminal
+    lists = sparse_from_dense(mdp) if S > DENSE_RECORDS_MAX_STATES else None
     for r in range(R):
         m = int(members[r])
         pis = ensemble[r, :m].reshape(m * E, S, A)
         pis = pis / pis.sum(axis=-1, keepdims=True)
-        d_iter = visitations(mdp, pis, gamma, start[None])[:, 0].reshape(m, E, S)
+        d_iter = visitations(mdp, pis, gamma, start[None], lists)[:, 0].reshape(m, E, S)
         d_member = d_iter.mean(axis=1)  # (m, S): d^{pi^j}, the mean over its iterates
         cover[r] = d_member.mean(axis=0)[deep].sum()
         cover_min[r] = d_member.mean(axis=0)[reachable].min()
@@ -101,9 +122,11 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
                 continue
             mu = (1 - visit_prob) * start + visit_prob * d_n
             reward = np.broadcast_to(K[:, None].astype(float), (S, A))
-            v_star = float(mu @ solve(mdp.replace(r=reward), gamma).V)
+            V = (solve(mdp.replace(r=reward), gamma).V if lists is None
+                 else sparse_exact.optimal_values(lists.replace(r=np.array(reward)), gamma)[0])
+            v_star = float(mu @ V)
             d_mu = visitations(mdp, ensemble[r, n + 1] / ensemble[r, n + 1].sum(-1, keepdims=True),
-                               gamma, mu[None])[:, 0]  # (E, S)
+                               gamma, mu[None], lists)[:, 0]  # (E, S)
             value = float(d_mu[:, K].sum(axis=1).mean())  # V_{M^n}(mu) = d_mu(K^n), (5.22)
             out["inner_ratio"][r, n] = value / v_star if v_star > 0 else np.nan
     return {"dhat": np.asarray(dhat).tolist(), "K_size": np.asarray(k_hist).sum(axis=-1).tolist(),

@@ -260,7 +260,7 @@ def benchmark_plot(rows: list[dict], family: str, stem: Path, size) -> list[Path
     algorithm (a run not solved by the end counts as never; an algorithm whose median is
     never is drawn at the top, hollow); the lower bound dashed where there is one. ``size``
     maps a row's spec to its x value."""
-    fig, ax = plt.subplots(figsize=(5.2, 3.4))
+    fig, ax = plt.subplots(figsize=(6.4, 3.4))
     algorithms = list(dict.fromkeys(r["algorithm"] for r in rows))
     budgets = [r["budget"] for r in rows]
     top = max(budgets) * 2
@@ -272,7 +272,7 @@ def benchmark_plot(rows: list[dict], family: str, stem: Path, size) -> list[Path
         ax.plot(x, solved, color=COLORS[i % len(COLORS)], ls=STYLES[i % len(STYLES)], marker="o",
                 label=algorithm)
         never = [xi for xi, v in zip(x, y, strict=True) if not np.isfinite(v)]
-        ax.plot(never, [top] * len(never), ls="none", marker="o", mfc="none",
+        ax.plot(never, [top * 1.25**i] * len(never), ls="none", marker="o", mfc="none",
                 color=COLORS[i % len(COLORS)])
     bound = sorted((size(r["mdp"]), r["lower_bound"]) for r in rows if np.isfinite(r["lower_bound"]))
     if bound:
@@ -283,5 +283,5 @@ def benchmark_plot(rows: list[dict], family: str, stem: Path, size) -> list[Path
                    "deepsea": "size N", "riverswim": "states"}.get(family, "size"))
     ax.set_ylabel("median calls to solve")
     ax.set_title(f"{family}: calls to solve from s0 (hollow at top: not solved)")
-    ax.legend(loc="upper left", fontsize=7)
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7)
     return save(fig, stem)
