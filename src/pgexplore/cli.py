@@ -426,11 +426,11 @@ def benchmark(
     backend: Annotated[str, Opt(help="local | ray")] = "local",
     address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
     as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
-    markdown: Annotated[bool, Opt("--markdown", help="the table as Markdown (for the README)")] = False,
+    markdown: Annotated[bool, Opt("--markdown", help="the summary and the full table as Markdown")] = False,
 ) -> None:
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved,
     lower bounds; writes OUT/benchmark.html, .json, .parquet and plots."""
-    from pgexplore.experiments.benchmark import markdown_table, run_benchmark
+    from pgexplore.experiments.benchmark import markdown_table, pivot_markdown, run_benchmark
 
     _require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     _require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
@@ -440,9 +440,9 @@ def benchmark(
     if as_json:
         sys.stdout.write(json.dumps(table) + "\n")
     elif markdown:
-        sys.stdout.write(markdown_table(table))
+        sys.stdout.write(pivot_markdown(table) + "\n" + markdown_table(table))
     else:
-        typer.echo(markdown_table(table) + f"wrote {out / 'benchmark.html'}")
+        typer.echo(pivot_markdown(table) + f"wrote {out / 'benchmark.html'}")
 
 
 @app.command()

@@ -287,3 +287,26 @@ def markdown_table(table: list[dict]) -> str:
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
     lines += ["| " + " | ".join(display_row(r)) + " |" for r in sorted_rows(table)]
     return "\n".join(lines) + "\n"
+
+
+def pivot_markdown(table: list[dict]) -> str:
+    """One line per MDP, one column per algorithm: runs solved and median calls to solve."""
+    algorithms = list(dict.fromkeys(r["algorithm"] for r in table))
+    by = {(r["mdp"], r["algorithm"]): r for r in table}
+    mdps = list(dict.fromkeys(r["mdp"] for r in sorted_rows(table)))
+    lines = ["| MDP | calls | lower bound | " + " | ".join(algorithms) + " |",
+             "|" + " --- |" * (3 + len(algorithms))]
+    for mdp in mdps:
+        first = next(by[(mdp, a)] for a in algorithms if (mdp, a) in by)
+        cells = []
+        for a in algorithms:
+            r = by.get((mdp, a))
+            if r is None:
+                cells.append("-")
+                continue
+            solve = r["median_calls_to_solve"]
+            cells.append(f"{r['solved_share']:.0%}" + (f" · {solve:,.0f}" if np.isfinite(solve) else ""))
+        bound = first["lower_bound"]
+        lines.append(f"| {mdp} | {first['budget']:,} | {'-' if bound != bound else f'{bound:,.0f}'} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -37,20 +37,28 @@ class FigureResult:
 
 def load_curves(out: Path) -> dict[str, np.ndarray]:
     """curves.parquet as {metric: (runs, episodes)} arrays."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     t = pq.read_table(out / "curves.parquet")
     run = t.column("run").to_numpy()
     ep = t.column("episode").to_numpy()
-    metric = np.asarray(t.column("metric").to_pylist())
+    # The metric names as codes (no Python string per row: 7 million rows for 10 runs x
+    # 100,000 episodes).
+    metric = t.column("metric").combine_chunks()
+    if not pa.types.is_dictionary(metric.type):
+        metric = metric.dictionary_encode()
+    codes = metric.indices.to_numpy(zero_copy_only=False)
     value = t.column("value").to_numpy()
     R, K = run.max() + 1, ep.max() + 1
     out_d = {}
-    for m in np.unique(metric):
-        sel = metric == m
+    for i, name in enumerate(metric.dictionary.to_pylist()):
+        sel = codes == i
+        if not sel.any():
+            continue
         a = np.full((R, K), np.nan)
         a[run[sel], ep[sel]] = value[sel]
-        out_d[str(m)] = a
+        out_d[str(name)] = a
     return out_d
 
 
