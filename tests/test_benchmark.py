@@ -16,6 +16,8 @@ from pgexplore.experiments.benchmark import (
     cells,
     first_reward,
     lower_bound,
+    markdown_table,
+    pivot_markdown,
     select,
 )
 
@@ -80,7 +82,44 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     again = json.loads(capsys.readouterr().out)
     strip = lambda t: [{k: v for k, v in r.items() if k != "wall_s"} for r in t]  # noqa: E731
     assert strip(again) == strip(table)
+    pivot = pivot_markdown(table).splitlines()
+    assert pivot[0] == "| MDP | calls | lower bound | random | ucb-q |"
+    line = next(x for x in pivot if x.startswith("| crossroads:depth=5 |"))
+    assert line.startswith("| crossroads:depth=5 | 2,000 | 8 | 0% | 100% · ")
+    assert len(markdown_table(table).splitlines()) == 2 + len(table)
     sizes = loaded_images(out / "benchmark.html", tmp_path)
     assert len(sizes) == 2
     for name, width, height, complete in sizes:
         assert complete and width > 0 and height > 0, name
+
+
+def test_ray_backend_gives_the_local_table(tmp_path, capsys):
+    import subprocess
+    import sys
+
+    from tests.test_sweep import _can_isolate
+
+    pytest.importorskip("ray")
+    if not _can_isolate():
+        pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in a loopback-only namespace")
+    only = ["--quick", "--only", "crossroads:depth=5", "--only", "random", "--only", "ucb-q",
+            "--runs", "2", "--json"]
+    assert main(["benchmark", *only, "--out", str(tmp_path / "local")]) == 0
+    local = json.loads(capsys.readouterr().out)
+    out = tmp_path / "ray"
+    script = f"""
+set -e
+ip link set lo up
+export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
+ray start --head --node-ip-address=127.0.0.1 --port=6392 --include-dashboard=false \\
+    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
+trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+{sys.executable} -m pgexplore benchmark {' '.join(only)} --backend ray --address 127.0.0.1:6392 \\
+    --out {out} 2>/dev/null
+"""
+    proc = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    remote = json.loads(proc.stdout.strip().splitlines()[-1])
+    strip = lambda t: [{k: v for k, v in r.items() if k != "wall_s"} for r in t]  # noqa: E731
+    assert strip(remote) == strip(local)

@@ -207,17 +207,9 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     t0 = time.time()
     todo = [(c.config, str(out / "cells" / c.name)) for c in grid]
     if backend == "ray":
-        import os
+        from pgexplore.experiments.sweep import on_ray
 
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        import ray
-
-        ray.init(address=address or "auto", log_to_driver=False)
-        try:
-            task = ray.remote(max_retries=3)(_run_cell)
-            ray.get([task.remote(*t) for t in todo])
-        finally:
-            ray.shutdown()
+        on_ray(_run_cell, todo, address)
     elif jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor

@@ -108,14 +108,20 @@ def run_sweep(path: str | Path, out: str | Path, backend: str = "local",
             log(f"cell {c.name}")
             results.append(_run_cell(c.config, str(d)))
         return results
+    return on_ray(_run_cell, [(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)],
+                  address)
+
+
+def on_ray(fn, calls: list[tuple], address: str | None = None) -> list:
+    """``fn(*args)`` for each args of ``calls`` as Ray tasks on an existing cluster (retried up
+    to 3 times: a cell resumes from its checkpoint), in order."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     import ray
 
     ray.init(address=address or "auto", log_to_driver=False)
     try:
-        task = ray.remote(max_retries=3)(_run_cell)
-        refs = [task.remote(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)]
-        return ray.get(refs)
+        task = ray.remote(max_retries=3)(fn)
+        return ray.get([task.remote(*args) for args in calls])
     finally:
         ray.shutdown()
 
