@@ -78,7 +78,8 @@ phased10_s0 = Panel("phased10-s0", "Algorithm 2, s0-reset", _cfg(CR10, "phased",
 explore20 = Panel("explore20", "Algorithm 5, s0-reset", _cfg(CR20, "explore", "start", "start", 10, 4000, None), 5, 4000)
 explore20_20k = Panel("explore20-20k", "Algorithm 5, s0-reset, 20,000 calls", _cfg(CR20, "explore", "start", "start", 10, 20000, None), 5, 12000)
 # Beyond the thesis. DeepSea 20 needs more exploration steps and Visits than the defaults
-# (N = 20, D = 100 solved 7 of 10 runs at 50,000 calls; N = 10, D = 50 none).
+# (N = 20, D = 100 solved 5 of 10 runs at 50,000 calls in the full reproduce of 2026-12-15;
+# the defaults N = 10, D = 50 none).
 explore50 = Panel("explore50", "Algorithm 5, s0-reset, 100,000 calls", _cfg(CR50, "explore", "start", "start", 10, 100_000, None), 3, 60_000)
 phased50 = Panel("phased50-s0", "Algorithm 2, s0-reset, 100,000 calls", _cfg(CR50, "phased", "start", "start", 10, 100_000, 1e4, estimator="reinforce-baseline"), 3, 60_000)
 sea20 = Panel("sea20", "Algorithm 5, s0-reset, 50,000 calls", _cfg(SEA20, "explore", "start", "start", 10, 50_000, None, explore_steps=20, estimate_episodes=100), 3, 20_000)
