@@ -3,6 +3,9 @@ to solve on the exploration targets, 10 runs, seed 7, from s0.
 
     python benchmarks/baseline_sweep.py ALGORITHM ['{"key": value, ...}']
 
+(the UCBVI rows of docs/baselines.md: '{"ucbvi_bonus_scale": c}'; they were measured with the
+same constant under the key bonus_scale, before ucbvi got its own key)
+
 Calls to solve: the first call after which err <= 0.1 V*(s0) holds on the metric grid until
 the end of the budget (inf: not by the end); the grid's spacing bounds its resolution.
 """

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.baselines import greedy_policy, ucb_bonus, ucb_horizon
+from pgexplore.algorithms.baselines import greedy_policy, ucb_bonus, ucb_horizon, ucbvi_plan
 from pgexplore.envs import from_spec
 from pgexplore.exact import policy_value
 from pgexplore.experiments.runner import run_experiment
@@ -89,19 +89,19 @@ def test_qlearning_learns_a_shallow_chain_from_s0():
     assert s["sampling_calls"] == [2000] * 4
 
 
-def test_ucb_q_with_its_default_bonus_explores_a_deep_chain_from_s0():
-    """Optimism tries every action of the chain (docs/baselines.md: median 105 calls to solve
-    crossroads depth 10 over 10 runs); epsilon-greedy Q-learning solves none in 4000."""
+def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
+    """UCB-Q and UCBVI try every action of the chain (docs/baselines.md: median 105 calls for
+    UCB-Q to solve crossroads depth 10 over 10 runs); epsilon-greedy Q-learning solves none."""
     solved = {}
-    for algorithm in ("ucb-q", "qlearning"):
+    for algorithm in ("ucb-q", "ucbvi", "qlearning"):
         cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=3", algorithm=algorithm, runs=4,
                         episodes=1000, seed=2, metrics=False)
         program, states, _ = run(cfg)
         solved[algorithm] = sum(summarize(program, states)["solved"])
-    assert solved == {"ucb-q": 4, "qlearning": 0}
+    assert solved == {"ucb-q": 4, "ucbvi": 4, "qlearning": 0}
 
 
-@pytest.mark.parametrize("algorithm", ["qlearning", "ucb-q"])
+@pytest.mark.parametrize("algorithm", ["qlearning", "ucb-q", "ucbvi"])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm):
     cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=3, episodes=300,
                     checkpoint_every=100, seed=2)
@@ -152,3 +152,50 @@ def test_riverswim_is_the_sources_table():
     with pytest.raises(Exception, match="start"):
         from_spec("riverswim:start=middle")
     assert math.isclose(from_spec("riverswim:n_states=12").P[11, 1, 11], 0.3)
+
+
+def _tables(spec):
+    from pgexplore.sampling.tables import env_tables
+
+    mdp = from_spec(spec)
+    return mdp, env_tables(mdp, mdp.gamma)
+
+
+def test_ucbvi_plans_q_star_on_the_true_model_without_a_bonus():
+    """Counts proportional to the true successor probabilities make P-hat = P; with c = 0 the
+    plan is then Q* (plain value iteration over Python floats)."""
+    mdp, env = _tables("random:n_states=4,n_actions=2,branching=2,seed=3")
+    prob = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0)
+    visits = np.full((4, 2), 1000.0)
+    Q = ucbvi_plan(np.full((4, 2), 1.0 / (1 - mdp.gamma), np.float32), prob * 1000.0, visits, env,
+                   0.0, 1.0, 1.0, 400)
+    np.testing.assert_allclose(np.asarray(Q), _q_star(mdp), rtol=1e-4)
+
+
+def test_ucbvi_plan_matches_a_numpy_loop_of_its_formula():
+    """Random counts (some pairs unvisited) on a stochastic MDP: the plan equals a plain loop
+    of Q = min(V_max, r + c V_max sqrt(L/n) + gamma sum P-hat V), Q = V_max where n = 0."""
+    mdp, env = _tables("random:n_states=5,n_actions=3,branching=3,seed=8")
+    rng = np.random.default_rng(0)
+    trans = rng.integers(0, 4, size=env.succ.shape).astype(np.float64)
+    trans[0, 1] = 0
+    visits = trans.sum(-1)
+    c, r_max, L, g = 0.05, float(np.abs(mdp.r).max()), 7.0, mdp.gamma
+    v_max = r_max / (1 - g)
+    succ, r = np.asarray(env.succ), np.asarray(env.r, np.float64)
+    Q = np.full((5, 3), v_max)
+    for _ in range(60):
+        V = [0.0 if mdp.terminal[s] else max(Q[s]) for s in range(5)]
+        new = np.empty_like(Q)
+        for s in range(5):
+            for a in range(3):
+                n = visits[s, a]
+                if n == 0:
+                    new[s, a] = v_max
+                    continue
+                back = sum(trans[s, a, k] / n * V[succ[s, a, k]] for k in range(succ.shape[-1]))
+                new[s, a] = min(v_max, r[s, a] + c * v_max * np.sqrt(L / n) + g * back)
+        Q = new
+    got = ucbvi_plan(np.full((5, 3), v_max, np.float32), trans, visits, env, c, r_max, L, 60)
+    np.testing.assert_allclose(np.asarray(got), Q, rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(got)[0, 1], v_max, rtol=1e-6)  # unvisited: V_max

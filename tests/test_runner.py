@@ -124,3 +124,26 @@ def test_cli_run_bad_input_exits_2(tmp_path, capsys, argv, message):
     code = main(["run", *argv, "--out", str(tmp_path / "o")])
     _, err = capsys.readouterr()
     assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_a_run_written_before_a_key_existed_still_resumes(tmp_path):
+    """A results directory whose config.toml lacks a key added since (here the line is
+    removed) resumes while the key keeps its default, and refuses when it is changed."""
+    out = tmp_path / "old"
+    calls = []
+
+    def progress(done, total):
+        calls.append(done)
+        raise InterruptError
+
+    with pytest.raises(InterruptError):
+        run_experiment(CFG, out, progress=progress)
+    toml = out / "config.toml"
+    toml.write_text("".join(line for line in toml.read_text().splitlines(keepends=True)
+                            if not line.startswith("ucbvi_bonus_scale")))
+    ref = run_experiment(CFG, tmp_path / "ref")
+    resumed = run_experiment(CFG, out, resume=True)
+    ref.pop("out"), resumed.pop("out")
+    assert ref == resumed
+    with pytest.raises(InvalidArgumentError, match="ucbvi_bonus_scale"):
+        run_experiment(CFG.replace(ucbvi_bonus_scale=0.5), out, resume=True)

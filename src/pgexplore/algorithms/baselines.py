@@ -1,4 +1,5 @@
-"""The field's tabular baselines on pgexplore's sampler: ``random``, ``qlearning``, ``ucb-q``.
+"""The field's tabular baselines on pgexplore's sampler: ``random``, ``qlearning``, ``ucb-q``,
+``ucbvi``.
 
 Each runs on the same sampling models, schedule rows (one row = one call to the real reset;
 the horizon H of Algorithm 1's rows), per-episode keys fold_in(run_key, n), exact metrics
@@ -26,6 +27,21 @@ is the greedy policy of the action values at the start of the episode, ties spli
   Q-hat. Rewards are scaled by r_max = max |r| as the paper assumes r in [0, 1]; eps_1 = 0.1,
   delta = 0.1. The paper's c is 4 sqrt(2) (its proof's constant); ``bonus_scale`` sets it
   (docs/baselines.md has the sweep behind the default).
+- ``ucbvi``: model-based optimism (Azar, Osband and Munos 2017, UCBVI with the Hoeffding
+  bonus, "UCBVI-CH"), in discounted form: at the start of each episode it plans on the
+  empirical model P-hat(s'|s, a) = n(s, a, s')/n(s, a) with the known rewards,
+
+      Q(s, a) = min(V_max, r(s, a) + b(s, a) + gamma sum_s' P-hat(s'|s, a) V(s')),
+      b(s, a) = c V_max sqrt(L / n(s, a)),  L = ln(5 S A T / delta),  V_max = r_max/(1 - gamma)
+
+  (Q = V_max where n(s, a) = 0), and acts greedily on Q for the episode. The paper's
+  episodic bonus is 7 H L sqrt(1/n); here H becomes V_max, T = episodes x H the steps of the
+  budget, delta = 0.1, and c is ``ucbvi_bonus_scale`` (default: the sweep of
+  docs/baselines.md).
+  Planning is UCBVI_SWEEPS sweeps of value iteration per episode, warm-started from the last
+  episode's Q (the optimistic values only fall as counts grow, so they converge over
+  episodes rather than within one). Counts are kept per successor slot of the tables: the
+  same n(s, a, s') in O(S A K) memory instead of O(S^2 A).
 """
 
 from __future__ import annotations
@@ -53,6 +69,8 @@ from pgexplore.sampling.tables import next_state
 # ucb-q: the accuracy eps_1 that sets H and the failure probability delta of iota.
 UCB_EPSILON = 0.1
 UCB_DELTA = 0.1
+# ucbvi: value-iteration sweeps per episode (warm-started).
+UCBVI_SWEEPS = 20
 
 
 @dataclass(frozen=True)
@@ -68,6 +86,7 @@ class BaselineStatic:
     metrics: str = "dense"
     metric_grid: bool = False
     metric_sweeps: int = 1
+    successors: int = 1    # K of the tables (ucbvi's counts)
     explore: bool = False  # read by the shared reset and noise code: no Visit
 
 
@@ -81,6 +100,7 @@ class BaselineParams(NamedTuple):
     bonus: jax.Array
     ucb_horizon: jax.Array
     r_max: jax.Array
+    log_term: jax.Array  # ucbvi's L
 
     @property
     def v_star(self) -> jax.Array:
@@ -89,11 +109,13 @@ class BaselineParams(NamedTuple):
 
 class BaselineState(NamedTuple):
     """One run's carried state. theta: (S, A) the action values whose greedy policy is
-    evaluated (Q; ucb-q's Q-hat); q: ucb-q's Q ((1, 1) otherwise); visits: (S, A) counts."""
+    evaluated (Q; ucb-q's Q-hat; ucbvi's planned Q); q: ucb-q's Q ((1, 1) otherwise); visits:
+    (S, A) counts; trans: ucbvi's (S, A, K) counts per successor slot ((1, 1, 1) otherwise)."""
 
     theta: jax.Array
     q: jax.Array
     visits: jax.Array
+    trans: jax.Array
     counters: Counters
     metric_v: jax.Array
 
@@ -116,13 +138,35 @@ def greedy_policy(values: jax.Array) -> jax.Array:
 
 
 def init_state(static: BaselineStatic, r_max: float, gamma: float) -> BaselineState:
-    """One run's start, as NumPy arrays: Q = 0, or r_max/(1 - gamma) for ucb-q (optimism)."""
+    """One run's start, as NumPy arrays: Q = 0, or r_max/(1 - gamma) for ucb-q and ucbvi
+    (optimism)."""
     S, A, f32 = static.n_states, static.n_actions, np.float32
-    start = r_max / (1.0 - gamma) if static.method == "ucb-q" else 0.0
+    start = r_max / (1.0 - gamma) if static.method in ("ucb-q", "ucbvi") else 0.0
     q = np.full((S, A) if static.method == "ucb-q" else (1, 1), start, f32)
+    trans = np.zeros((S, A, static.successors) if static.method == "ucbvi" else (1, 1, 1), f32)
     return BaselineState(theta=np.full((S, A), start, f32), q=q, visits=np.zeros((S, A), f32),
+                         trans=trans,
                          counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
                          metric_v=np.zeros(S if static.metrics == "sparse" else 1, f32))
+
+
+def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.Array,
+               r_max: jax.Array, log_term: jax.Array, sweeps: int) -> jax.Array:
+    """UCBVI's optimistic Q (module docstring) by ``sweeps`` sweeps of value iteration from
+    Q0 on the empirical model of the counts ``trans`` (S, A, K) (slot k: successor
+    env.succ[s, a, k]); (S, A)."""
+    gamma = env.gamma
+    v_max = r_max / (1.0 - gamma)
+    n = jnp.maximum(visits, 1.0)
+    p_hat = trans / n[..., None]
+    bonus = c * v_max * jnp.sqrt(log_term / n)
+
+    def sweep(Q, _):
+        V = jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1))
+        Q = env.r + bonus + gamma * jnp.sum(p_hat * V[env.succ], axis=-1)
+        return jnp.where(visits > 0, jnp.minimum(Q, v_max), v_max), None
+
+    return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
 
 
 def _episode(static: BaselineStatic, params: BaselineParams, st: BaselineState, s0: jax.Array,
@@ -131,9 +175,10 @@ def _episode(static: BaselineStatic, params: BaselineParams, st: BaselineState, 
     current values and updating them. Returns (state, normalized return, length)."""
     env = params.engine.env
     A, gamma = static.n_actions, env.gamma
+    trans = st.trans
 
     def step(carry, x):
-        theta, q, visits, s, alive, ret, discount, length = carry
+        theta, q, visits, trans, s, alive, ret, discount, length = carry
         t, u_a, u_s = x
         alive = alive & ~env.terminal[s] & (t < horizon)
         if static.method == "random":
@@ -143,7 +188,13 @@ def _episode(static: BaselineStatic, params: BaselineParams, st: BaselineState, 
         else:
             row = greedy_policy(theta[s])
         a = sample_from_cdf(jnp.cumsum(row), u_a)
-        nxt = next_state(env, s, a, u_s)
+        if static.method == "ucbvi":
+            slot = (jnp.int32(0) if static.successors == 1
+                    else sample_from_cdf(env.succ_cdf[s, a], u_s))
+            nxt = env.succ[s, a, slot]
+            trans = trans.at[s, a, slot].add(alive.astype(trans.dtype))
+        else:
+            nxt = next_state(env, s, a, u_s)
         r = env.r[s, a]
         k = visits[s, a] + 1.0
         v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(theta[nxt]))
@@ -162,16 +213,17 @@ def _episode(static: BaselineStatic, params: BaselineParams, st: BaselineState, 
         discount = jnp.where(alive, discount * gamma, discount)
         length = length + alive.astype(jnp.int32)
         s = jnp.where(alive, nxt, s)
-        return (theta, q, visits, s, alive, ret, discount, length), None
+        return (theta, q, visits, trans, s, alive, ret, discount, length), None
 
     H = static.max_horizon
     u_next = jnp.zeros(H, u_action.dtype) if u_next is None else u_next
-    carry = (st.theta, st.q, st.visits, s0, jnp.asarray(True), jnp.float32(0.0), jnp.float32(1.0),
-             jnp.int32(0))
-    (theta, q, visits, _, _, ret, _, length), _ = jax.lax.scan(
+    carry = (st.theta, st.q, st.visits, trans, s0, jnp.asarray(True), jnp.float32(0.0),
+             jnp.float32(1.0), jnp.int32(0))
+    (theta, q, visits, trans, _, _, ret, _, length), _ = jax.lax.scan(
         step, carry, (jnp.arange(H), u_action, u_next))
     counters = Counters(st.counters.resets + 1, st.counters.steps + length)
-    return st._replace(theta=theta, q=q, visits=visits, counters=counters), (1.0 - gamma) * ret, length
+    return (st._replace(theta=theta, q=q, visits=visits, trans=trans, counters=counters),
+            (1.0 - gamma) * ret, length)
 
 
 def run_chunk(static: BaselineStatic, params: BaselineParams, states: BaselineState,
@@ -193,11 +245,16 @@ def run_chunk(static: BaselineStatic, params: BaselineParams, states: BaselineSt
         noise = episode_noises(static, jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys),
                                eng.env)
         s0, _ = _start_states(noise, static, eng, row, None, n, sts)
-        pis = jax.vmap(greedy_policy)(sts.theta) if static.method != "random" else \
+        acting = sts
+        if static.method == "ucbvi":  # plan at the episode's start; pi_k acts on the plan
+            plan = lambda st: ucbvi_plan(st.theta, st.trans, st.visits, eng.env,  # noqa: E731
+                                         params.bonus, params.r_max, params.log_term, UCBVI_SWEEPS)
+            acting = sts._replace(theta=jax.vmap(plan)(sts))
+        pis = jax.vmap(greedy_policy)(acting.theta) if static.method != "random" else \
             jnp.full(sts.theta.shape, 1.0 / static.n_actions, sts.theta.dtype)
         one = lambda st, nz, s: _episode(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
                                          row["horizon"])
-        new, ret, length = jax.vmap(one, in_axes=(0, NOISE_AXES, 0))(sts, noise, s0)
+        new, ret, length = jax.vmap(one, in_axes=(0, NOISE_AXES, 0))(acting, noise, s0)
         if static.metrics != "off":
             def metrics(pis, V0):
                 return episode_metrics(static, eng, pis, row["horizon"], V0)

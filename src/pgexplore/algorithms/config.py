@@ -19,10 +19,11 @@ from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
 
 # The field's baselines on the same sampler (``algorithms.baselines``).
-BASELINE_ALGORITHMS = ("random", "qlearning", "ucb-q")
-# ucb-q's bonus constant c (docs/baselines.md: the sweep behind it; the paper's proof uses
-# 4 sqrt(2)).
+BASELINE_ALGORITHMS = ("random", "qlearning", "ucb-q", "ucbvi")
+# The bonus constants c of ucb-q and ucbvi (docs/baselines.md: the sweeps behind them; the
+# papers' proofs use 4 sqrt(2) and 7).
 UCB_BONUS_SCALE = 1e-4
+UCBVI_BONUS_SCALE = 1e-3
 ALGORITHMS = ("pg", "phased", "explore", *BASELINE_ALGORITHMS)
 SAMPLINGS = ("start", "uniform", "generative")
 COUNTS = ("cumulative", "step")
@@ -35,7 +36,7 @@ class RunConfig:
     presets; every default below is stated there or in the thesis section it cites."""
 
     mdp: str = "crossroads:depth=10"
-    algorithm: str = "pg"                 # pg | phased | explore | random | qlearning | ucb-q
+    algorithm: str = "pg"                 # pg | phased | explore | random | qlearning | ucb-q | ucbvi
     sampling: str = "start"               # start (s0-reset) | uniform (coverage) | generative
     rho: str = "start"                    # error distribution: start | uniform
     estimator: str | None = None          # section 4.3 (default: reinforce; explore: reinforce-baseline)
@@ -79,6 +80,7 @@ class RunConfig:
     epsilon_greedy: float = 0.1           # qlearning: exploration rate
     learning_rate: float = 0.1            # qlearning: constant step alpha
     bonus_scale: float = UCB_BONUS_SCALE  # ucb-q: c of the Hoeffding bonus
+    ucbvi_bonus_scale: float = UCBVI_BONUS_SCALE  # ucbvi: c of its bonus
     metrics: bool = True                  # exact V, err, regret per grid episode
     metrics_every: int | None = None      # the grid: every K-th episode (default: by cost)
     checkpoint_every: int = 1000          # episodes between checkpoints (and jit chunk size)
@@ -145,6 +147,7 @@ class RunConfig:
         number("epsilon_greedy", self.epsilon_greedy, 0, 1)
         number("learning_rate", self.learning_rate, 0, 1, lo_open=True)
         number("bonus_scale", self.bonus_scale, 0)
+        number("ucbvi_bonus_scale", self.ucbvi_bonus_scale, 0)
         if self.constant_step and self.step_size is None:
             raise InvalidArgumentError("constant_step = true needs a step_size")
         if self.ensemble_pool is not None:
@@ -213,7 +216,7 @@ def resolve(config: RunConfig) -> Resolved:
 HELP = {
     "mdp": "built-in spec (e.g. crossroads:depth=20) or .json/.npz file",
     "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5) | baselines random | "
-                 "qlearning | ucb-q",
+                 "qlearning | ucb-q | ucbvi",
     "sampling": "start (s0-reset) | uniform | generative",
     "rho": "error distribution: start | uniform",
     "estimator": "reinforce | reinforce-baseline | actor-critic | nstep | td-lambda "
@@ -259,7 +262,8 @@ HELP = {
     "final_visit_prob": "same, for the final stage",
     "epsilon_greedy": "qlearning: probability of a uniform action (default 0.1)",
     "learning_rate": "qlearning: constant step alpha (default 0.1)",
-    "bonus_scale": "ucb-q: c of the bonus c r_max/(1 - gamma) sqrt(H iota/k)",
+    "bonus_scale": "ucb-q: c of the bonus c r_max/(1 - gamma) sqrt(H iota/k) (default 1e-4)",
+    "ucbvi_bonus_scale": "ucbvi: c of the bonus c V_max sqrt(L/n) (default 1e-3)",
     "metrics": "exact V^pi_k(rho), err and regret on a grid of episodes (default on)",
     "metrics_every": "metric grid: every K-th episode and the last (default: at most ~500 "
                      "points and about 20% of the run's time)",

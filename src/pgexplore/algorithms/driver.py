@@ -245,23 +245,28 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
         reuse_floor=jnp.float32(_epsilon_pp(config, A)),
     )
     if config.algorithm in BASELINE_ALGORITHMS:
-        return _baseline(config, static, params)
+        return _baseline(config, static, params, schedule.episodes)
     return static, params
 
 
-def _baseline(config: RunConfig, static: EngineStatic, params: EngineParams
+def _baseline(config: RunConfig, static: EngineStatic, params: EngineParams, episodes: int
               ) -> tuple[BaselineStatic, BaselineParams]:
     """A baseline's program (``algorithms.baselines``) on the engine's tables and metrics."""
     g = float(params.env.gamma)
+    S, A, K = (int(n) for n in params.env.succ.shape)
     r_max = max(float(jnp.max(jnp.abs(params.env.r))), 1e-30)
+    c = config.ucbvi_bonus_scale if config.algorithm == "ucbvi" else config.bonus_scale
     bstatic = BaselineStatic(method=config.algorithm, n_states=static.n_states,
                              n_actions=static.n_actions, max_horizon=static.max_horizon,
                              sampling=static.sampling, metrics=static.metrics,
-                             metric_grid=static.metric_grid, metric_sweeps=static.metric_sweeps)
+                             metric_grid=static.metric_grid, metric_sweeps=static.metric_sweeps,
+                             successors=K)
+    steps = episodes * static.max_horizon
     return bstatic, BaselineParams(
         engine=params, epsilon=jnp.float32(config.epsilon_greedy),
-        alpha=jnp.float32(config.learning_rate), bonus=jnp.float32(config.bonus_scale),
-        ucb_horizon=jnp.float32(baselines.ucb_horizon(g)), r_max=jnp.float32(r_max))
+        alpha=jnp.float32(config.learning_rate), bonus=jnp.float32(c),
+        ucb_horizon=jnp.float32(baselines.ucb_horizon(g)), r_max=jnp.float32(r_max),
+        log_term=jnp.float32(math.log(5 * S * A * steps / baselines.UCB_DELTA)))
 
 
 def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:

@@ -33,7 +33,7 @@ from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
 
-ALGORITHMS = ("explore", "pg", "random", "qlearning", "ucb-q")
+ALGORITHMS = ("explore", "pg", "random", "qlearning", "ucb-q", "ucbvi")
 SOLVED_SHARE = 0.1
 
 

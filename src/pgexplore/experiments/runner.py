@@ -69,9 +69,14 @@ def _device() -> str:
 
 
 def _differences(old: dict, new: RunConfig) -> list[str]:
-    new_d = {f.name: getattr(new, f.name) for f in fields(RunConfig)}
+    """The keys where ``new`` differs from a results directory's config. A key the directory
+    lacks is no difference while ``new`` holds its default: a key added to RunConfig after the
+    run was written (its default keeps the old behaviour), so older runs still resume."""
+    defaults = {f.name: f.default for f in fields(RunConfig)}
     out = []
-    for key, value in new_d.items():
+    for key, value in ((f.name, getattr(new, f.name)) for f in fields(RunConfig)):
+        if key not in old and value == defaults[key]:
+            continue
         if old.get(key) != value:
             out.append(f"{key}: {old.get(key)!r} there, {value!r} now")
     return out
