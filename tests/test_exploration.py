@@ -274,3 +274,26 @@ def test_records_by_sparse_solves_equal_the_dense_ones():
     for key in dense:
         np.testing.assert_allclose(np.asarray(sparse[key], float), np.asarray(dense[key], float),
                                    atol=1e-12, err_msg=key)
+
+
+def test_maxent_inner_reward_is_the_rescaled_entropy_gradient():
+    """During MaxEnt's step n the inner reward is log((1 + s)/(d-hat + s)) / log((1 + s)/s),
+    s = 1/|S|, on the run's own d-hat (an affine map of -log(d-hat + s) - 1 onto [0, 1]), 0 on
+    terminal states; the same run learns crossroads depth 10 from s0."""
+    from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys
+    from pgexplore.algorithms.schedules import KIND_INNER
+
+    cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="maxent", runs=2,
+                    episodes=4000, seed=3, metrics=False)
+    program = prepare(cfg)
+    sched = program.schedule
+    stop = int(np.flatnonzero((sched.kind == KIND_INNER) & (sched.phase == 1))[5]) + 1
+    states, _ = advance(program, initial_states(program, 2), run_keys(3, range(2)), 0, stop)
+    S = program.mdp.n_states
+    dhat = np.asarray(states.dhat_hist, np.float64)[:, 1]
+    want = np.log((1 + 1 / S) / (dhat + 1 / S)) / np.log((1 + 1 / S) / (1 / S))
+    want[:, np.asarray(program.mdp.terminal)] = 0.0
+    np.testing.assert_allclose(np.asarray(states.reward)[:, :, 0], want, rtol=1e-5, atol=1e-6)
+    assert np.all(np.asarray(states.reward)[:, :, 1] == np.asarray(states.reward)[:, :, 0])
+    program, states, _ = run(cfg.replace(runs=4))
+    assert sum(summarize(program, states)["solved"]) >= 3

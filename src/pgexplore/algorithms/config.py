@@ -24,7 +24,9 @@ BASELINE_ALGORITHMS = ("random", "qlearning", "ucb-q", "ucbvi")
 # papers' proofs use 4 sqrt(2) and 7).
 UCB_BONUS_SCALE = 1e-4
 UCBVI_BONUS_SCALE = 1e-3
-ALGORITHMS = ("pg", "phased", "explore", *BASELINE_ALGORITHMS)
+# Algorithm 5's exploration, and MaxEnt's (Hazan et al. 2019) on the same engine.
+EXPLORERS = ("explore", "maxent")
+ALGORITHMS = ("pg", "phased", *EXPLORERS, *BASELINE_ALGORITHMS)
 SAMPLINGS = ("start", "uniform", "generative")
 COUNTS = ("cumulative", "step")
 
@@ -36,7 +38,7 @@ class RunConfig:
     presets; every default below is stated there or in the thesis section it cites."""
 
     mdp: str = "crossroads:depth=10"
-    algorithm: str = "pg"                 # pg | phased | explore | random | qlearning | ucb-q | ucbvi
+    algorithm: str = "pg"                 # pg | phased | explore | maxent | baselines (HELP)
     sampling: str = "start"               # start (s0-reset) | uniform (coverage) | generative
     rho: str = "start"                    # error distribution: start | uniform
     estimator: str | None = None          # section 4.3 (default: reinforce; explore: reinforce-baseline)
@@ -155,7 +157,7 @@ class RunConfig:
             if self.resolved().explore_counts != "cumulative":
                 raise InvalidArgumentError("ensemble_pool needs explore_counts = cumulative (each "
                                            "member's own Visits decide which one to replace)")
-        if self.algorithm == "explore" and self.sampling == "generative":
+        if self.algorithm in EXPLORERS and self.sampling == "generative":
             raise InvalidArgumentError("algorithm = explore simulates resets from the real reset "
                                        "model: use sampling = start or uniform, not generative")
 
@@ -206,7 +208,7 @@ THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "s
 def resolve(config: RunConfig) -> Resolved:
     """Fill in the open choices: from ``PRACTICAL_EXPLORE`` for Algorithm 5 under the practical
     preset, else from ``THESIS``; a value given in the config always wins."""
-    base = PRACTICAL_EXPLORE if (config.algorithm == "explore" and config.preset == "practical") \
+    base = PRACTICAL_EXPLORE if (config.algorithm in EXPLORERS and config.preset == "practical") \
         else THESIS
     return Resolved(**{f.name: getattr(base, f.name) if getattr(config, f.name) is None
                        else getattr(config, f.name) for f in fields(Resolved)})
@@ -215,7 +217,7 @@ def resolve(config: RunConfig) -> Resolved:
 # What each option means, for ``pgexplore run --help`` (the CLI's options are these fields).
 HELP = {
     "mdp": "built-in spec (e.g. crossroads:depth=20) or .json/.npz file",
-    "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5) | baselines random | "
+    "algorithm": "pg (Alg 1) | phased (Alg 2) | explore (Alg 5) | maxent | baselines random | "
                  "qlearning | ucb-q | ucbvi",
     "sampling": "start (s0-reset) | uniform | generative",
     "rho": "error distribution: start | uniform",

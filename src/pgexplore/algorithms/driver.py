@@ -17,7 +17,7 @@ import numpy as np
 
 from pgexplore.algorithms import baselines
 from pgexplore.algorithms.baselines import BaselineParams, BaselineStatic
-from pgexplore.algorithms.config import BASELINE_ALGORITHMS, RunConfig
+from pgexplore.algorithms.config import BASELINE_ALGORITHMS, EXPLORERS, RunConfig
 from pgexplore.algorithms.engine import (
     EngineParams,
     EngineStatic,
@@ -198,7 +198,7 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     ``prepare_tables``."""
     S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
     res = config.resolved()
-    explore = config.algorithm == "explore"
+    explore = config.algorithm in EXPLORERS
     # Branches the schedule never takes are left out of the program (compile time): the
     # lambda = 0 test when no row has lambda = 0, the restart mixing when only row 0 (where
     # theta = 0, which the mixing leaves as it is) restarts, the cut to H^k when every row
@@ -217,7 +217,8 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
                           normalizes=bool(schedule.normalize.any()),
                           cumulative_counts=explore and res.explore_counts == "cumulative",
                           reuse=explore and res.explore_reuse,
-                          pool=(config.ensemble_pool or 0) if explore else 0)
+                          pool=(config.ensemble_pool or 0) if explore else 0,
+                          maxent=config.algorithm == "maxent")
     # A run that ends its exploration early takes the final stage's first step on the
     # exploration rows left (its rule has no step count of its own there).
     first = int(np.flatnonzero(schedule.final_start)[0]) if explore else 0
@@ -294,10 +295,10 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
 def _prepare_sparse(config: RunConfig, mdp: SparseMDP) -> Program:
     """``prepare`` for successor lists: V* by value iteration, the mismatch coefficient from
     the visitation of the optimal policy, the sparse metrics."""
-    if config.algorithm == "explore":
+    if config.algorithm in EXPLORERS:
         raise InvalidArgumentError(
-            f"algorithm 'explore' needs a dense MDP (its exact records do); {mdp.name!r} is stored "
-            f"as successor lists ({mdp.n_states} states)")
+            f"algorithm {config.algorithm!r} needs a dense MDP (its exact records do); "
+            f"{mdp.name!r} is stored as successor lists ({mdp.n_states} states)")
     g = mdp.resolve_gamma(config.gamma)
     V, Q = sparse_exact.optimal_values(mdp, g)
     rho = sparse_distribution(mdp, config.rho)
@@ -325,8 +326,8 @@ def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None
     ``config.gamma``, else ``gamma``, else the tables' (float32, which can move the practical
     horizon ceil(3 / (1 - gamma)) by one).
     """
-    if config.algorithm == "explore":
-        raise InvalidArgumentError("algorithm 'explore' needs an MDP with a dense kernel")
+    if config.algorithm in EXPLORERS:
+        raise InvalidArgumentError(f"algorithm {config.algorithm!r} needs an MDP with a dense kernel")
     S = int(env.succ.shape[0])
     g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
     lam = 0.0 if config.lambda_ is None else config.lambda_

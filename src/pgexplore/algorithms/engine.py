@@ -53,6 +53,9 @@ class EngineStatic:
     (``estimators.reuse``), and the final stage starts from it.
     pool: the cover keeps at most this many members (0: all N + 1): once full, each step's
     member replaces the one with the least share of the Visits (``_victim``).
+    maxent: the inner rewards are MaxEnt's (Hazan et al. 2019) Frank-Wolfe rewards, the
+    smoothed entropy gradient -log(d-hat + 1/S) - 1 rescaled to [0, 1], instead of 1{K^n};
+    the uniform mixture of the members is Frank-Wolfe with step 1/(n + 1).
     """
 
     n_states: int
@@ -73,6 +76,7 @@ class EngineStatic:
     cumulative_counts: bool = False
     reuse: bool = False
     pool: int = 0
+    maxent: bool = False
 
 
 class EngineParams(NamedTuple):
@@ -445,10 +449,19 @@ def episode_step(static: EngineStatic, params: EngineParams, states: RunState, r
         K = (dhat <= params.explore_beta / st.members) & ~env.terminal
         st = st._replace(dhat_hist=st.dhat_hist.at[n].set(dhat), k_hist=st.k_hist.at[n].set(K))
         st = _fresh_optimizer(st._replace(critic=init_critic(S)))
-        stop = params.stop_empty & ~jnp.any(K)
+        if static.maxent:
+            # MaxEnt's Frank-Wolfe step: the entropy's gradient -log(d-hat + sigma) - 1, mapped
+            # affinely onto [0, 1] (the linear subproblem's maximizer is the same); no stop.
+            sigma = 1.0 / S
+            grad = jnp.log((1.0 + sigma) / (dhat + sigma)) / jnp.log((1.0 + sigma) / sigma)
+            task = jnp.where(env.terminal, 0.0, grad)
+            stop = jnp.asarray(False)
+        else:
+            task = K.astype(env.r.dtype)
+            stop = params.stop_empty & ~jnp.any(K)
         inner = st._replace(
             theta=jnp.where(params.warm_start, st.theta, 0.0), step_on=jnp.asarray(True),
-            reward=jnp.broadcast_to(K[:, None].astype(env.r.dtype), env.r.shape),
+            reward=jnp.broadcast_to(task[:, None].astype(env.r.dtype), env.r.shape),
             d_counts=st.d_counts if static.cumulative_counts else jnp.zeros_like(st.d_counts))
         if static.pool:
             inner = _make_room(inner)

@@ -33,7 +33,7 @@ from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
 
-ALGORITHMS = ("explore", "pg", "random", "qlearning", "ucb-q", "ucbvi")
+ALGORITHMS = ("explore", "maxent", "pg", "random", "qlearning", "ucb-q", "ucbvi")
 SOLVED_SHARE = 0.1
 
 
@@ -154,7 +154,7 @@ def _cell_numbers(cell: Cell, directory: Path) -> dict:
     v = summary["v_star"]
     solve = [calls_to_solve(e, c, v) for e, c in zip(curves["error"], curves["calls"], strict=True)]
     first = [first_reward(r, c) for r, c in zip(curves["ret"], curves["calls"], strict=True)]
-    if cell.algorithm == "explore":
+    if cell.algorithm in ("explore", "maxent"):
         first = [float("nan")] * len(first)
     manifest = json.loads((directory / "manifest.json").read_text())
     return {"solve": solve, "first": first, "solved": summary["solved"],
