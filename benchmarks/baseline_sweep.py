@@ -6,8 +6,8 @@ to solve on the exploration targets, 10 runs, seed 7, from s0.
 (the UCBVI rows of docs/baselines.md: '{"ucbvi_bonus_scale": c}'; they were measured with the
 same constant under the key bonus_scale, before ucbvi got its own key)
 
-Calls to solve: the first call after which err <= 0.1 V*(s0) holds on the metric grid until
-the end of the budget (inf: not by the end); the grid's spacing bounds its resolution.
+Calls to solve: ``pgexplore.experiments.benchmark.calls_to_solve`` (the first call after which
+err <= 0.1 V*(s0) holds on the metric grid until the end; inf: not by the end).
 """
 
 import json
@@ -21,20 +21,12 @@ from pgexplore.runtime import configure
 configure()
 
 from pgexplore.algorithms import RunConfig, run, summarize  # noqa: E402
+from pgexplore.experiments.benchmark import calls_to_solve  # noqa: E402
 
 ROWS = [("crossroads:depth=10,layout_seed=1", 4000), ("crossroads:depth=20,layout_seed=1", 20000),
         ("crossroads:depth=50,layout_seed=1", 100000),
         ("combination-lock:horizon=8,layout_seed=1", 20000),
         ("deepsea:size=10,layout_seed=1", 6000), ("riverswim", 4000)]
-
-
-def calls_to_solve(err: np.ndarray, calls: np.ndarray, v_star: float) -> float:
-    grid = np.flatnonzero(~np.isnan(err))
-    bad = grid[err[grid] > 0.1 * v_star]
-    if bad.size and bad[-1] == grid[-1]:
-        return float("inf")
-    first = grid[np.searchsorted(grid, bad[-1]) + 1] if bad.size else grid[0]
-    return float(calls[first])
 
 
 def main(algorithm: str, extra: dict) -> None:

@@ -97,7 +97,7 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     import subprocess
     import sys
 
-    from tests.test_sweep import _can_isolate
+    from tests.test_sweep import _can_isolate, ray_prelude
 
     pytest.importorskip("ray")
     if not _can_isolate():
@@ -107,13 +107,7 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     assert main(["benchmark", *only, "--out", str(tmp_path / "local")]) == 0
     local = json.loads(capsys.readouterr().out)
     out = tmp_path / "ray"
-    script = f"""
-set -e
-ip link set lo up
-export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
-ray start --head --node-ip-address=127.0.0.1 --port=6392 --include-dashboard=false \\
-    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
-trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+    script = ray_prelude(6392) + f"""
 {sys.executable} -m pgexplore benchmark {' '.join(only)} --backend ray --address 127.0.0.1:6392 \\
     --out {out} 2>/dev/null
 """

@@ -116,3 +116,15 @@ def test_memory_refusal_still_names_the_size():
         load_mdp("random:n_states=20000,n_actions=4")
     with pytest.raises(PgexploreError, match="n_states = 20000000 is out of range"):
         load_mdp("random-sparse:n_states=20000000")
+
+
+def test_sparse_distributions_by_index_name_the_bad_state():
+    from pgexplore.exact import as_distribution
+    from pgexplore.mdp.sparse import sparse_from_dense
+
+    mdp = sparse_from_dense(load_mdp("crossroads:depth=3"))
+    assert as_distribution(mdp, 2).tolist() == [0, 0, 1, 0, 0]
+    with pytest.raises(InvalidArgumentError, match="state 9 is out of range"):
+        as_distribution(mdp, 9)
+    with pytest.raises(InvalidArgumentError, match="no state names"):
+        as_distribution(mdp, "s1")

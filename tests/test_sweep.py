@@ -72,6 +72,19 @@ def test_local_sweep_and_summary(tmp_path, capsys):
     assert {"final_error_mean", "final_error_std", "regret_mean", "regret_std"} <= set(rows[0])
 
 
+def ray_prelude(port: int) -> str:
+    """The start of a bash script run under ``unshare --net``: loopback up, a one-CPU Ray head
+    on 127.0.0.1:``port``, stopped on exit."""
+    return f"""
+set -e
+ip link set lo up
+export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
+ray start --head --node-ip-address=127.0.0.1 --port={port} --include-dashboard=false \\
+    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
+trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+"""
+
+
 def _can_isolate():
     return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
             and shutil.which("ray"))
@@ -87,13 +100,7 @@ def test_ray_backend_retries_a_killed_worker_and_matches_local(tmp_path):
     out = tmp_path / "ray"
     first = sorted(c.name for c in load_sweep(toml))[0]
     # A fresh network namespace has only the loopback device: Ray cannot reach anything else.
-    script = f"""
-set -e
-ip link set lo up
-export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
-ray start --head --node-ip-address=127.0.0.1 --port=6391 --include-dashboard=false \\
-    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
-trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+    script = ray_prelude(6391) + f"""
 {sys.executable} -m pgexplore sweep {toml} --backend ray --address 127.0.0.1:6391 --out {out} \\
     >/dev/null 2>&1 &
 SWEEP=$!

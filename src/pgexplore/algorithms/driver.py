@@ -55,7 +55,6 @@ from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
 from pgexplore.mdp.sparse import SparseMDP
-from pgexplore.mdp.sparse import as_distribution as sparse_distribution
 from pgexplore.runtime import jaxlib_is_tested, program_options
 from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf, sparse_env_tables
 
@@ -301,8 +300,8 @@ def _prepare_sparse(config: RunConfig, mdp: SparseMDP) -> Program:
             f"{mdp.name!r} is stored as successor lists ({mdp.n_states} states)")
     g = mdp.resolve_gamma(config.gamma)
     V, Q = sparse_exact.optimal_values(mdp, g)
-    rho = sparse_distribution(mdp, config.rho)
-    mu = sparse_distribution(mdp, "uniform" if config.sampling in ("uniform", "generative") else "start")
+    rho = as_distribution(mdp, config.rho)
+    mu = _mu(mdp, config.sampling)
     d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, rho)
     seen = d_star > 0
     mismatch = (float("inf") if (seen & (mu == 0)).any()

@@ -59,7 +59,8 @@ def policy_matrix(mdp: FiniteMDP, pi: object) -> np.ndarray:
 
 
 def as_distribution(mdp: FiniteMDP, rho: object = None, name: str = "rho") -> np.ndarray:
-    """Return a state distribution: None or "start" (the MDP's), "uniform", a state, or a vector."""
+    """Return a state distribution: None or "start" (the MDP's), "uniform", a state, or a vector.
+    Also for a ``SparseMDP`` (states by index only)."""
     S = mdp.n_states
     if rho is None or (isinstance(rho, str) and rho == "start"):
         return np.asarray(mdp.start, dtype=np.float64)

@@ -29,12 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.algorithms.config import RunConfig
+from pgexplore.algorithms.driver import SOLVED_SHARE
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
+from pgexplore.experiments.sweep import run_cell
 
 ALGORITHMS = ("explore", "maxent", "pg", "random", "qlearning", "ucb-q", "ucbvi")
-SOLVED_SHARE = 0.1
 
 
 @dataclass(frozen=True)
@@ -138,12 +138,6 @@ def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ..
     return picked, algs
 
 
-def _run_cell(config: RunConfig, directory: str) -> float:
-    t0 = time.time()
-    run_experiment(config, directory, resume=True)
-    return time.time() - t0
-
-
 def _cell_numbers(cell: Cell, directory: Path) -> dict:
     summary = json.loads((directory / "summary.json").read_text())
     from pgexplore.report.reproduce import load_curves
@@ -209,18 +203,18 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     if backend == "ray":
         from pgexplore.experiments.sweep import on_ray
 
-        on_ray(_run_cell, todo, address)
+        on_ray(run_cell, todo, address)
     elif jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for c, _ in zip(grid, pool.map(_run_cell, *zip(*todo, strict=True)), strict=True):
+            for c, _ in zip(grid, pool.map(run_cell, *zip(*todo, strict=True)), strict=True):
                 log(f"ran {c.name}")
     else:
         for c, t in zip(grid, todo, strict=True):
             log(f"cell {c.name} ({c.config.runs} runs x {c.config.episodes} calls)")
-            _run_cell(*t)
+            run_cell(*t)
     table = aggregate(grid, out)
     settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
                 "sampling": "start", "algorithms": list(algorithms),

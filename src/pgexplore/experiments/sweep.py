@@ -85,7 +85,9 @@ def cell_dir(out: Path, cell: Cell) -> Path:
     return target
 
 
-def _run_cell(config: RunConfig, directory: str) -> dict:
+def run_cell(config: RunConfig, directory: str) -> dict:
+    """``run_experiment(config, directory, resume=True)``, recording the worker's pid (so a
+    test can kill it)."""
     Path(directory).mkdir(parents=True, exist_ok=True)
     (Path(directory) / ".worker_pid").write_text(str(os.getpid()))
     return run_experiment(config, directory, resume=True)
@@ -106,9 +108,9 @@ def run_sweep(path: str | Path, out: str | Path, backend: str = "local",
         results = []
         for c, d in zip(cells, dirs, strict=True):
             log(f"cell {c.name}")
-            results.append(_run_cell(c.config, str(d)))
+            results.append(run_cell(c.config, str(d)))
         return results
-    return on_ray(_run_cell, [(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)],
+    return on_ray(run_cell, [(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)],
                   address)
 
 

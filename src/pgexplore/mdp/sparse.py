@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pgexplore.errors import InvalidMDPError
+from pgexplore.errors import InvalidArgumentError, InvalidMDPError
 from pgexplore.mdp.finite import check_distribution, check_gamma, row_sum_tolerance
 
 # A transitions file is loaded as a SparseMDP when its dense kernel would take more than this.
@@ -56,6 +56,17 @@ class SparseMDP:
 
     def replace(self, **changes: object) -> SparseMDP:
         return replace(self, **changes)
+
+    def state_index(self, state: int | str) -> int:
+        """Index of a state given by index (successor lists carry no state names)."""
+        if isinstance(state, str):
+            raise InvalidArgumentError(f"MDP {self.name!r} has no state names: give a state index, "
+                                       f"not {state!r}")
+        if isinstance(state, (bool, np.bool_)) or not isinstance(state, (int, np.integer)):
+            raise InvalidArgumentError(f"state must be an index, got {state!r}")
+        if not 0 <= int(state) < self.n_states:
+            raise InvalidArgumentError(f"state {state} is out of range [0, {self.n_states})")
+        return int(state)
 
 
 def sparse_mdp(succ: object, prob: object, r: object, start: object = None,
@@ -112,17 +123,3 @@ def sparse_from_dense(mdp) -> SparseMDP:
     succ, prob = successor_lists(mdp.P)
     return sparse_mdp(succ, prob, mdp.r, mdp.start, np.flatnonzero(mdp.terminal), mdp.gamma,
                       mdp.name)
-
-
-def as_distribution(mdp: SparseMDP, rho: object = None, name: str = "rho") -> np.ndarray:
-    """None or "start" (the MDP's), "uniform", a state index, or a vector of length S."""
-    S = mdp.n_states
-    if rho is None or (isinstance(rho, str) and rho == "start"):
-        return np.asarray(mdp.start, dtype=np.float64)
-    if isinstance(rho, str) and rho == "uniform":
-        return np.full(S, 1.0 / S)
-    if isinstance(rho, (int, np.integer)) and not isinstance(rho, bool):
-        out = np.zeros(S)
-        out[int(rho)] = 1.0
-        return out
-    return check_distribution(rho, S, name)
