@@ -1,11 +1,13 @@
 """Exact metrics at bounded cost: dense and sparse evaluation, the metric grid, the regret."""
 
+from dataclasses import replace
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run
-from pgexplore.algorithms.driver import METRIC_POINTS, metric_sweeps
+from pgexplore.algorithms.driver import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
 from pgexplore.algorithms.metrics import dense_values, sparse_values
 from pgexplore.exact import policy_value, truncated_value
 from pgexplore.mdp.io import load_mdp
@@ -101,6 +103,20 @@ def test_interpolated_regret_is_within_the_stated_bound(spec, kw, K):
     # at the grid points the summed terms are the exact ones, so the regret is exact there
     # up to the interpolation behind it
     assert np.all(np.isfinite(grid["regret"]))
+
+
+def test_grid_spacing_keeps_the_point_count_with_first_and_last():
+    # against the grid itself (Schedule.with_metric_grid's mask), every size up to 60
+    sched = prepare(RunConfig(mdp="crossroads:depth=2", runs=2, episodes=60)).schedule
+    for n in range(1, 61):
+        short = replace(sched, **{k: v[:n] for k, v in sched.as_arrays().items()})
+        for every in range(1, n + 1):
+            assert grid_points(n, every) == short.with_metric_grid(every).metric.sum()
+        for points in range(2, 12):
+            every = grid_for_points(n, points)
+            assert 1 <= every <= n and grid_points(n, every) <= points
+    # the case that had 4 points where the modelled cost allowed 2.3
+    assert grid_points(2000, grid_for_points(2000, 2)) == 2
 
 
 def test_the_default_grid_is_bounded_by_points_and_by_cost():

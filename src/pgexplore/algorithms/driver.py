@@ -195,9 +195,25 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
             return MetricPlan("off", schedule.episodes, 1, reason=(
                 f"two {mode} metric points would cost about {2 * cost / budget * METRIC_SHARE:.0%} "
                 f"of the episodes' time; --metrics-every K computes them anyway"))
-        every = max(math.ceil(schedule.episodes / METRIC_POINTS),
-                    math.ceil(cost / (METRIC_SHARE * episode)), 1)
+        every = max(math.ceil(schedule.episodes / METRIC_POINTS), 1)
+        every = max(every, grid_for_points(schedule.episodes, int(budget // cost)))
     return MetricPlan(mode, min(every, schedule.episodes), sweeps)
+
+
+def grid_points(episodes: int, every: int) -> int:
+    """How many metric points ``Schedule.with_metric_grid(every)`` has: episodes 0, every,
+    2 every, ... and the last."""
+    return -(-episodes // every) + ((episodes - 1) % every != 0)
+
+
+def grid_for_points(episodes: int, points: int) -> int:
+    """A spacing whose grid has at most ``points`` >= 2 points, the first and last counted
+    (episodes / points alone gave 4 points where the cost allowed 2.3: random-sparse 100,000
+    states, 2,000 episodes)."""
+    if points <= 2:
+        return max(episodes, 1)
+    # multiples of every up to episodes - 1: at most points - 1 of them, and the last
+    return max(-(-(episodes - 1) // (points - 2)), 1)
 
 
 def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, ens: int,
