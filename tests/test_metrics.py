@@ -9,7 +9,7 @@ import pytest
 from pgexplore.algorithms import RunConfig, prepare, run
 from pgexplore.algorithms.driver import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
 from pgexplore.algorithms.metrics import dense_values, sparse_values
-from pgexplore.exact import policy_value, truncated_value
+from pgexplore.exact import evaluate_policy, policy_value, truncated_value
 from pgexplore.mdp.io import load_mdp
 from pgexplore.sampling.tables import env_tables
 
@@ -21,7 +21,7 @@ def _policies(rng, R, S, A):
 
 
 @pytest.mark.parametrize("spec", ["random:n_states=40,n_actions=3,seed=2", "crossroads:depth=50",
-                                  "deepsea:size=10", "frozenlake:map=8x8"])
+                                  "deepsea:size=10", "frozenlake:map=8x8", "taxi"])
 def test_sparse_values_match_the_float64_solver_cold_and_warm(spec):
     m = load_mdp(spec)
     g, S, A = m.gamma, m.n_states, m.n_actions
@@ -33,16 +33,19 @@ def test_sparse_values_match_the_float64_solver_cold_and_warm(spec):
     H = 17
     want_v = [policy_value(m, p, g, rho) for p in pi]
     want_h = [truncated_value(m, p, H, g, rho) for p in pi]
+    want_V = np.stack([evaluate_policy(m, p, g).V for p in pi])
     # |V - V^pi| <= 1e-6 up to float32 rounding, about 4.8e-7 |V| / (1 - gamma) (the module's
-    # stated accuracy), so the bound below is that, doubled.
-    tol = 2 * (1e-6 + 4.8e-7 / (1 - g))
-    for V0 in (np.zeros((3, S)), rng.random((3, S))):  # cold, and a wrong warm start
+    # stated accuracy; taxi's rewards reach 20), so the bound below is that, doubled.
+    tol = 2 * (1e-6 + 4.8e-7 * max(np.abs(want_V).max(), 1.0) / (1 - g))
+    # cold, a wrong warm start, and one near V^pi (which the loop starts from instead of V_H)
+    for V0 in (np.zeros((3, S)), rng.random((3, S)), want_V + 1e-3 * rng.standard_normal((3, S))):
         v, vh, V = sparse_values(env.succ, prob, env.r, env.gamma, jnp.asarray(pi, jnp.float32),
                                  jnp.asarray(rho, jnp.float32), jnp.int32(H),
                                  jnp.asarray(V0, jnp.float32), metric_sweeps(g))
         np.testing.assert_allclose(np.asarray(v), want_v, atol=tol)
         np.testing.assert_allclose(np.asarray(vh), want_h, atol=1e-5)
-        assert V.shape == (3, S)
+        # MacQueen's stop bounds the error in every state, not only in rho's mean
+        np.testing.assert_allclose(np.asarray(V), want_V, atol=tol)
 
 
 def test_dense_and_sparse_values_agree():

@@ -670,34 +670,44 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
     """
     if run_keys.shape[0] == 1 and static.normalizes:
         return as_two_runs(run_chunk, static, params, states, run_keys, rows, episodes)
+    def metrics(pis, V0, horizon):
+        if pis.shape[0] == 1:
+            # XLA compiles a batch of one differently, its reductions in another order (a
+            # lone run's curves differed in the last bits from its curves among other runs).
+            out = episode_metrics(static, params, jnp.concatenate([pis, pis]), horizon,
+                                  jnp.concatenate([V0, V0]))
+            return jax.tree.map(lambda x: x[:1], out)
+        return episode_metrics(static, params, pis, horizon, V0)
+
+    def skip(pis, V0, horizon):
+        nan = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
+        return nan, nan, V0
+
+    # Where pi_k is softmax(theta) of the state the row starts from (no restart or exploration
+    # row changes theta first), a grid's metric branch runs before the step, on the carried
+    # theta: a branch on the step's (R, S, A) policies needs them materialized every episode,
+    # 2.4 ms an episode at 100,000 states (14.5-17.2 ms without metrics; docs/metrics.md).
+    before = static.metrics != "off" and static.metric_grid and not (static.explore
+                                                                     or static.restarts)
+
     def episode(sts, x):
         row, n = x
         noise = episode_noises(static, jax.vmap(lambda k: jax.random.fold_in(k, n))(run_keys),
                                params.env)
+        if before:
+            value, regret_term, metric_v = jax.lax.cond(
+                row["metric"], lambda th, V0, h: metrics(jax.vmap(softmax_policy)(th), V0, h),
+                skip, sts.theta, sts.metric_v, row["horizon"])
         new, (ret, length), pis = episode_step(static, params, sts, row, noise, n)
-        if static.metrics != "off":
-            def metrics(pis, V0):
-                if pis.shape[0] == 1:
-                    # XLA compiles a batch of one differently, its reductions in another order
-                    # (a lone run's curves differed in the last bits from its curves among
-                    # other runs).
-                    out = episode_metrics(static, params, jnp.concatenate([pis, pis]),
-                                          row["horizon"], jnp.concatenate([V0, V0]))
-                    return jax.tree.map(lambda x: x[:1], out)
-                return episode_metrics(static, params, pis, row["horizon"], V0)
-
-            def skip(pis, V0):
-                nan = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
-                return nan, nan, V0
-
-            if static.metric_grid:
-                value, regret_term, metric_v = jax.lax.cond(row["metric"], metrics, skip, pis,
-                                                            new.metric_v)
-            else:
-                value, regret_term, metric_v = metrics(pis, new.metric_v)
-            new = new._replace(metric_v=metric_v)
-        else:
+        if static.metrics == "off":
             value = regret_term = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
+        else:
+            if not before and static.metric_grid:
+                value, regret_term, metric_v = jax.lax.cond(row["metric"], metrics, skip, pis,
+                                                            new.metric_v, row["horizon"])
+            elif not before:
+                value, regret_term, metric_v = metrics(pis, new.metric_v, row["horizon"])
+            new = new._replace(metric_v=metric_v)
         keep = row["active"]
         # Padding rows leave the state as it was; the ensemble (N + 1, E, S, A), too large to
         # select per episode, is guarded where it is written (``episode_step``).

@@ -6,9 +6,9 @@ Two ways, chosen per program (``pgexplore.algorithms.driver.metric_plan``):
   per run, and R dense S x S matrices in memory: for small MDPs only.
 - ``sparse``: iterations of the Bellman operator on the successor lists (``sparse_values``):
   V_H from 0 in H sweeps (the truncated value is exactly the H-step sum), and V from the
-  previous grid point's V (a warm start) until the sweep changes it by at most
-  ``sweep_tolerance`` (then |V - V^pi| <= that / (1 - gamma)). Each sweep costs S A K; the
-  memory is R (S A K + S) numbers, never a dense S x S matrix.
+  previous grid point's V (a warm start) until MacQueen's bounds on V^pi are within
+  ``SWEEP_TOLERANCE`` of their midpoint, which is returned (|V - V^pi| <= 1e-6). Each sweep
+  costs S A K; the memory is R (S A K + S) numbers, never a dense S x S matrix.
 Every sum runs in a fixed order (``pairwise_sum``, unrolled rows), so run i's numbers are the
 same bits for any number of runs and under both of XLA's CPU emitters; each run stops its
 own sweeps (a run that converged is frozen while others go on).
@@ -21,9 +21,9 @@ import jax.numpy as jnp
 
 from pgexplore.policies import row_sum
 
-# A sweep that moves V by at most max(this (1 - gamma), 4 float32 ulps of |V|) ends the
-# warm-started iterations: |V - V^pi| <= 1e-6 up to float32 rounding (whose floor, about
-# 4.8e-7 |V| / (1 - gamma), is also the dense solve's).
+# The warm-started iterations end when MacQueen's bounds put V within this of V^pi (or within
+# 4 float32 ulps of |V| times gamma / (1 - gamma), the rounding floor, about 4.8e-7 |V| /
+# (1 - gamma), which is also the dense solve's).
 SWEEP_TOLERANCE = 1e-6
 
 
@@ -102,8 +102,6 @@ def dense_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     return (rho * V).sum(axis=-1), (rho * (V - tail)).sum(axis=-1)
 
 
-
-
 def _sweep(pi: jax.Array, succ: jax.Array, prob: jax.Array, base: jax.Array, gamma: jax.Array,
            V: jax.Array) -> jax.Array:
     """One Bellman sweep T V = (1 - gamma) r_pi + gamma P_pi V for runs (R, S): the successor
@@ -116,25 +114,42 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
                   pi: jax.Array, rho: jax.Array, horizon: jax.Array, V0: jax.Array,
                   max_sweeps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(V^pi(rho), truncated V_H(rho), V^pi) for policies pi (R, S, A), by sweeps over the
-    successor lists succ / prob (S, A, K); V0 (R, S) is the warm start (a run whose V0 is all
-    zeros, its first point, starts from V_H instead), ``max_sweeps`` caps the warm-started
-    loop (enough from any start: gamma^max_sweeps < 1e-7)."""
+    successor lists succ / prob (S, A, K); V0 (R, S) is the warm start (zeros: none), and
+    ``max_sweeps`` caps the loop (enough from any start: gamma^max_sweeps < 1e-7).
+
+    The loop stops on MacQueen's bounds (Puterman 1994, Thm 6.6.6, for the evaluation
+    operator T): with d = T V - V and c = gamma / (1 - gamma), T V + c min d <= V^pi <= T V
+    + c max d in every state, so their midpoint is within c (max d - min d) / 2 of V^pi. That
+    span shrinks with the chain's mixing, not with gamma alone: on a random MDP of 400 states
+    (gamma 0.9) 1-4 sweeps after the start against 61-91 for a stop on max |d| <= 1e-6 (1 -
+    gamma), which is what this loop did until 2026-12-17. Each run starts from V0 or V_H,
+    whichever's first sweep has the smaller span: V_H's error (gamma P_pi)^H V is nearly
+    constant where the chain mixes within H steps, and the bounds remove a constant error in
+    one sweep."""
     R = pi.shape[0]
     base = (1.0 - gamma) * row_sum(pi * reward)[..., 0]
     sweep = lambda V: _sweep(pi, succ, prob, base, gamma, V)  # noqa: E731
+    c = gamma / (1.0 - gamma)
+
+    def bounds(V):
+        new = sweep(V)
+        d = new - V
+        lo, hi = jnp.min(d, axis=-1), jnp.max(d, axis=-1)
+        return new + (c * 0.5 * (lo + hi))[..., None], c * 0.5 * (hi - lo), new
 
     V_H = jax.lax.fori_loop(0, horizon, lambda _, V: sweep(V), jnp.zeros_like(base))
+    spans = bounds(jnp.stack([V0, V_H]))[1]  # one sweep of both starts (one body to compile)
+    from_warm = spans[0] < spans[1]
 
     def body(carry):
         V, done, it = carry
-        new = sweep(V)
-        change = jnp.max(jnp.abs(new - V), axis=-1)
-        tol = jnp.maximum(SWEEP_TOLERANCE * (1.0 - gamma),
-                          4 * jnp.finfo(V.dtype).eps * jnp.max(jnp.abs(new), axis=-1))
-        V = jnp.where(done[:, None], V, new)
-        return V, done | (change <= tol) | (it + 1 >= max_sweeps), it + 1
+        mid, half_span, new = bounds(V)
+        tol = jnp.maximum(SWEEP_TOLERANCE,
+                          c * 4 * jnp.finfo(V.dtype).eps * jnp.max(jnp.abs(new), axis=-1))
+        V = jnp.where(done[:, None], V, mid)
+        return V, done | (half_span <= tol) | (it + 1 >= max_sweeps), it + 1
 
-    first = jnp.all(V0 == 0.0, axis=-1, keepdims=True)
     V, _, _ = jax.lax.while_loop(lambda c: ~jnp.all(c[1]), body,
-                                 (jnp.where(first, V_H, V0), jnp.zeros(R, bool), jnp.int32(0)))
+                                 (jnp.where(from_warm[:, None], V0, V_H), jnp.zeros(R, bool),
+                                  jnp.int32(0)))
     return pairwise_sum(rho * V), pairwise_sum(rho * V_H), V
