@@ -702,11 +702,11 @@ def run_chunk(static: EngineStatic, params: EngineParams, states: RunState, run_
         if static.metrics == "off":
             value = regret_term = jnp.full(pis.shape[:1], jnp.nan, jnp.float32)
         else:
-            if not before and static.metric_grid:
-                value, regret_term, metric_v = jax.lax.cond(row["metric"], metrics, skip, pis,
-                                                            new.metric_v, row["horizon"])
-            elif not before:
-                value, regret_term, metric_v = metrics(pis, new.metric_v, row["horizon"])
+            if not before:  # the branch on the step's policies
+                args = (pis, new.metric_v, row["horizon"])
+                value, regret_term, metric_v = (
+                    jax.lax.cond(row["metric"], metrics, skip, *args) if static.metric_grid
+                    else metrics(*args))
             new = new._replace(metric_v=metric_v)
         keep = row["active"]
         # Padding rows leave the state as it was; the ensemble (N + 1, E, S, A), too large to
