@@ -24,3 +24,32 @@ def test_bench_prints_a_saved_run_as_markdown(tmp_path, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("| workload | env_steps") and "| reinforce R=1 | 10 | 2 | 5 |" in out[2]
     assert main(["bench", "--from-json", str(tmp_path / "missing.json")]) == 2
+
+
+def test_short_scaling_rows_take_the_median_of_alternating_pairs(monkeypatch):
+    calls = []
+    walls = iter([5.0, 4.0, 9.0, 3.0, 6.0, 8.0])  # on, off, on, off, on, off
+
+    def fake(spec, *options):
+        calls.append(options)
+        wall = next(walls)
+        return {"wall": wall, "loop": wall - 1.0, "peak_mb": 10 * wall, "steps": 7.0,
+                "metrics": {"mode": "sparse", "every": 3}}
+
+    monkeypatch.setattr(bench, "_cli_run", fake)
+    on, off = bench._paired_runs("taxi")
+    assert calls == [(), ("--no-metrics",)] * bench.PAIRS
+    assert (on["wall"], on["loop"], on["peak_mb"], on["pairs"]) == (6.0, 5.0, 60.0, 3)
+    assert (off["wall"], off["loop"]) == (4.0, 3.0)
+
+
+def test_a_long_scaling_row_runs_once(monkeypatch):
+    calls = []
+
+    def fake(spec, *options):
+        calls.append(options)
+        return {"wall": bench.SHORT_RUN_S + 1.0, "loop": 1.0, "peak_mb": 1.0, "steps": 1.0}
+
+    monkeypatch.setattr(bench, "_cli_run", fake)
+    on, _ = bench._paired_runs("random-sparse:n_states=100000")
+    assert calls == [(), ("--no-metrics",)] and on["pairs"] == 1

@@ -101,6 +101,56 @@ def test_warm_start_is_the_last_iterate_projected_onto_the_floor():
     assert np.isfinite(np.asarray(states.theta)).all()
 
 
+def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_global():
+    """``rms-state`` against the recursion written out in Python floats: per state s, v_s =
+    0.99 v_s + 0.01 ||g_s||^2 and n_s + 1 on applied updates with g_s != 0, the step C /
+    sqrt(v_s / (1 - 0.99^n_s)); in the final stage the global rule's numbers, rows kept."""
+    import jax.numpy as jnp
+
+    from pgexplore.algorithms.engine import rms_scale, rms_state_scale
+
+    rng = np.random.default_rng(3)
+    S, A, C = 3, 2, 0.3
+    grads = rng.normal(size=(5, S, A)).astype(np.float32)
+    grads[1, 0] = 0.0  # state 0 unvisited in update 1
+    grads[3, 2] = 0.0
+    applies = [True, True, False, True, True]
+    rms = jnp.zeros((S + 1, 2), jnp.float32)
+    v, n = [0.0] * S, [0] * S
+    for g, apply in zip(grads, applies, strict=True):
+        alpha, rms = rms_state_scale(rms, jnp.asarray(g), jnp.float32(C), jnp.asarray(apply),
+                                     jnp.asarray(True), jnp.asarray(False))
+        for s in range(S):
+            norm2 = float(sum(float(x) ** 2 for x in g[s]))
+            v_new, n_new = 0.99 * v[s] + 0.01 * norm2, n[s] + 1
+            v_hat = v_new / (1 - 0.99 ** n_new)
+            expected = C / np.sqrt(v_hat) if v_hat > 0 else C
+            assert float(alpha[s, 0]) == pytest.approx(expected, rel=1e-5)
+            if apply and norm2 > 0:
+                v[s], n[s] = v_new, n_new
+        np.testing.assert_allclose(np.asarray(rms[:S]), np.array([v, n], np.float32).T,
+                                   rtol=1e-5)
+        assert float(rms[S, 1]) == 0.0  # the global rule's state did not move
+    g = jnp.asarray(grads[0])
+    alpha, after = rms_state_scale(rms, g, jnp.float32(C), jnp.asarray(True), jnp.asarray(True),
+                                   jnp.asarray(True))
+    g_alpha, g_rms = rms_scale(rms[S], g, jnp.float32(C), jnp.asarray(True), jnp.asarray(True))
+    np.testing.assert_array_equal(np.asarray(alpha), np.full((S, 1), float(g_alpha), np.float32))
+    np.testing.assert_array_equal(np.asarray(after[S]), np.asarray(g_rms))
+    np.testing.assert_array_equal(np.asarray(after[:S]), np.asarray(rms[:S]))
+
+
+def test_rms_state_is_for_the_inner_problems_only():
+    cfg = RunConfig(**SMALL).replace(explore_step_rule="rms-state")
+    program, states, _ = run(cfg)
+    assert program.static.state_rms
+    assert np.asarray(states.rms).shape == (3, program.static.n_states + 1, 2)
+    assert np.isfinite(np.asarray(states.theta)).all()
+    assert not prepare(RunConfig(**SMALL)).static.state_rms
+    with pytest.raises(InvalidArgumentError, match="step_rule"):
+        RunConfig(**SMALL).replace(step_rule="rms-state")
+
+
 def test_kept_iterates_never_keep_only_the_first():
     shape = explore_shape(4000, 10, 0.5, 50, 1)
     assert shape.kept_iterates("spaced").tolist() == [shape.inner_episodes - 1]

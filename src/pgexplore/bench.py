@@ -302,9 +302,36 @@ def _cli_run(spec: str, *options: str, runs: int = 10, episodes: int = 2000) -> 
             "peak_mb": peak[-1] if peak else float("nan"), "metrics": summary["metrics"]}
 
 
+# Rows whose run takes less than this get PAIRS alternating pairs (with, without metrics) and
+# the medians: on this 2-core machine one cold 10 x 2,000 taxi run took 6.4-8.5 s, and one
+# pair's share moved from -0.08 to 0.31 (DeepSea 20), the noise as large as the share.
+SHORT_RUN_S, PAIRS = 30.0, 3
+
+
+def _paired_runs(spec: str) -> tuple[dict, dict]:
+    """(with metrics, ``--no-metrics``) CLI runs of ``spec``, alternating; a short row gets
+    PAIRS pairs and each side its median wall and loop seconds."""
+    ons, offs = [_cli_run(spec)], [_cli_run(spec, "--no-metrics")]
+    if "failed" in ons[0] or "failed" in offs[0] or ons[0]["wall"] >= SHORT_RUN_S:
+        return {**ons[0], "pairs": 1}, offs[0]
+    for _ in range(PAIRS - 1):
+        ons.append(_cli_run(spec))
+        offs.append(_cli_run(spec, "--no-metrics"))
+    failed = [r for r in ons + offs if "failed" in r]
+    if failed:
+        return failed[0], failed[0]
+
+    def median(runs: list[dict]) -> dict:
+        return {**runs[0], **{k: float(np.median([r[k] for r in runs]))
+                              for k in ("wall", "loop", "peak_mb")}, "pairs": len(runs)}
+
+    return median(ons), median(offs)
+
+
 def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
     """One row per MDP: end-to-end wall, steps/s, peak memory, the metrics' share of the
-    loop's time (with against ``--no-metrics``), and the ratio to the plain-Python loop."""
+    loop's time and of the wall (with against ``--no-metrics``; medians of alternating pairs
+    on short rows, ``_paired_runs``), and the ratio to the plain-Python loop."""
     from pgexplore.algorithms.schedules import practical_horizon
     from pgexplore.mdp.io import load_mdp
     from pgexplore.mdp.sparse import SparseMDP
@@ -312,7 +339,7 @@ def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
 
     rows = []
     for spec in specs:
-        on, off = _cli_run(spec), _cli_run(spec, "--no-metrics")
+        on, off = _paired_runs(spec)
         if "failed" in on or "failed" in off:
             failed = on.get("failed") or off.get("failed")
             rows.append({"workload": f"scaling {spec}", "note": f"failed: {failed}"})
@@ -327,9 +354,11 @@ def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
         share = max(on["loop"] - off["loop"], 0.0) / on["loop"]
         row = _row(f"scaling {spec}", 10, 2000, on["steps"], on["wall"], compile_s=float("nan"),
                    peak_mb=on["peak_mb"], states=mdp.n_states, metrics_share=share,
+                   metrics_share_wall=max(on["wall"] - off["wall"], 0.0) / on["wall"],
                    ratio_to_plain=(on["steps"] / on["wall"]) / plain["steps_per_s"],
                    note=(f"metrics {on['metrics']['mode']} every {on['metrics']['every']}; "
-                         f"--no-metrics {off['wall']:.1f} s; plain {plain['steps_per_s']:.3g} steps/s"))
+                         f"--no-metrics {off['wall']:.1f} s; median of {on['pairs']} pairs; "
+                         f"plain {plain['steps_per_s']:.3g} steps/s"))
         rows.append(row)
     return rows
 

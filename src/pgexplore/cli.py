@@ -472,7 +472,8 @@ def bench(
         sys.stdout.write(json.dumps(rows) + "\n")
         return
     cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
-            "ratio_to_reference", "ratio_to_plain", "metrics_share", "compile_s", "peak_mb", "note"]
+            "ratio_to_reference", "ratio_to_plain", "metrics_share", "metrics_share_wall", "compile_s",
+            "peak_mb", "note"]
 
     def cell(row: dict, c: str) -> str:
         v = row.get(c, "")

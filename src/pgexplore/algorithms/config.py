@@ -14,7 +14,7 @@ import typing
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
-from pgexplore.algorithms.schedules import KEEPS, RULES
+from pgexplore.algorithms.schedules import INNER_RULES, KEEPS, RULES
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
 
@@ -71,7 +71,7 @@ class RunConfig:
     explore_threshold: float | None = None  # beta of beta_n = beta/(n+1); default 1/|S|
     ensemble_size: int = 32               # iterates kept per step of pi^{n+1}
     explore_step_size: float | None = None  # C_alpha of the inner problems (dense reward 1{K})
-    explore_step_rule: str | None = None  # decay | rms, for the inner problems
+    explore_step_rule: str | None = None  # decay | rms | rms-state, for the inner problems
     explore_minibatch: int | None = None  # M of the inner problems
     explore_warm_start: bool | None = None  # theta^{n,0} from the last inner iterate
     explore_epsilon_pp: float | None = None  # floor of theta^{n,0} (Alg 5 line 8)
@@ -122,7 +122,7 @@ class RunConfig:
         one_of("baseline", self.baseline, BASELINES)
         one_of("preset", self.preset, ("theory", "practical"))
         one_of("final_algorithm", self.final_algorithm, ("pg", "phased"))
-        for key, allowed in (("step_rule", RULES), ("explore_step_rule", RULES),
+        for key, allowed in (("step_rule", RULES), ("explore_step_rule", INNER_RULES),
                              ("ensemble_keep", KEEPS), ("explore_counts", COUNTS)):
             if getattr(self, key) is not None:
                 one_of(key, getattr(self, key), allowed)
@@ -273,7 +273,8 @@ HELP = {
     "explore_threshold": "beta of beta_n = beta/|pi~^n| (default 1/|S|)",
     "ensemble_size": "iterates kept per exploration step",
     "explore_step_size": "step constant of the inner problems",
-    "explore_step_rule": "decay | rms for the inner problems (default rms)",
+    "explore_step_rule": ("decay | rms | rms-state (each state's row by its own running scale) for "
+                          "the inner problems (default rms)"),
     "explore_minibatch": "trajectories per inner update (default 4)",
     "explore_warm_start": "start each inner problem from the last iterate (default on)",
     "explore_epsilon_pp": "floor on pi of a warm start (default 0.05)",

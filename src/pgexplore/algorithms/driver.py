@@ -240,6 +240,7 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
                           accumulates=bool((~schedule.apply & gradient_rows).any()
                                            or (explore and res.explore_stop and res.minibatch > 1)),
                           normalizes=bool(schedule.normalize.any()),
+                          state_rms=explore and res.explore_step_rule == "rms-state",
                           cumulative_counts=explore and res.explore_counts == "cumulative",
                           reuse=explore and res.explore_reuse,
                           pool=(config.ensemble_pool or 0) if explore else 0,

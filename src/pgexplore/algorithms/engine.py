@@ -48,6 +48,8 @@ class EngineStatic:
     truncates: some row's horizon H^k is below max_horizon (trajectories are cut to it).
     accumulates: some update sums several episodes (minibatch (4.13); the sum is carried).
     normalizes: some update follows the ``rms`` rule (its running scale is carried).
+    state_rms: the inner problems' updates scale each state's row by its own running mean
+    (``rms-state``, ``rms_state_scale``); the final stage keeps the global scale.
     cumulative_counts: Algorithm 5 estimates d^{pi~^n} from the Visits of every member so
     far, each member's D Visits drawn when it joined (else D fresh Visits of pi~^n per step).
     reuse: Algorithm 5's task policy learns from the inner trajectories too
@@ -79,6 +81,7 @@ class EngineStatic:
     truncates: bool = True
     accumulates: bool = False
     normalizes: bool = False
+    state_rms: bool = False
     cumulative_counts: bool = False
     reuse: bool = False
     pool: int = 0
@@ -126,7 +129,8 @@ class RunState(NamedTuple):
 
     grad_sum: the estimates summed since the last update ((1, 1) when no update sums
     several); grad_n: how many.  rms: (2,) the ``rms`` rule's running mean of ||g||^2 and
-    its update count, reset at each restart.  Algorithm 5: members: policies in the ensemble
+    its update count, reset at each restart ((S + 1, 2) with ``state_rms``: each state's row,
+    then the global one).  Algorithm 5: members: policies in the ensemble
     pi~ that Visit follows (pi^0 included); step_on: this step's iterates are being stored;
     final: the run is in its final optimization (Alg 5 line 18 on).  metric_v: V^{pi_k} at
     the last metric row, the sparse metrics' warm start ((1,) otherwise).  theta_task /
@@ -225,7 +229,7 @@ def init_state(static: EngineStatic, params: EngineParams) -> RunState:
         dhat_hist=np.zeros((max(N, 1), S), f32),
         k_hist=np.zeros((max(N, 1), S), bool),
         grad_sum=np.zeros((S, A) if static.accumulates else (1, 1), f32),
-        grad_n=np.zeros((), np.int32), rms=np.zeros(2, f32),
+        grad_n=np.zeros((), np.int32), rms=np.zeros((S + 1, 2) if static.state_rms else 2, f32),
         members=np.ones((), np.int32), step_on=np.zeros((), bool),
         final=np.asarray(not static.explore),
         metric_v=np.zeros(S if static.metrics == "sparse" else 1, f32),
@@ -389,6 +393,25 @@ def rms_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Arra
             jnp.where(apply & normalize & (norm2 > 0.0), jnp.stack([v, n]), rms))
 
 
+def rms_state_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Array,
+                    normalize: jax.Array, final: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``rms_scale`` per state for grad (S, A): alpha / sqrt(v-hat_s) (S, 1), v_s the running
+    mean of ||grad_s||^2 over the updates with grad_s != 0, each row bias-corrected by its own
+    count; rms (S + 1, 2), the last row the global rule's state, which applies when ``final``
+    (the final stage keeps the global scale; both are carried, only the one applied moves)."""
+    g_alpha, g_rms = rms_scale(rms[-1], grad, alpha, apply, normalize & final)
+    rows = rms[:-1]
+    norm2 = row_sum(grad * grad)[..., 0]
+    v = RMS_DECAY * rows[:, 0] + (1.0 - RMS_DECAY) * norm2
+    n = rows[:, 1] + 1.0
+    v_hat = v / (1.0 - RMS_DECAY ** n)
+    inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
+    moves = apply & normalize & ~final & (norm2 > 0.0)
+    rows = jnp.where(moves[:, None], jnp.stack([v, n], axis=-1), rows)
+    per_state = jnp.where(normalize, alpha * inv, alpha)[:, None]
+    return (jnp.where(final, g_alpha, per_state), jnp.concatenate([rows, g_rms[None]]))
+
+
 def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Array,
             apply: jax.Array, normalize: jax.Array) -> RunState:
     """theta after one more estimate: summed into the minibatch, applied when ``apply``
@@ -397,7 +420,9 @@ def _update(static: EngineStatic, st: RunState, grad: jax.Array, alpha: jax.Arra
     if static.accumulates:
         grad = st.grad_sum + grad
     rms = st.rms
-    if static.normalizes:
+    if static.state_rms:
+        alpha, rms = rms_state_scale(rms, grad, alpha, apply, normalize, st.final)
+    elif static.normalizes:
         alpha, rms = rms_scale(rms, grad, alpha, apply, normalize)
     step = alpha * grad
     if static.accumulates:

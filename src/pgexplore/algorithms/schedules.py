@@ -27,6 +27,11 @@ update per M episodes, the M estimates averaged:
   own norm (Mei et al. 2021's normalized PG, exact gradients) does not: measured on
   crossroads depth 50, the per-batch normalization drove the good action at the end of the
   learned chain to probability 0 in 3 of 3 seeds, the running scale in none.
+- ``rms-state`` (Algorithm 5's inner problems only): the same recursion per state, row s of
+  theta moving by C g_s / sqrt(v_s), v_s the running mean of ||g_s||^2 over the updates that
+  touched s: a deep, rarely visited state's row moves as far as a shallow one's (RMSprop's
+  per-coordinate scale, Tieleman and Hinton 2012, taken per row). The final stage keeps its
+  ``step_rule``.
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ from pgexplore.errors import InvalidArgumentError
 
 RMS_DECAY = 0.99   # forgetting factor of the ``rms`` rule's running mean of ||g||^2
 RULES = ("decay", "rms")
+# The inner problems may also scale each state's row by its own running mean (``rms-state``).
+INNER_RULES = (*RULES, "rms-state")
 
 KIND_PG = 0        # a policy-gradient episode on the task's reward
 KIND_ESTIMATE = 1  # Algorithm 5 line 5: one Visit of pi~^n to estimate d^{pi~^n}
@@ -150,15 +157,21 @@ class StepRule:
     horizon_scale: float = 1.0
     min_horizon: int = 1
     lambda_: float | None = None       # given lambda overrides the formula
-    rule: str = "decay"                # decay | rms
+    rule: str = "decay"                # decay | rms | rms-state (Algorithm 5's inner problems)
     batch: int = 1                     # M trajectories per update (4.13)
     floor: float = 0.0                 # restart floor on pi (epsilon_pp)
 
     def __post_init__(self) -> None:
         if self.preset not in ("theory", "practical"):
             raise InvalidArgumentError(f"preset {self.preset!r} must be 'theory' or 'practical'")
-        if self.rule not in RULES:
-            raise InvalidArgumentError(f"step rule {self.rule!r} must be one of {', '.join(RULES)}")
+        if self.rule not in INNER_RULES:
+            raise InvalidArgumentError(
+                f"step rule {self.rule!r} must be one of {', '.join(INNER_RULES)}")
+
+    @property
+    def normalizes(self) -> bool:
+        """The update divides by a running scale (``rms`` or ``rms-state``)."""
+        return self.rule != "decay"
 
     def lam(self, epsilon: float) -> float:
         return self.lambda_ if self.lambda_ is not None else regularization(
@@ -168,7 +181,7 @@ class StepRule:
         """The step constant: C_alpha (decay), alpha (constant) or the rms step length."""
         if self.step_size is not None:
             return self.step_size
-        if self.rule == "rms":
+        if self.normalizes:
             return RMS_STEP_SIZE
         if self.preset == "theory":
             return theory_step_constant(self.gamma, lam, self.n_states)
@@ -182,7 +195,7 @@ class StepRule:
         M = self.batch
         apply = ((k + 1) % M == 0) | (k == k.max(initial=0))
         c = self.constant(lam)
-        if self.rule == "rms":
+        if self.normalizes:
             return np.where(apply, c, 0.0), apply
         j = k // M
         alpha = np.full(k.shape, c) if self.constant_step else decaying_steps(c, j)
@@ -205,7 +218,7 @@ def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = N
         alpha, apply, normalize, floor = np.zeros(n), z.copy(), False, 0.0
     else:
         alpha, apply = rule.steps(np.arange(n), lam)
-        normalize, floor = rule.rule == "rms", rule.floor
+        normalize, floor = rule.normalizes, rule.floor
     return {"kind": np.full(n, kind, np.int32), "alpha": np.asarray(alpha, np.float32),
             "lambda_": np.broadcast_to(lam, (n,)).astype(np.float32),
             "horizon": np.broadcast_to(horizon, (n,)).astype(np.int32),
