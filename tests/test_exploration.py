@@ -262,6 +262,24 @@ def test_target_row(spec, episodes, share):
     assert _solved(spec, episodes, 10, seed=4) >= round(share * 10)
 
 
+@pytest.mark.slow
+def test_rms_state_solves_the_inner_problems_of_crossroads_10():
+    """docs/exploration.md, "A step per state": the inner ratio's mean over 80 runs at depth 10
+    is 0.90 with ``rms-state`` against 0.75 with ``rms``; here 20 runs of one layout (layout 11,
+    seed 111, as in ``benchmarks/inner_step_sweep.py``), where they give 0.90 and 0.75, and the
+    bounds 0.85 and 0.80 lie between."""
+    def inner_ratio(rule):
+        cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=11", algorithm="explore",
+                        sampling="start", runs=20, episodes=4000, seed=111, metrics=False,
+                        explore_step_rule=rule)
+        program, states, _ = run(cfg)
+        s = summarize(program, states)
+        assert sum(s["solved"]) == 20
+        return float(np.nanmean(np.asarray(s["exploration"]["inner_ratio"], float)))
+
+    assert inner_ratio("rms-state") >= 0.85 > 0.80 >= inner_ratio("rms")
+
+
 def test_reuse_learns_during_exploration_and_starts_the_final_stage():
     """With reuse the task policy learns from the inner trajectories: its error falls before
     the final stage begins (the curve is no longer flat during exploration), and the final
