@@ -376,6 +376,15 @@ def episode_noises(static: EngineStatic, keys: jax.Array, env: EnvTables) -> Epi
 NOISE_AXES = EpisodeNoise(0, 1, 1, 1)  # one run's numbers: key i, column i of the rest
 
 
+def _running_scale(rms: jax.Array, norm2: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """One step of the ``rms`` recursion for state(s) rms (..., 2) = (v, updates so far) and
+    squared norm(s) norm2 (...): (1 / sqrt(v-hat), the updated (v, n)), v-hat bias-corrected."""
+    v = RMS_DECAY * rms[..., 0] + (1.0 - RMS_DECAY) * norm2
+    n = rms[..., 1] + 1.0
+    v_hat = v / (1.0 - RMS_DECAY ** n)
+    return jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0)), jnp.stack([v, n], axis=-1)
+
+
 def rms_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Array,
               normalize: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(the step's alpha, the new running state) of the ``rms`` rule for ``grad``: alpha /
@@ -385,12 +394,9 @@ def rms_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Arra
     # scale is one number per run, applied by a product (a division fused into the table's
     # update rounded differently under XLA's two CPU emitters).
     norm2 = pairwise_sum((grad * grad).reshape(-1))
-    v = RMS_DECAY * rms[0] + (1.0 - RMS_DECAY) * norm2
-    n = rms[1] + 1.0
-    v_hat = v / (1.0 - RMS_DECAY ** n)
-    inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
+    inv, moved = _running_scale(rms, norm2)
     return (jnp.where(normalize, alpha * inv, alpha),
-            jnp.where(apply & normalize & (norm2 > 0.0), jnp.stack([v, n]), rms))
+            jnp.where(apply & normalize & (norm2 > 0.0), moved, rms))
 
 
 def rms_state_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: jax.Array,
@@ -402,12 +408,9 @@ def rms_state_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: ja
     g_alpha, g_rms = rms_scale(rms[-1], grad, alpha, apply, normalize & final)
     rows = rms[:-1]
     norm2 = row_sum(grad * grad)[..., 0]
-    v = RMS_DECAY * rows[:, 0] + (1.0 - RMS_DECAY) * norm2
-    n = rows[:, 1] + 1.0
-    v_hat = v / (1.0 - RMS_DECAY ** n)
-    inv = jax.lax.rsqrt(jnp.where(v_hat > 0.0, v_hat, 1.0))
+    inv, moved = _running_scale(rows, norm2)
     moves = apply & normalize & ~final & (norm2 > 0.0)
-    rows = jnp.where(moves[:, None], jnp.stack([v, n], axis=-1), rows)
+    rows = jnp.where(moves[:, None], moved, rows)
     per_state = jnp.where(normalize, alpha * inv, alpha)[:, None]
     return (jnp.where(final, g_alpha, per_state), jnp.concatenate([rows, g_rms[None]]))
 
