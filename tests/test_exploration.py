@@ -151,6 +151,39 @@ def test_rms_state_is_for_the_inner_problems_only():
         RunConfig(**SMALL).replace(step_rule="rms-state")
 
 
+def test_final_barrier_is_annealed_to_zero_in_the_final_stage_only():
+    """final_lambda regularizes the final stage with the log barrier (4.1), lambda_k =
+    final_lambda (1 - k/K) over its K episodes; the inner problems keep the lambda rule (0
+    from s0: the mismatch coefficient is infinite), as does every stage without it. A given
+    lambda applies to every stage, constant, unless final_lambda is given too."""
+    def lambdas(**changes):
+        program = prepare(RunConfig(**SMALL).replace(**changes))
+        sched = program.schedule
+        final = np.flatnonzero(sched.final_start)[0]
+        inner = np.asarray(sched.kind[:final]) == KIND_INNER
+        return np.asarray(sched.lambda_[:final])[inner], np.asarray(sched.lambda_[final:])
+
+    assert not np.concatenate(lambdas()).any()
+    inner, final = lambdas(final_lambda=1e-3)
+    K = final.size
+    np.testing.assert_allclose(final, [1e-3 * (K - k) / K for k in range(K)], rtol=1e-6)
+    assert final[-1] > 0 and not inner.any()
+    annealed = final
+    inner, final = lambdas(lambda_=0.01)
+    np.testing.assert_allclose(final, 0.01, rtol=1e-6)
+    np.testing.assert_allclose(inner, 0.01, rtol=1e-6)
+    inner, final = lambdas(lambda_=0.01, final_lambda=0.004)
+    np.testing.assert_allclose(inner, 0.01, rtol=1e-6)
+    np.testing.assert_allclose(final[0], 0.004, rtol=1e-6)
+    assert (np.diff(final) < 0).all()
+    for changes in ({"preset": "theory"}, {"algorithm": "pcpg"}):
+        np.testing.assert_allclose(lambdas(final_lambda=1e-3, **changes)[1], annealed, rtol=1e-6)
+    with pytest.raises(InvalidArgumentError, match="final_lambda"):
+        RunConfig(mdp="crossroads:depth=4", algorithm="pg", final_lambda=1e-3)
+    with pytest.raises(InvalidArgumentError, match="final_lambda"):
+        RunConfig(**SMALL).replace(final_lambda=-1.0)
+
+
 def test_kept_iterates_never_keep_only_the_first():
     shape = explore_shape(4000, 10, 0.5, 50, 1)
     assert shape.kept_iterates("spaced").tolist() == [shape.inner_episodes - 1]
@@ -278,6 +311,26 @@ def test_rms_state_solves_the_inner_problems_of_crossroads_10():
         return float(np.nanmean(np.asarray(s["exploration"]["inner_ratio"], float)))
 
     assert inner_ratio("rms-state") >= 0.85 > 0.80 >= inner_ratio("rms")
+
+
+@pytest.mark.slow
+def test_final_barrier_solves_more_deepsea_runs():
+    """docs/exploration.md, "The final stage's log barrier": without it DeepSea 10's move cost
+    drives the shallow rows to "left" before the rare reward is seen (final_lambda 1e-3: 151
+    against 134 of 160 runs solved on layouts 11-18). Here layouts 13 and 14, 20 runs each
+    (seed 100 + layout, as in ``benchmarks/inner_step_sweep.py``), where they give 39 and 31
+    of 40; the bounds 36 and 34 lie between."""
+    def solved(final_lambda):
+        total = 0
+        for layout in (13, 14):
+            cfg = RunConfig(mdp=f"deepsea:size=10,layout_seed={layout}", algorithm="explore",
+                            sampling="start", runs=20, episodes=6000, seed=100 + layout,
+                            metrics=False, final_lambda=final_lambda)
+            program, states, _ = run(cfg)
+            total += sum(summarize(program, states)["solved"])
+        return total
+
+    assert solved(1e-3) >= 36 > 34 >= solved(None)
 
 
 def test_reuse_learns_during_exploration_and_starts_the_final_stage():

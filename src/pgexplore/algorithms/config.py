@@ -84,6 +84,7 @@ class RunConfig:
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
+    final_lambda: float | None = None     # Alg 5's final stage: log barrier (4.1) annealed to 0
     epsilon_greedy: float = 0.1           # qlearning: exploration rate
     learning_rate: float = 0.1            # qlearning: constant step alpha
     bonus_scale: float = UCB_BONUS_SCALE  # ucb-q: c of the Hoeffding bonus
@@ -153,6 +154,11 @@ class RunConfig:
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
             raise InvalidArgumentError(f"reuse_truncation = {c!r} must be a number > 0")
         number("final_visit_prob", self.final_visit_prob, 0, 1)
+        number("final_lambda", self.final_lambda, 0, optional=True)
+        if self.final_lambda is not None and self.algorithm not in EXPLORERS:
+            raise InvalidArgumentError(f"final_lambda = {self.final_lambda!r} applies to Algorithm "
+                                       f"5's final stage ({', '.join(EXPLORERS)}), not "
+                                       f"{self.algorithm!r}: use lambda")
         number("epsilon_greedy", self.epsilon_greedy, 0, 1)
         number("learning_rate", self.learning_rate, 0, 1, lo_open=True)
         number("bonus_scale", self.bonus_scale, 0)
@@ -290,6 +296,9 @@ HELP = {
     "final_algorithm": "Algorithm 5's last stage: pg | phased",
     "visit_prob": "Visit share of the inner problems' simulated resets (pcpg: 1, its rho_cov)",
     "final_visit_prob": "same, for the final stage",
+    "final_lambda": ("log-barrier lambda (4.1) of Algorithm 5's final stage, annealed linearly to "
+                     "0 over it, in place of the lambda rule there (default: none; 1e-3 solves "
+                     "more DeepSea and lock runs and slows the deep crossroads)"),
     "epsilon_greedy": "qlearning: probability of a uniform action (default 0.1)",
     "learning_rate": "qlearning: constant step alpha (default 0.1)",
     "bonus_scale": "ucb-q: c of the bonus c r_max/(1 - gamma) sqrt(H iota/k) (default 1e-4)",

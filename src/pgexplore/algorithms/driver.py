@@ -162,7 +162,7 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
                     batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
     schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0,
-                                res.ensemble_keep)
+                                res.ensemble_keep, config.final_lambda)
     return schedule, shape.steps, int(schedule.slot.max()) + 1
 
 

@@ -128,9 +128,8 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
             V = (solve(mdp.replace(r=reward), gamma).V if lists is None
                  else sparse_exact.optimal_values(lists.replace(r=np.array(reward)), gamma)[0])
             v_star = float(mu @ V)
-            d_mu = visitations(mdp, ensemble[r, n + 1] / ensemble[r, n + 1].sum(-1, keepdims=True),
-                               gamma, mu[None], lists)[:, 0]  # (E, S)
             pis_n = ensemble[r, n + 1] / ensemble[r, n + 1].sum(-1, keepdims=True)
+            d_mu = visitations(mdp, pis_n, gamma, mu[None], lists)[:, 0]  # (E, S)
             # V_{M^n}(mu) = sum_s d_mu(s) sum_a pi(a|s) r^n(s, a): d_mu(K^n) for 1{K^n}, (5.22)
             value = float(np.einsum("es,esa,sa->e", d_mu, pis_n, reward).mean())
             out["inner_ratio"][r, n] = value / v_star if v_star > 0 else np.nan

@@ -265,6 +265,16 @@ def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> Schedule:
     return _concat(parts)
 
 
+def final_annealed_lambda(lam: float, episodes: int) -> np.ndarray:
+    """lambda_k = lam (1 - k / K), k = 0..K-1 (K = ``episodes``): the log barrier (4.1) keeps
+    every pi(a|s) away from 0 while the final stage's first updates see little reward (a
+    small consistent cost, DeepSea's, no longer drives a row to 0 before the rare reward is
+    seen), and is gone by the end, so the last iterate carries almost none of its bias
+    (Corollary 4.6: err <= 2 lambda / (1 - gamma) ||d*/mu||_inf). Algorithm 2 shrinks lambda
+    with epsilon phase by phase; this shrinks it episode by episode."""
+    return (lam * (1.0 - np.arange(episodes) / episodes)).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class ExploreShape:
     """Episode counts of Algorithm 5: N steps of D estimate + K_n inner episodes, then K."""
@@ -308,10 +318,13 @@ def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_e
 
 
 def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
-                     final_algorithm: str = "pg", t0: int = 1, keep: str = "spaced") -> Schedule:
+                     final_algorithm: str = "pg", t0: int = 1, keep: str = "spaced",
+                     final_lambda: float | None = None) -> Schedule:
     """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
     iterates, thinned to ``ensemble_size`` (``ExploreShape.kept_iterates``), form pi^{n+1};
-    then Algorithm 1 (or 2)."""
+    then Algorithm 1 (or 2). ``final_lambda``: the final stage's log-barrier lambda (4.1)
+    annealed linearly to 0, lambda_k = final_lambda (1 - k/K) for its episodes k = 0..K-1
+    (``final_annealed_lambda``); None: ``final_rule``'s lambda, as in Algorithms 1 and 2."""
     parts = []
     K = shape.inner_episodes
     kept = shape.kept_iterates(keep)
@@ -328,6 +341,8 @@ def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: Step
     final = (pg_schedule(shape.final_episodes, final_rule) if final_algorithm == "pg"
              else phased_schedule(shape.final_episodes, final_rule, t0))
     final_rows = final.as_arrays()
+    if final_lambda is not None:
+        final_rows["lambda_"] = final_annealed_lambda(final_lambda, shape.final_episodes)
     final_rows["final_start"][0] = True
     final_rows["phase"] = final_rows["phase"] + shape.steps
     parts.append(final_rows)
