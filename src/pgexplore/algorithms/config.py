@@ -278,7 +278,8 @@ HELP = {
     "estimate_episodes": "D_n Visit episodes per step",
     "explore_threshold": "beta of beta_n = beta/|pi~^n| (default 1/|S|)",
     "ensemble_size": "iterates kept per exploration step",
-    "explore_step_size": "step constant of the inner problems",
+    "explore_step_size": ("step constant of the inner problems (default, rms: 0.3; explore: 0.3 at "
+                          "237.5 or more updates per inner problem, 0.3 sqrt(237.5/U) at U fewer)"),
     "explore_step_rule": ("decay | rms | rms-state (each state's row by its own running scale) for "
                           "the inner problems (default rms)"),
     "explore_minibatch": "trajectories per inner update (default 4)",

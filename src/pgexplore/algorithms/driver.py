@@ -43,6 +43,7 @@ from pgexplore.algorithms.schedules import (
     StepRule,
     explore_schedule,
     explore_shape,
+    inner_rms_step,
     pg_schedule,
     phased_schedule,
 )
@@ -151,12 +152,16 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
     res = config.resolved()
     shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
                           config.estimate_episodes, config.ensemble_size)
-    # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant.
-    # Their lambda follows the rule with the original mismatch (0 without coverage) unless
-    # lambda is given.
+    # The inner problems (reward 1{s in K^n}) are dense: they get their own step constant,
+    # under rms for Algorithm 5 longer where the budget gives them fewer updates (MaxEnt's and
+    # PC-PG's inner rewards keep 0.3: measured, docs/exploration.md). Their lambda follows the
+    # rule with the original mismatch (0 without coverage) unless lambda is given.
     inner_step = config.explore_step_size
-    if inner_step is None:
-        inner_step = INNER_STEP_SIZE if res.explore_step_rule == "decay" else INNER_RMS_STEP_SIZE
+    if inner_step is None and res.explore_step_rule == "decay":
+        inner_step = INNER_STEP_SIZE
+    elif inner_step is None:
+        inner_step = (inner_rms_step(shape.inner_episodes / res.explore_minibatch)
+                      if config.algorithm == "explore" else INNER_RMS_STEP_SIZE)
     inner_floor = res.explore_epsilon_pp if res.explore_epsilon_pp is not None else rule.floor
     inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
                     batch=res.explore_minibatch, floor=inner_floor,

@@ -141,6 +141,17 @@ def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
 DECAY_STEP_SIZE = 50.0
 RMS_STEP_SIZE = 0.6
 INNER_RMS_STEP_SIZE = 0.3
+# The inner step 0.3 was chosen at crossroads 20 and the lock 8's 20,000 calls: N = 10 steps of
+# 1,000 calls, D = 50 of them Visits, the other 950 in updates of M = 4: 237.5 updates.
+INNER_RMS_REF_UPDATES = 237.5
+
+
+def inner_rms_step(updates: float) -> float:
+    """The default rms step of an inner problem of ``updates`` updates: INNER_RMS_STEP_SIZE
+    sqrt(INNER_RMS_REF_UPDATES / updates), the fixed-horizon scaling of a stochastic-gradient
+    step (1/sqrt(T) for T steps): a smaller budget per inner problem moves theta as far with
+    fewer, longer steps (0.76 at crossroads 10's 4,000 calls, 37.5 updates)."""
+    return INNER_RMS_STEP_SIZE * math.sqrt(max(INNER_RMS_REF_UPDATES / updates, 1.0))
 
 
 @dataclass(frozen=True)
