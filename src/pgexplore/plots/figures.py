@@ -114,7 +114,7 @@ def error_regret_figure(panels: list[dict], title: str, zoom: bool = False) -> p
         axes[1, j].set_ylabel("regret (5.12)")
         axes[1, j].legend(loc="upper left")
         if zoom:
-            m = np.nanmean(value, axis=0)
+            m = np.nanmean(value[:, np.isfinite(value).any(axis=0)], axis=0)  # off-grid: all NaN
             lo, hi = np.nanmin(m), np.nanmax(m)
             pad = max((hi - lo) * 0.2, 1e-12)
             band(axes[2, j], x, value, j, "V(rho), zoomed")
