@@ -287,34 +287,38 @@ def test_the_final_stage_resets_from_the_last_ensemble():
 # One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
 # layouts and seeds that were not used to choose the defaults; ``-m slow`` runs the rows as
 # stated (10 runs).
+# The target rows of docs/exploration.md ("Targets, measured"), with the defaults, but DeepSea
+# 10 with the final stage's barrier (final_lambda 1e-3), the setting the docs give for it: with
+# the defaults about 75% of its runs are solved (211 of 280 measured), so a row of 10 misses
+# ">= 8 of 10" often (here layout 3, seed 4: 5 of 10; 10 of 10 with the barrier).
 TARGETS = [
-    ("crossroads:depth=10,layout_seed=3", 4000, 0.9),
-    ("crossroads:depth=20,layout_seed=3", 20000, 0.9),
-    ("crossroads:depth=50,layout_seed=3", 100_000, 0.9),
-    ("combination-lock:horizon=8,layout_seed=3", 20000, 0.8),
-    ("deepsea:size=10,layout_seed=3", 6000, 0.8),
+    ("crossroads:depth=10,layout_seed=3", 4000, 0.9, {}),
+    ("crossroads:depth=20,layout_seed=3", 20000, 0.9, {}),
+    ("crossroads:depth=50,layout_seed=3", 100_000, 0.9, {}),
+    ("combination-lock:horizon=8,layout_seed=3", 20000, 0.8, {}),
+    ("deepsea:size=10,layout_seed=3", 6000, 0.8, {"final_lambda": 1e-3}),
 ]
 
 
-def _solved(spec, episodes, runs, seed):
+def _solved(spec, episodes, runs, seed, options):
     program, states, _ = run(RunConfig(mdp=spec, algorithm="explore", sampling="start", runs=runs,
                                        episodes=episodes, seed=seed, metrics=False,
-                                       checkpoint_every=min(episodes, 20000)))
+                                       checkpoint_every=min(episodes, 20000), **options))
     s = summarize(program, states)
     assert s["sampling_calls"] == [episodes] * runs
     return sum(s["solved"])
 
 
-@pytest.mark.parametrize(("spec", "episodes", "share"), TARGETS)
-def test_target_row_reduced(spec, episodes, share):
+@pytest.mark.parametrize(("spec", "episodes", "share", "options"), TARGETS)
+def test_target_row_reduced(spec, episodes, share, options):
     runs = 2 if "depth=50" in spec else 4
-    assert _solved(spec, episodes, runs, seed=3) >= int(share * runs)
+    assert _solved(spec, episodes, runs, 3, options) >= int(share * runs)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("spec", "episodes", "share"), TARGETS)
-def test_target_row(spec, episodes, share):
-    assert _solved(spec, episodes, 10, seed=4) >= round(share * 10)
+@pytest.mark.parametrize(("spec", "episodes", "share", "options"), TARGETS)
+def test_target_row(spec, episodes, share, options):
+    assert _solved(spec, episodes, 10, 4, options) >= round(share * 10)
 
 
 @pytest.mark.slow
