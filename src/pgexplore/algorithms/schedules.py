@@ -147,10 +147,12 @@ INNER_RMS_REF_UPDATES = 237.5
 
 
 def inner_rms_step(updates: float) -> float:
-    """The default rms step of an inner problem of ``updates`` updates: INNER_RMS_STEP_SIZE
-    sqrt(INNER_RMS_REF_UPDATES / updates), the fixed-horizon scaling of a stochastic-gradient
-    step (1/sqrt(T) for T steps): a smaller budget per inner problem moves theta as far with
-    fewer, longer steps (0.76 at crossroads 10's 4,000 calls, 37.5 updates)."""
+    """Algorithm 5's default rms step for an inner problem of ``updates`` updates:
+    INNER_RMS_STEP_SIZE sqrt(max(1, INNER_RMS_REF_UPDATES / updates)), the fixed-horizon
+    scaling of a stochastic-gradient step (1/sqrt(T) for T steps), upward only: a smaller
+    budget per inner problem moves theta as far with fewer, longer steps (0.76 at crossroads
+    10's 4,000 calls, 37.5 updates); from 237.5 updates on it stays 0.3 (shorter steps there
+    lost a crossroads 50 run, docs/exploration.md)."""
     return INNER_RMS_STEP_SIZE * math.sqrt(max(INNER_RMS_REF_UPDATES / updates, 1.0))
 
 
