@@ -17,6 +17,12 @@ CFG = RunConfig(mdp="crossroads:depth=3", algorithm="explore", explore_steps=2, 
                 runs=3, episodes=400, checkpoint_every=50, seed=7)
 
 
+def _same(a: dict, b: dict) -> bool:
+    """Summaries equal value for value, NaN included (a step a run did not take is NaN, and
+    NaN != NaN once one side was read back from summary.json)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
 def digest(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -74,7 +80,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path, stop_after):
 def test_resume_refuses_a_changed_config_and_reprints_a_finished_run(tmp_path):
     out = tmp_path / "r"
     first = run_experiment(CFG, out)
-    assert run_experiment(CFG, out, resume=True) == first
+    assert _same(run_experiment(CFG, out, resume=True), first)
     with pytest.raises(InvalidArgumentError, match="already holds a run"):
         run_experiment(CFG, out)
     with pytest.raises(InvalidArgumentError, match=r"different config .*episodes: 400 there, 500 now"):
@@ -144,6 +150,6 @@ def test_a_run_written_before_a_key_existed_still_resumes(tmp_path):
     ref = run_experiment(CFG, tmp_path / "ref")
     resumed = run_experiment(CFG, out, resume=True)
     ref.pop("out"), resumed.pop("out")
-    assert ref == resumed
+    assert _same(ref, resumed)
     with pytest.raises(InvalidArgumentError, match="ucbvi_bonus_scale"):
         run_experiment(CFG.replace(ucbvi_bonus_scale=0.5), out, resume=True)
