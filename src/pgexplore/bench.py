@@ -311,20 +311,19 @@ SHORT_RUN_S, PAIRS = 30.0, 3
 def _paired_runs(spec: str) -> tuple[dict, dict]:
     """(with metrics, ``--no-metrics``) CLI runs of ``spec``, alternating; a short row gets
     PAIRS pairs and each side its median wall and loop seconds."""
-    ons, offs = [_cli_run(spec)], [_cli_run(spec, "--no-metrics")]
-    if "failed" in ons[0] or "failed" in offs[0] or ons[0]["wall"] >= SHORT_RUN_S:
-        return {**ons[0], "pairs": 1}, offs[0]
-    for _ in range(PAIRS - 1):
-        ons.append(_cli_run(spec))
-        offs.append(_cli_run(spec, "--no-metrics"))
-    failed = [r for r in ons + offs if "failed" in r]
-    if failed:
-        return failed[0], failed[0]
-
     def median(runs: list[dict]) -> dict:
         return {**runs[0], **{k: float(np.median([r[k] for r in runs]))
                               for k in ("wall", "loop", "peak_mb")}, "pairs": len(runs)}
 
+    ons, offs = [], []
+    for _ in range(PAIRS):
+        ons.append(_cli_run(spec))
+        offs.append(_cli_run(spec, "--no-metrics"))
+        failed = [r for r in (ons[-1], offs[-1]) if "failed" in r]
+        if failed:
+            return failed[0], failed[0]
+        if ons[0]["wall"] >= SHORT_RUN_S:
+            break
     return median(ons), median(offs)
 
 
