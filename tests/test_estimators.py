@@ -238,8 +238,36 @@ def test_regularizer_gradients_match_the_exact_module():
     np.testing.assert_allclose(regularizer_gradient(th, "entropy"), entropy_gradient(theta), atol=1e-6)
 
 
+def test_unrewarded_barrier_applies_only_where_the_critic_is_not_positive():
+    """``barrier_states`` unrewarded: the estimate without lambda, plus lambda (1/A - pi(.|s))/S
+    (the barrier's gradient (4.5), in NumPy) on the rows where the critic's V(s) <= 0 only;
+    ``all`` adds it on every row; one trajectory and a minibatch (4.13) alike."""
+    m = terminating_mdp(9)
+    env, trajs = _trajs(m, 4, 30, seed=9)
+    S, A = m.n_states, m.n_actions
+    theta = random_theta(9, S, A)
+    V = np.where(np.arange(S) % 2 == 0, 0.4, -0.2)
+    V[1] = 0.0
+    critic = init_critic(S, jnp.asarray(V, jnp.float32))
+    pi = np.exp(np.asarray(theta, np.float64))
+    pi /= pi.sum(axis=1, keepdims=True)
+    lam = 0.05
+    barrier = lam * (1.0 / A - pi) / S
+    for states, rows in (("unrewarded", V <= 0), ("all", np.ones(S, bool))):
+        spec = EstimatorSpec("reinforce-baseline", barrier_states=states)
+        for fn, traj in ((estimate, _one(trajs, 0)), (estimate_minibatch, trajs)):
+            args = (traj, theta, critic, env.terminal, env.gamma, 30, spec)
+            g, _ = fn(*args, EstimatorParams(lambda_=lam))
+            g0, _ = fn(*args, EstimatorParams(lambda_=0.0))
+            np.testing.assert_allclose(np.asarray(g) - np.asarray(g0),
+                                       np.where(rows[:, None], barrier, 0.0), atol=1e-6)
+
+
 def test_bad_estimator_names_are_refused():
     from pgexplore.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match="unknown barrier_states 'some'"):
+        EstimatorSpec("reinforce", barrier_states="some")
 
     with pytest.raises(InvalidArgumentError, match="unknown estimator 'ppo'"):
         EstimatorSpec("ppo")

@@ -153,9 +153,11 @@ def test_rms_state_is_for_the_inner_problems_only():
 
 def test_final_barrier_is_annealed_to_zero_in_the_final_stage_only():
     """final_lambda regularizes the final stage with the log barrier (4.1), lambda_k =
-    final_lambda (1 - k/K) over its K episodes; the inner problems keep the lambda rule (0
-    from s0: the mismatch coefficient is infinite), as does every stage without it. A given
-    lambda applies to every stage, constant, unless final_lambda is given too."""
+    final_lambda (1 - k/K) over its K episodes (default 1e-3 for the practical explore; 0
+    turns it off); the inner problems keep the lambda rule (0 from s0: the mismatch
+    coefficient is infinite), as does every stage without it (the theory preset, MaxEnt and
+    PC-PG by default). A given lambda applies to every stage, constant, unless final_lambda is
+    given too."""
     def lambdas(**changes):
         program = prepare(RunConfig(**SMALL).replace(**changes))
         sched = program.schedule
@@ -163,12 +165,15 @@ def test_final_barrier_is_annealed_to_zero_in_the_final_stage_only():
         inner = np.asarray(sched.kind[:final]) == KIND_INNER
         return np.asarray(sched.lambda_[:final])[inner], np.asarray(sched.lambda_[final:])
 
-    assert not np.concatenate(lambdas()).any()
-    inner, final = lambdas(final_lambda=1e-3)
+    for changes in ({"final_lambda": 0.0}, {"preset": "theory"}, {"algorithm": "pcpg"},
+                    {"algorithm": "maxent"}):
+        assert not np.concatenate(lambdas(**changes)).any()
+    inner, final = lambdas()
     K = final.size
     np.testing.assert_allclose(final, [1e-3 * (K - k) / K for k in range(K)], rtol=1e-6)
     assert final[-1] > 0 and not inner.any()
     annealed = final
+    np.testing.assert_array_equal(lambdas(final_lambda=1e-3)[1], annealed)
     inner, final = lambdas(lambda_=0.01)
     np.testing.assert_allclose(final, 0.01, rtol=1e-6)
     np.testing.assert_allclose(inner, 0.01, rtol=1e-6)
@@ -287,16 +292,13 @@ def test_the_final_stage_resets_from_the_last_ensemble():
 # One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
 # layouts and seeds that were not used to choose the defaults; ``-m slow`` runs the rows as
 # stated (10 runs).
-# The target rows of docs/exploration.md ("Targets, measured"), with the defaults, but DeepSea
-# 10 with the final stage's barrier (final_lambda 1e-3), the setting the docs give for it: with
-# the defaults about 75% of its runs are solved (211 of 280 measured), so a row of 10 misses
-# ">= 8 of 10" often (here layout 3, seed 4: 5 of 10; 10 of 10 with the barrier).
+# The target rows of docs/exploration.md ("Targets, measured"), with the defaults.
 TARGETS = [
     ("crossroads:depth=10,layout_seed=3", 4000, 0.9, {}),
     ("crossroads:depth=20,layout_seed=3", 20000, 0.9, {}),
     ("crossroads:depth=50,layout_seed=3", 100_000, 0.9, {}),
     ("combination-lock:horizon=8,layout_seed=3", 20000, 0.8, {}),
-    ("deepsea:size=10,layout_seed=3", 6000, 0.8, {"final_lambda": 1e-3}),
+    ("deepsea:size=10,layout_seed=3", 6000, 0.8, {}),
 ]
 
 
@@ -343,22 +345,34 @@ def test_rms_state_solves_the_inner_problems_of_crossroads_10():
 @pytest.mark.slow
 def test_final_barrier_solves_more_deepsea_runs():
     """docs/exploration.md, "The final stage's log barrier": without it DeepSea 10's move cost
-    drives the shallow rows to "left" before the rare reward is seen (final_lambda 1e-3: 151
-    against 134 of 160 runs solved on layouts 11-18, 74 against 64 of 80 on layouts 11-14 with
-    the inner step for the inner budget). Here layouts 11 and 12, 20 runs each (seed 100 +
-    layout, as in ``benchmarks/inner_step_sweep.py``), where they give 36 and 29 of 40; the
-    bounds 33 and 32 lie between."""
-    def solved(final_lambda):
+    drives the shallow rows to "left" before the rare reward is seen (the default, 1e-3 on the
+    unrewarded states: 74 against 64 of 80 runs solved on layouts 11-14). Here layouts 11 and
+    12, 20 runs each (seed 100 + layout, as in ``benchmarks/inner_step_sweep.py``), where the
+    default and ``final_lambda`` 0 give 36 and 29 of 40; the bounds 33 and 32 lie between."""
+    def solved(**changes):
         total = 0
         for layout in (11, 12):
             cfg = RunConfig(mdp=f"deepsea:size=10,layout_seed={layout}", algorithm="explore",
                             sampling="start", runs=20, episodes=6000, seed=100 + layout,
-                            metrics=False, final_lambda=final_lambda)
+                            metrics=False, **changes)
             program, states, _ = run(cfg)
             total += sum(summarize(program, states)["solved"])
         return total
 
-    assert solved(1e-3) >= 33 > 32 >= solved(None)
+    assert solved() >= 33 > 32 >= solved(final_lambda=0.0)
+
+
+def test_barrier_states_default_to_unrewarded_under_the_practical_explorers():
+    """The estimator's barrier applies on the unrewarded states (``barrier_mask``) under the
+    practical explore, MaxEnt and PC-PG, on every state (4.1) otherwise; a given value wins."""
+    def states(**changes):
+        return prepare(RunConfig(**SMALL).replace(**changes)).static.spec.barrier_states
+
+    assert states() == states(algorithm="maxent") == states(algorithm="pcpg") == "unrewarded"
+    assert states(preset="theory") == states(barrier_states="all") == "all"
+    assert prepare(RunConfig(mdp="crossroads:depth=4", episodes=20)).static.spec.barrier_states == "all"
+    with pytest.raises(InvalidArgumentError, match="barrier_states = 'deep'"):
+        RunConfig(**SMALL).replace(barrier_states="deep")
 
 
 def test_reuse_learns_during_exploration_and_starts_the_final_stage():

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from pgexplore.algorithms.schedules import INNER_RULES, KEEPS, RULES
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.estimators.estimators import BASELINES, ESTIMATORS
+from pgexplore.estimators.estimators import BARRIER_STATES, BASELINES, ESTIMATORS
 
 # The field's baselines on the same sampler (``algorithms.baselines``).
 BASELINE_ALGORITHMS = ("random", "qlearning", "ucb-q", "ucbvi")
@@ -85,6 +85,7 @@ class RunConfig:
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
     final_lambda: float | None = None     # Alg 5's final stage: log barrier (4.1) annealed to 0
+    barrier_states: str | None = None     # where the barrier applies: all | unrewarded
     epsilon_greedy: float = 0.1           # qlearning: exploration rate
     learning_rate: float = 0.1            # qlearning: constant step alpha
     bonus_scale: float = UCB_BONUS_SCALE  # ucb-q: c of the Hoeffding bonus
@@ -124,7 +125,8 @@ class RunConfig:
         one_of("preset", self.preset, ("theory", "practical"))
         one_of("final_algorithm", self.final_algorithm, ("pg", "phased"))
         for key, allowed in (("step_rule", RULES), ("explore_step_rule", INNER_RULES),
-                             ("ensemble_keep", KEEPS), ("explore_counts", COUNTS)):
+                             ("ensemble_keep", KEEPS), ("explore_counts", COUNTS),
+                             ("barrier_states", BARRIER_STATES)):
             if getattr(self, key) is not None:
                 one_of(key, getattr(self, key), allowed)
         for key in ("minibatch", "explore_minibatch", "metrics_every"):
@@ -213,35 +215,45 @@ class Resolved:
     explore_counts: str
     explore_stop: bool
     explore_reuse: bool
+    final_lambda: float | None  # None: the final stage's rule (lambda 0 from s0)
+    barrier_states: str
 
 
 # The practical preset's Algorithm 5 (docs/exploration.md has the measurements behind each):
 # REINFORCE with a running baseline (4.12), both stages with the rms rule over minibatches
 # of 4, a warm start floored at 0.05, the last E iterates, counts accumulated over the
-# members, an early end of exploration, and the task policy learning from the exploration.
+# members, an early end of exploration, the task policy learning from the exploration, and
+# the final stage's log barrier 1e-3 (annealed) on the states no positive return reached yet.
 PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.05, "last",
-                             "cumulative", True, True)
-# PC-PG on the same engine: the same choices, but its policy optimizes r + b^n and is its own
-# task policy, so nothing is reused (``explore_reuse`` can still turn it on).
-PRACTICAL_PCPG = replace(PRACTICAL_EXPLORE, explore_reuse=False)
+                             "cumulative", True, True, 1e-3, "unrewarded")
+# MaxEnt and PC-PG on the same engine: the same choices but no final barrier (not measured
+# for them); PC-PG's policy optimizes r + b^n and is its own task policy, so nothing is
+# reused (``explore_reuse`` can still turn it on).
+PRACTICAL_MAXENT = replace(PRACTICAL_EXPLORE, final_lambda=None)
+PRACTICAL_PCPG = replace(PRACTICAL_MAXENT, explore_reuse=False)
 # The thesis as written (and Algorithms 1 and 2 under either preset): REINFORCE (4.10), one
 # trajectory per decaying step, theta^{n,0} = 0, every iterate (thinned evenly), D fresh
-# Visits per step.
-THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "step", False, False)
+# Visits per step, the barrier (4.1) at every state.
+THESIS = Resolved("reinforce", "decay", 1, "decay", 1, False, None, "spaced", "step", False, False,
+                  None, "all")
 # Policy gradient with a count bonus: REINFORCE with a running baseline, minibatches of 4 and
 # the rms step (docs/exploration.md has the sweep behind them).
 PRACTICAL_BONUS = replace(THESIS, estimator="reinforce-baseline", step_rule="rms", minibatch=4)
 
 
 def resolve(config: RunConfig) -> Resolved:
-    """Fill in the open choices: from ``PRACTICAL_EXPLORE`` (``PRACTICAL_PCPG``,
-    ``PRACTICAL_BONUS``) for Algorithm 5 (pcpg, pg-bonus) under the practical preset, else from
-    ``THESIS``; a value given in the config always wins."""
+    """Fill in the open choices: from ``PRACTICAL_EXPLORE`` (``PRACTICAL_MAXENT``,
+    ``PRACTICAL_PCPG``, ``PRACTICAL_BONUS``) for Algorithm 5 (maxent, pcpg, pg-bonus) under the
+    practical preset, else from ``THESIS``; a value given in the config always wins, and a
+    given ``lambda`` replaces the preset's ``final_lambda``."""
     base = THESIS
     if config.algorithm in EXPLORERS and config.preset == "practical":
-        base = PRACTICAL_PCPG if config.algorithm == "pcpg" else PRACTICAL_EXPLORE
+        base = {"pcpg": PRACTICAL_PCPG, "maxent": PRACTICAL_MAXENT}.get(config.algorithm,
+                                                                       PRACTICAL_EXPLORE)
     if config.algorithm == BONUS_ALGORITHM and config.preset == "practical":
         base = PRACTICAL_BONUS
+    if config.lambda_ is not None:
+        base = replace(base, final_lambda=None)  # a given lambda applies to every stage
     return Resolved(**{f.name: getattr(base, f.name) if getattr(config, f.name) is None
                        else getattr(config, f.name) for f in fields(Resolved)})
 
@@ -298,8 +310,11 @@ HELP = {
     "visit_prob": "Visit share of the inner problems' simulated resets (pcpg: 1, its rho_cov)",
     "final_visit_prob": "same, for the final stage",
     "final_lambda": ("log-barrier lambda (4.1) of Algorithm 5's final stage, annealed linearly to "
-                     "0 over it, in place of the lambda rule there (default: none; 1e-3 solves "
-                     "more DeepSea and lock runs and slows the deep crossroads)"),
+                     "0 over it, in place of the lambda rule there (default: explore 1e-3, on "
+                     "the barrier_states; maxent, pcpg none; 0 turns it off)"),
+    "barrier_states": ("where the log barrier applies: all (4.1; the default but under the "
+                       "practical explore, maxent, pcpg) | unrewarded (the states whose critic "
+                       "value is <= 0: no positive return seen there; their default)"),
     "epsilon_greedy": "qlearning: probability of a uniform action (default 0.1)",
     "learning_rate": "qlearning: constant step alpha (default 0.1)",
     "bonus_scale": "ucb-q: c of the bonus c r_max/(1 - gamma) sqrt(H iota/k) (default 1e-4)",

@@ -167,7 +167,7 @@ def _schedule(config: RunConfig, rule: StepRule) -> tuple[Schedule, int, int]:
                     batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
     schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0,
-                                res.ensemble_keep, config.final_lambda)
+                                res.ensemble_keep, res.final_lambda)
     return schedule, shape.steps, int(schedule.slot.max()) + 1
 
 
@@ -234,7 +234,8 @@ def _engine(config: RunConfig, env: EnvTables, schedule: Schedule, steps: int, e
     # theta = 0, which the mixing leaves as it is) restarts, the cut to H^k when every row
     # samples the full max_horizon, the minibatch sum and the rms scale where unused.
     spec = EstimatorSpec(name=res.estimator, baseline=config.baseline, n=config.nstep,
-                         skip_zero_lambda=bool((schedule.lambda_ == 0).any()))
+                         skip_zero_lambda=bool((schedule.lambda_ == 0).any()),
+                         barrier_states=res.barrier_states)
     gradient_rows = schedule.kind != KIND_ESTIMATE
     static = EngineStatic(n_states=S, n_actions=A, max_horizon=schedule.max_horizon, spec=spec,
                           sampling="generative" if config.sampling == "generative" else "reset",

@@ -48,6 +48,9 @@ from pgexplore.sampling.rollout import Trajectory
 ESTIMATORS = ("reinforce", "reinforce-baseline", "actor-critic", "nstep", "td-lambda", "npg")
 BASELINES = ("constant", "running", "critic")
 REGULARIZERS = ("log-barrier", "entropy", "none")
+# Where the regularizer applies: every state (4.1), or only the states whose critic value is
+# <= 0 (``unrewarded``: no positive return seen there yet; ``barrier_mask``).
+BARRIER_STATES = ("all", "unrewarded")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,7 @@ class EstimatorSpec:
     thesis' literal, biased form).  regularizer: the exact term added, one of REGULARIZERS.
     skip_zero_lambda: test lambda = 0 at run time and skip the term then (a real branch);
     False always computes it (one branch less to compile, for schedules without lambda = 0).
+    barrier_states: one of BARRIER_STATES (``barrier_mask``).
     """
 
     name: str = "reinforce"
@@ -67,6 +71,7 @@ class EstimatorSpec:
     discount_weight: bool = True
     regularizer: str = "log-barrier"
     skip_zero_lambda: bool = True
+    barrier_states: str = "all"
 
     def __post_init__(self) -> None:
         if self.name not in ESTIMATORS:
@@ -77,6 +82,9 @@ class EstimatorSpec:
             raise InvalidArgumentError(
                 f"unknown regularizer {self.regularizer!r}; known: {', '.join(REGULARIZERS)}"
             )
+        if self.barrier_states not in BARRIER_STATES:
+            raise InvalidArgumentError(f"unknown barrier_states {self.barrier_states!r}; known: "
+                                       f"{', '.join(BARRIER_STATES)}")
         if isinstance(self.n, bool) or not isinstance(self.n, int) or self.n < 1:
             raise InvalidArgumentError(f"n = {self.n!r} must be an integer >= 1")
 
@@ -203,13 +211,30 @@ def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
 
 
 def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array,
-                     skip_zero: bool = True) -> jax.Array:
-    """lambda grad R(theta), skipped (a real branch) when lambda = 0 and ``skip_zero``: on a
-    large table it is a few full passes per episode for nothing."""
+                     skip_zero: bool = True, critic: CriticState | None = None,
+                     barrier_states: str = "all") -> jax.Array:
+    """lambda grad R(theta) on the ``barrier_states`` (``barrier_mask``), skipped (a real
+    branch) when lambda = 0 and ``skip_zero``: on a large table it is a few full passes per
+    episode for nothing."""
+    def term(th, V):
+        return barrier_mask(lambda_ * regularizer_gradient(th, kind), V, barrier_states)
+
+    V = critic.V if critic is not None else jnp.zeros(theta.shape[0], theta.dtype)
     if not skip_zero:
-        return lambda_ * regularizer_gradient(theta, kind)
-    return jax.lax.cond(lambda_ != 0, lambda th: lambda_ * regularizer_gradient(th, kind),
-                        jnp.zeros_like, theta)
+        return term(theta, V)
+    return jax.lax.cond(lambda_ != 0, term, lambda th, V: jnp.zeros_like(th), theta, V)
+
+
+def barrier_mask(reg: jax.Array, V: jax.Array, barrier_states: str) -> jax.Array:
+    """lambda grad R (S, A) where it applies: every row (``all``, (4.1)), or (``unrewarded``)
+    the rows of the states whose critic value V(s) <= 0 (V (S,)), where no positive return
+    has been seen yet. There the policy gradient has only seen costs (DeepSea's move cost),
+    and the barrier keeps it from making a state deterministic before a reward reaches it; a
+    state whose returns were positive learns from them unbiased. A critic-less estimator
+    keeps V = 0, so every state counts as unrewarded (docs/exploration.md)."""
+    if barrier_states == "all":
+        return reg
+    return jnp.where(V[:, None] <= 0.0, reg, 0.0)
 
 
 def _targets_and_weights(
@@ -274,7 +299,8 @@ def estimate(
     """
     pi = softmax_policy(theta)
     w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
-    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda)
+    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda,
+                           critic, spec.barrier_states)
     grad = _direction(traj, pi, w, spec) + reg
     return grad, _update_critic(critic, traj.states, target, mask, spec, params)
 
@@ -298,7 +324,8 @@ def estimate_minibatch(
         return _direction(traj, pi, w, spec), target, mask
 
     grads, targets, masks = jax.vmap(one)(trajs)
-    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda)
+    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda,
+                           critic, spec.barrier_states)
     grad = grads.mean(axis=0) + reg
     new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
                          masks.reshape(-1), spec, params)
