@@ -84,7 +84,7 @@ class RunConfig:
     final_algorithm: str = "pg"           # Algorithm 5's final stage: pg | phased
     visit_prob: float = 0.5               # ensemble(s0, pi~): Visit half the time (5.2)
     final_visit_prob: float = 1.0         # Alg 5 line 17: the final model is d^{pi~} itself
-    final_lambda: float | None = None     # Alg 5's final stage: log barrier (4.1) annealed to 0
+    final_lambda: float | None = None     # Alg 5's final barrier (4.1), annealed (explore: 1e-3)
     barrier_states: str | None = None     # where the barrier applies: all | unrewarded
     epsilon_greedy: float = 0.1           # qlearning: exploration rate
     learning_rate: float = 0.1            # qlearning: constant step alpha

@@ -213,9 +213,11 @@ def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
 def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array,
                      skip_zero: bool = True, critic: CriticState | None = None,
                      barrier_states: str = "all") -> jax.Array:
-    """lambda grad R(theta) on the ``barrier_states`` (``barrier_mask``), skipped (a real
-    branch) when lambda = 0 and ``skip_zero``: on a large table it is a few full passes per
-    episode for nothing."""
+    """lambda grad R(theta) on the ``barrier_states`` (``barrier_mask``; ``critic``'s V tells
+    the unrewarded states, None: V = 0), skipped (a real branch) when lambda = 0 and
+    ``skip_zero``: on a large table it is a few full passes per episode for nothing. The mask
+    is applied inside the branch: outside it, XLA's two CPU emitters fused the update
+    differently and their bits disagreed."""
     def term(th, V):
         return barrier_mask(lambda_ * regularizer_gradient(th, kind), V, barrier_states)
 
