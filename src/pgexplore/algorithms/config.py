@@ -226,9 +226,9 @@ class Resolved:
 # the final stage's log barrier 1e-3 (annealed) on the states no positive return reached yet.
 PRACTICAL_EXPLORE = Resolved("reinforce-baseline", "rms", 4, "rms", 4, True, 0.05, "last",
                              "cumulative", True, True, 1e-3, "unrewarded")
-# MaxEnt and PC-PG on the same engine: the same choices but no final barrier (not measured
-# for them); PC-PG's policy optimizes r + b^n and is its own task policy, so nothing is
-# reused (``explore_reuse`` can still turn it on).
+# MaxEnt and PC-PG on the same engine: the same choices but no final barrier (with it MaxEnt
+# lost crossroads and lock runs, PC-PG came out level); PC-PG's policy optimizes r + b^n and
+# is its own task policy, so nothing is reused (``explore_reuse`` can still turn it on).
 PRACTICAL_MAXENT = replace(PRACTICAL_EXPLORE, final_lambda=None)
 PRACTICAL_PCPG = replace(PRACTICAL_MAXENT, explore_reuse=False)
 # The thesis as written (and Algorithms 1 and 2 under either preset): REINFORCE (4.10), one
