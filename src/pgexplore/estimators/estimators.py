@@ -210,19 +210,18 @@ def regularizer_gradient(theta: jax.Array, kind: str) -> jax.Array:
     return -pi * (logp + H) / S
 
 
-def regularizer_term(theta: jax.Array, kind: str, lambda_: jax.Array,
-                     skip_zero: bool = True, critic: CriticState | None = None,
-                     barrier_states: str = "all") -> jax.Array:
-    """lambda grad R(theta) on the ``barrier_states`` (``barrier_mask``; ``critic``'s V tells
-    the unrewarded states, None: V = 0), skipped (a real branch) when lambda = 0 and
-    ``skip_zero``: on a large table it is a few full passes per episode for nothing. The mask
-    is applied inside the branch: outside it, XLA's two CPU emitters fused the update
-    differently and their bits disagreed."""
+def regularizer_term(theta: jax.Array, V: jax.Array, lambda_: jax.Array,
+                     spec: EstimatorSpec) -> jax.Array:
+    """lambda grad R(theta) (``spec.regularizer``) on the ``spec.barrier_states``
+    (``barrier_mask``; V (S,) the critic's values), skipped (a real branch) when lambda = 0
+    and ``spec.skip_zero_lambda``: on a large table it is a few full passes per episode for
+    nothing. The mask is applied inside the branch: outside it, XLA's two CPU emitters fused
+    the update differently and their bits disagreed."""
     def term(th, V):
-        return barrier_mask(lambda_ * regularizer_gradient(th, kind), V, barrier_states)
+        return barrier_mask(lambda_ * regularizer_gradient(th, spec.regularizer), V,
+                            spec.barrier_states)
 
-    V = critic.V if critic is not None else jnp.zeros(theta.shape[0], theta.dtype)
-    if not skip_zero:
+    if not spec.skip_zero_lambda:
         return term(theta, V)
     return jax.lax.cond(lambda_ != 0, term, lambda th, V: jnp.zeros_like(th), theta, V)
 
@@ -301,8 +300,7 @@ def estimate(
     """
     pi = softmax_policy(theta)
     w, target, mask = _targets_and_weights(traj, critic, terminal, gamma, horizon, spec, params)
-    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda,
-                           critic, spec.barrier_states)
+    reg = regularizer_term(theta, critic.V, params.lambda_, spec)
     grad = _direction(traj, pi, w, spec) + reg
     return grad, _update_critic(critic, traj.states, target, mask, spec, params)
 
@@ -326,8 +324,7 @@ def estimate_minibatch(
         return _direction(traj, pi, w, spec), target, mask
 
     grads, targets, masks = jax.vmap(one)(trajs)
-    reg = regularizer_term(theta, spec.regularizer, params.lambda_, spec.skip_zero_lambda,
-                           critic, spec.barrier_states)
+    reg = regularizer_term(theta, critic.V, params.lambda_, spec)
     grad = grads.mean(axis=0) + reg
     new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
                          masks.reshape(-1), spec, params)
