@@ -188,10 +188,16 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
             covered = mass >= 0.5 * ideal[deep].sum()
             verdicts.append("holds" if covered else ("partly" if mass > 10 * uniform[deep].sum()
                                                      else "does not hold"))
+            r = np.array(e['inner_ratio'], dtype=float)
+            # The first inner problem starts cold, from the uniform policy, and its K^0 reaches
+            # deepest (docs/exploration.md, "the first inner problem"): shown apart.
+            split = (f" ({np.nanmean(r[:, 0]):.2f} at the first, cold-started step, "
+                     f"{np.nanmean(r[:, 1:]):.2f} after it)"
+                     if np.isfinite(r[:, :1]).any() and np.isfinite(r[:, 1:]).any() else "")
             verdict += (f"; {p['label']}: final cover {mass:.2e} ({verdicts[-1]}: at least half the "
                         f"ideal holds), inner ratio (1 = inner problem solved) "
-                        f"{np.nanmean(np.array(e['inner_ratio'], dtype=float)):.2f} over the steps "
-                        f"taken, exploration ended after {np.mean(e['members']) - 1:.1f} steps")
+                        f"{np.nanmean(r):.2f} over the steps taken{split}, exploration ended after "
+                        f"{np.mean(e['members']) - 1:.1f} steps")
         holds = verdicts[0]
         if holds != "holds" and "holds" in verdicts:
             holds = "partly"
