@@ -189,8 +189,8 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
             verdicts.append("holds" if covered else ("partly" if mass > 10 * uniform[deep].sum()
                                                      else "does not hold"))
             r = np.array(e['inner_ratio'], dtype=float)
-            # The first inner problem starts cold, from the uniform policy, and its K^0 reaches
-            # deepest (docs/exploration.md, "the first inner problem"): shown apart.
+            # The first inner problem starts cold, from the uniform policy, with the largest K^n
+            # (docs/exploration.md, "the first inner problem"): its ratio is shown apart.
             split = (f" ({np.nanmean(r[:, 0]):.2f} at the first, cold-started step, "
                      f"{np.nanmean(r[:, 1:]):.2f} after it)"
                      if np.isfinite(r[:, :1]).any() and np.isfinite(r[:, 1:]).any() else "")
