@@ -188,7 +188,7 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
             covered = mass >= 0.5 * ideal[deep].sum()
             verdicts.append("holds" if covered else ("partly" if mass > 10 * uniform[deep].sum()
                                                      else "does not hold"))
-            r = np.array(e['inner_ratio'], dtype=float)
+            r = np.array(e["inner_ratio"], dtype=float)
             # The first inner problem starts cold, from the uniform policy, with the largest K^n
             # (docs/exploration.md, "the first inner problem"): its ratio is shown apart.
             split = (f" ({np.nanmean(r[:, 0]):.2f} at the first, cold-started step, "
