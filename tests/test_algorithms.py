@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.engine import safe_theta
 from pgexplore.algorithms.metrics import dense_values
 from pgexplore.algorithms.schedules import (
     StepRule,
@@ -13,6 +12,7 @@ from pgexplore.algorithms.schedules import (
     phase_lengths,
     theory_step_constant,
 )
+from pgexplore.algorithms.steps import safe_theta
 from pgexplore.envs import crossroads
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import policy_value, softmax, truncated_value
@@ -22,7 +22,7 @@ FAST = dict(runs=4, episodes=300, checkpoint_every=100)
 
 @pytest.mark.parametrize("estimator", ["reinforce", "reinforce-baseline", "actor-critic"])
 def test_the_return_record_is_the_normalized_discounted_return(estimator):
-    from pgexplore.algorithms.engine import _discounted_return
+    from pgexplore.algorithms.methods.pg import discounted_return as _discounted_return
     from pgexplore.estimators.estimators import EstimatorSpec
     from pgexplore.sampling.rollout import Trajectory
 
@@ -175,7 +175,7 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
     # 1 run: one device; 4: two per host device; 3: padded to 4 for each call, cut back after.
     for runs in (4, 3):
         _, s, c = run(base.replace(runs=runs, checkpoint_every=70))
-        assert np.asarray(s.theta).shape[0] == runs and c["error"].shape[0] == runs
+        assert np.asarray(s.own.theta).shape[0] == runs and c["error"].shape[0] == runs
         # Every leaf of run 0's state (the ensemble included), not only theta.
         for path, leaf in jax.tree_util.tree_leaves_with_path(s1):
             other = jax.tree_util.tree_leaves_with_path(s)
@@ -183,7 +183,7 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
                                           err_msg=f"runs={runs} {jax.tree_util.keystr(path)}")
         for k in c1:  # ret is NaN on Visit-only estimate episodes
             np.testing.assert_array_equal(c1[k][0], c[k][0], err_msg=f"runs={runs} {k}")
-        assert not np.array_equal(np.asarray(s.theta)[0], np.asarray(s.theta)[runs - 1])
+        assert not np.array_equal(np.asarray(s.own.theta)[0], np.asarray(s.own.theta)[runs - 1])
 
 
 @pytest.mark.parametrize("runs, devices, expected", [
@@ -191,7 +191,7 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
     (100, 2, (2, 100)), (10, 8, (5, 10)), (100, 8, (8, 104)), (3, 8, (3, 3)), (9, 4, (3, 9)),
 ])
 def test_device_split_gives_each_device_at_most_its_share(runs, devices, expected):
-    from pgexplore.algorithms.driver import device_split
+    from pgexplore.algorithms.placement import device_split
 
     d, padded = device_split(runs, devices)
     assert (d, padded) == expected
@@ -263,7 +263,8 @@ def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
 # 1: one device; 4: two per host device (shard_map); 3: padded to 4 on the host per call.
 @pytest.mark.parametrize("runs", [1, 3, 4])
 def test_the_engine_compiles_once_per_program_shape(runs):
-    from pgexplore.algorithms.driver import advance, chunk_program, initial_states, run_keys, run_mesh
+    from pgexplore.algorithms.driver import advance, initial_states
+    from pgexplore.algorithms.placement import chunk_program, run_keys, run_mesh
 
     cfg = RunConfig(mdp="crossroads:depth=6", algorithm="phased", sampling="uniform", runs=runs,
                     episodes=300, checkpoint_every=100)
@@ -289,7 +290,8 @@ def test_algorithm_5_program_does_not_copy_the_ensemble_per_episode():
     write) made an explore chunk 5x slower (benchmarks/README.md)."""
     import re
 
-    from pgexplore.algorithms.driver import chunk_program, chunk_rows, initial_states, run_keys
+    from pgexplore.algorithms.driver import chunk_rows, initial_states
+    from pgexplore.algorithms.placement import chunk_program, run_keys
 
     program = prepare(RunConfig(mdp="crossroads:depth=6", algorithm="explore", runs=3,
                                 explore_steps=2, estimate_episodes=10, episodes=400,
@@ -298,7 +300,7 @@ def test_algorithm_5_program_does_not_copy_the_ensemble_per_episode():
     rows, episodes = chunk_rows(program, 0, 100)
     text = chunk_program(program.static, None).lower(program.params, states, keys, rows,
                                                      episodes).compile().as_text()
-    shape = "f32[3,{}]".format(",".join(str(n) for n in states.ensemble.shape[1:]))
+    shape = "f32[3,{}]".format(",".join(str(n) for n in states.own.ensemble.shape[1:]))
     copies = re.findall(re.escape(shape) + r"\{[0-9,]*\} copy\(", text)
     assert text.count(shape) > 0 and len(copies) <= 1, copies
 
@@ -309,29 +311,31 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
     the schedule can take them; compiled in anyway, they give the same iterates."""
     import dataclasses
 
-    from pgexplore.algorithms.driver import advance, initial_states, run_keys
+    from pgexplore.algorithms.driver import advance, initial_states
+    from pgexplore.algorithms.placement import run_keys
 
     cfg = RunConfig(mdp="crossroads:depth=4", algorithm=algorithm, sampling="uniform", runs=3,
                     episodes=200, checkpoint_every=200)
     lean = prepare(cfg)
-    assert lean.static.restarts == (algorithm == "phased")
-    assert not lean.static.spec.skip_zero_lambda and not lean.static.truncates
-    full_static = dataclasses.replace(
-        lean.static, restarts=True, truncates=True,
-        spec=dataclasses.replace(lean.static.spec, skip_zero_lambda=True))
+    assert lean.static.own.restarts == (algorithm == "phased")
+    assert not lean.static.own.spec.skip_zero_lambda and not lean.static.own.truncates
+    own = lean.static.own
+    full_static = dataclasses.replace(lean.static, own=dataclasses.replace(
+        own, restarts=True, truncates=True,
+        spec=dataclasses.replace(own.spec, skip_zero_lambda=True)))
     full = dataclasses.replace(lean, static=full_static)
     keys = run_keys(0, range(3))
     a, _ = advance(lean, initial_states(lean, 3), keys, 0, 200)
     b, _ = advance(full, initial_states(full, 3), keys, 0, 200)
-    np.testing.assert_allclose(np.asarray(a.theta), np.asarray(b.theta), rtol=1e-6, atol=1e-6)
-    np.testing.assert_array_equal(np.asarray(a.counters.steps), np.asarray(b.counters.steps))
+    np.testing.assert_allclose(np.asarray(a.own.theta), np.asarray(b.own.theta), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(a.own.counters.steps), np.asarray(b.own.counters.steps))
 
 
 def test_only_algorithm_5_compiles_with_the_older_emitters(monkeypatch):
     """Algorithm 5's program gets XLA's older fusion emitters (compile time), on the tested
     jaxlib releases, unless XLA_FLAGS names the option; the others keep XLA's defaults. Every
     program carries ``runtime.program_options``."""
-    from pgexplore.algorithms import driver
+    from pgexplore.algorithms import placement as driver
 
     small = dict(mdp="crossroads:depth=3", runs=2, episodes=300, checkpoint_every=100)
     explore = prepare(RunConfig(algorithm="explore", explore_steps=2, estimate_episodes=10,
@@ -358,8 +362,9 @@ def test_algorithm_5_numbers_do_not_depend_on_the_fusion_emitters(mdp):
 
     import jax
 
-    from pgexplore.algorithms.driver import chunk_rows, initial_states, run_keys
-    from pgexplore.algorithms.engine import run_chunk
+    from pgexplore.algorithms.driver import chunk_rows, initial_states
+    from pgexplore.algorithms.loop import run_chunk
+    from pgexplore.algorithms.placement import run_keys
 
     program = prepare(RunConfig(mdp=mdp, algorithm="explore", runs=3, explore_steps=2,
                                 estimate_episodes=20, episodes=600, checkpoint_every=600,

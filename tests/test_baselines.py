@@ -1,4 +1,4 @@
-"""The baselines (``algorithms.baselines``) against independent computations, and RiverSwim
+"""The baselines (``algorithms.methods``) against independent computations, and RiverSwim
 against its source's table."""
 
 import json
@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.baselines import greedy_policy, ucb_bonus, ucb_horizon, ucbvi_plan
+from pgexplore.algorithms.methods.ucb_q import ucb_bonus, ucb_horizon
+from pgexplore.algorithms.methods.ucbvi import ucbvi_plan
+from pgexplore.algorithms.methods.value_based import greedy_policy
 from pgexplore.envs import from_spec
 from pgexplore.exact import policy_value
 from pgexplore.experiments.runner import run_experiment
@@ -36,7 +38,7 @@ def test_qlearning_reaches_the_fixed_point_on_a_deterministic_mdp():
     cfg = RunConfig(mdp=DET3, algorithm="qlearning", sampling="generative", runs=2,
                     episodes=3000, epsilon_greedy=1.0, learning_rate=0.5, metrics=False, seed=3)
     program, states, _ = run(cfg)
-    q = np.asarray(states.theta, np.float64)
+    q = np.asarray(states.own.theta, np.float64)
     want = _q_star(from_spec(DET3))
     np.testing.assert_allclose(q, np.broadcast_to(want, q.shape), rtol=1e-4, atol=1e-4)
     assert all(summarize(program, states)["greedy_optimal"])
@@ -63,7 +65,7 @@ def test_ucb_q_stays_optimistic_and_learns_without_a_bonus():
         cfg = RunConfig(mdp=DET3, algorithm="ucb-q", runs=2, episodes=1500, bonus_scale=c,
                         sampling="uniform", metrics=False, seed=1)
         program, states, _ = run(cfg)
-        q_hat = np.asarray(states.theta, np.float64)
+        q_hat = np.asarray(states.own.theta, np.float64)
         assert np.all(q_hat >= want - 1e-3) and np.all(q_hat <= cap + 1e-4)
         assert all(summarize(program, states)["greedy_optimal"]) or c > 0
 
@@ -121,7 +123,7 @@ def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm):
     assert json.dumps(whole) == json.dumps(resumed)
     _, one, _ = run(cfg.replace(runs=1))
     _, three, _ = run(cfg)
-    np.testing.assert_array_equal(np.asarray(one.theta)[0], np.asarray(three.theta)[0])
+    np.testing.assert_array_equal(np.asarray(one.own.theta)[0], np.asarray(three.own.theta)[0])
 
 
 def test_riverswim_is_the_sources_table():

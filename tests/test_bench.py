@@ -3,6 +3,7 @@
 import json
 
 from pgexplore import bench
+from pgexplore.bench import end_to_end
 from pgexplore.cli import main
 
 
@@ -36,9 +37,9 @@ def test_short_scaling_rows_take_the_median_of_alternating_pairs(monkeypatch):
         return {"wall": wall, "loop": wall - 1.0, "peak_mb": 10 * wall, "steps": 7.0,
                 "metrics": {"mode": "sparse", "every": 3}}
 
-    monkeypatch.setattr(bench, "_cli_run", fake)
-    on, off = bench._paired_runs("taxi")
-    assert calls == [(), ("--no-metrics",)] * bench.PAIRS
+    monkeypatch.setattr(end_to_end, "_cli_run", fake)
+    on, off = end_to_end._paired_runs("taxi")
+    assert calls == [(), ("--no-metrics",)] * end_to_end.PAIRS
     assert (on["wall"], on["loop"], on["peak_mb"], on["pairs"]) == (6.0, 5.0, 60.0, 3)
     assert (off["wall"], off["loop"]) == (4.0, 3.0)
 
@@ -48,8 +49,8 @@ def test_a_long_scaling_row_runs_once(monkeypatch):
 
     def fake(spec, *options):
         calls.append(options)
-        return {"wall": bench.SHORT_RUN_S + 1.0, "loop": 1.0, "peak_mb": 1.0, "steps": 1.0}
+        return {"wall": end_to_end.SHORT_RUN_S + 1.0, "loop": 1.0, "peak_mb": 1.0, "steps": 1.0}
 
-    monkeypatch.setattr(bench, "_cli_run", fake)
-    on, _ = bench._paired_runs("random-sparse:n_states=100000")
+    monkeypatch.setattr(end_to_end, "_cli_run", fake)
+    on, _ = end_to_end._paired_runs("random-sparse:n_states=100000")
     assert calls == [(), ("--no-metrics",)] and on["pairs"] == 1

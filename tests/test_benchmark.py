@@ -87,6 +87,18 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     line = next(x for x in pivot if x.startswith("| crossroads:depth=5 |"))
     assert line.startswith("| crossroads:depth=5 | 2,000 | 8 | 0% | 100% · ")
     assert len(markdown_table(table).splitlines()) == 2 + len(table)
+    # the page opens with the matrix (MDP rows, method columns), the per-cell table below it
+    page = (out / "benchmark.html").read_text()
+    first = page.index("<table>")
+    assert page.index("<th>lower bound</th><th>random</th><th>ucb-q</th>") < page.index("<table>", first + 1)
+    # the regret on a common scale: over V*(s0) (an independent exact solve) and the K calls
+    from pgexplore import exact, load_mdp
+
+    for (_, mdp), r in by.items():
+        m = load_mdp(mdp)
+        v_star = float(m.start @ exact.solve(m).V)
+        assert r["regret_share"] == pytest.approx(r["regret_mean"] / (v_star * r["budget"]), rel=1e-6)
+        assert 0.0 <= r["regret_share"] <= 1.0
     sizes = loaded_images(out / "benchmark.html", tmp_path)
     assert len(sizes) == 2
     for name, width, height, complete in sizes:

@@ -7,7 +7,7 @@ import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
 from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys
-from pgexplore.algorithms.engine import count_bonus_reward
+from pgexplore.algorithms.methods.pg_bonus import count_bonus_reward
 from pgexplore.errors import InvalidArgumentError
 
 
@@ -35,9 +35,9 @@ def test_counts_are_the_visits_of_the_earlier_episodes_and_returns_the_mdps(tmp_
                     runs=2, episodes=30, metrics=False)
     program = prepare(cfg)
     states, rec = advance(program, initial_states(program, 2), run_keys(0, range(2)), 0, 7)
-    np.testing.assert_array_equal(np.asarray(states.d_counts), [[7, 7, 7, 0]] * 2)
-    assert np.asarray(states.d_counts).sum(axis=1).tolist() == np.asarray(
-        states.counters.steps).tolist()
+    np.testing.assert_array_equal(np.asarray(states.own.counts), [[7, 7, 7, 0]] * 2)
+    assert np.asarray(states.own.counts).sum(axis=1).tolist() == np.asarray(
+        states.own.counters.steps).tolist()
     # the recorded return is the MDP's, (1 - gamma) gamma^2, not the bonus-laden one
     np.testing.assert_allclose(rec["ret"], 0.1 * 0.81, rtol=1e-5)
 

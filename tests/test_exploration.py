@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.driver import advance, greedy_optimal, initial_states, run_keys
+from pgexplore.algorithms.driver import advance, initial_states, run_keys
 from pgexplore.algorithms.schedules import KIND_INNER, explore_shape
+from pgexplore.algorithms.summary import greedy_optimal
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import optimal_actions, solve
 from pgexplore.exact.gradients import softmax
@@ -62,14 +63,14 @@ def test_inner_ratio_matches_a_brute_force_evaluation():
     cfg = RunConfig(**SMALL)
     program, states, _ = run(cfg)
     ex = summarize(program, states)["exploration"]
-    ens = np.asarray(states.ensemble, np.float64)
+    ens = np.asarray(states.own.ensemble, np.float64)
     checked = 0
     for r in range(cfg.runs):
         for n in range(cfg.explore_steps):
             got = ex["inner_ratio"][r][n]
             if got is None or not np.isfinite(got):
                 continue
-            K = np.asarray(states.k_hist)[r, n]
+            K = np.asarray(states.own.k_hist)[r, n]
             mu = np.asarray(ex["mu_exact"])[r, n]
             want = _brute_inner_ratio(program.mdp, program.gamma, ens[r, n + 1], K, mu)
             assert got == pytest.approx(want, rel=1e-6)
@@ -88,17 +89,17 @@ def test_warm_start_is_the_last_iterate_projected_onto_the_floor():
         states = initial_states(program, 3)
         keys = run_keys(0, range(3))
         states, _ = advance(program, states, keys, 0, first)
-        before = np.asarray(states.theta)
+        before = np.asarray(states.own.theta)
         states, _ = advance(program, states, keys, first, 1)
-        pi = softmax(np.asarray(states.theta, np.float64))
+        pi = softmax(np.asarray(states.own.theta, np.float64))
         assert pi.min() >= eps - 1e-6
-        assert not np.allclose(np.asarray(states.theta), 0.0)
+        assert not np.allclose(np.asarray(states.own.theta), 0.0)
         np.testing.assert_allclose(softmax(before).argmax(-1), pi.argmax(-1))
     theory = prepare(RunConfig(**SMALL).replace(preset="theory"))
     states = initial_states(theory, 3)
     first = np.flatnonzero((theory.schedule.kind == KIND_INNER) & (theory.schedule.phase == 1))[0]
     states, _ = advance(theory, states, run_keys(0, range(3)), 0, first + 1)
-    assert np.isfinite(np.asarray(states.theta)).all()
+    assert np.isfinite(np.asarray(states.own.theta)).all()
 
 
 def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_global():
@@ -107,7 +108,7 @@ def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_glo
     sqrt(v_s / (1 - 0.99^n_s)); in the final stage the global rule's numbers, rows kept."""
     import jax.numpy as jnp
 
-    from pgexplore.algorithms.engine import rms_scale, rms_state_scale
+    from pgexplore.algorithms.steps import rms_scale, rms_state_scale
 
     rng = np.random.default_rng(3)
     S, A, C = 3, 2, 0.3
@@ -143,10 +144,10 @@ def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_glo
 def test_rms_state_is_for_the_inner_problems_only():
     cfg = RunConfig(**SMALL).replace(explore_step_rule="rms-state")
     program, states, _ = run(cfg)
-    assert program.static.state_rms
-    assert np.asarray(states.rms).shape == (3, program.static.n_states + 1, 2)
-    assert np.isfinite(np.asarray(states.theta)).all()
-    assert not prepare(RunConfig(**SMALL)).static.state_rms
+    assert program.static.own.state_rms
+    assert np.asarray(states.own.opt.rms).shape == (3, program.static.n_states + 1, 2)
+    assert np.isfinite(np.asarray(states.own.theta)).all()
+    assert not prepare(RunConfig(**SMALL)).static.own.state_rms
     with pytest.raises(InvalidArgumentError, match="step_rule"):
         RunConfig(**SMALL).replace(step_rule="rms-state")
 
@@ -227,9 +228,9 @@ def test_k_is_the_counts_threshold_and_shrinks():
     as the analysis after (5.29) assumes."""
     cfg = RunConfig(**SMALL).replace(explore_stop=False, episodes=2000, explore_steps=5)
     program, states, _ = run(cfg)
-    K = np.asarray(states.k_hist)
-    dhat = np.asarray(states.dhat_hist)
-    beta, D = float(program.params.explore_beta), cfg.estimate_episodes
+    K = np.asarray(states.own.k_hist)
+    dhat = np.asarray(states.own.dhat_hist)
+    beta, D = float(program.params.own.explore_beta), cfg.estimate_episodes
     for n in range(cfg.explore_steps):
         counts = dhat[:, n] * D * (n + 1)
         want = (counts <= beta * D + 1e-6) & ~program.mdp.terminal
@@ -246,8 +247,8 @@ def test_an_empty_k_ends_exploration_and_adds_no_member():
                 explore_steps=4, estimate_episodes=20, checkpoint_every=500, metrics=False)
     program, states, curves = run(RunConfig(**base))
     ex = summarize(program, states)["exploration"]
-    assert max(ex["members"]) < 5 and all(np.asarray(states.final))
-    assert (np.asarray(states.counters.resets) == 1000).all()
+    assert max(ex["members"]) < 5 and all(np.asarray(states.own.final))
+    assert (np.asarray(states.own.counters.resets) == 1000).all()
     stop = min(ex["members"]) - 1  # the first step that found K empty
     assert ex["K_size"][0][stop] == 0
     # after the stop the returns are the task's, episodes are gradient episodes
@@ -286,7 +287,7 @@ def test_the_final_stage_resets_from_the_last_ensemble():
     last step's member too: the final stage Visits every stored member."""
     cfg = RunConfig(**SMALL).replace(preset="theory")
     _, states, _ = run(cfg)
-    assert np.asarray(states.members).tolist() == [cfg.explore_steps + 1] * cfg.runs
+    assert np.asarray(states.own.members).tolist() == [cfg.explore_steps + 1] * cfg.runs
 
 
 # One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
@@ -366,11 +367,11 @@ def test_barrier_states_default_to_unrewarded_under_the_practical_explorers():
     """The estimator's barrier applies on the unrewarded states (``barrier_mask``) under the
     practical explore, MaxEnt and PC-PG, on every state (4.1) otherwise; a given value wins."""
     def states(**changes):
-        return prepare(RunConfig(**SMALL).replace(**changes)).static.spec.barrier_states
+        return prepare(RunConfig(**SMALL).replace(**changes)).static.own.spec.barrier_states
 
     assert states() == states(algorithm="maxent") == states(algorithm="pcpg") == "unrewarded"
     assert states(preset="theory") == states(barrier_states="all") == "all"
-    assert prepare(RunConfig(mdp="crossroads:depth=4", episodes=20)).static.spec.barrier_states == "all"
+    assert prepare(RunConfig(mdp="crossroads:depth=4", episodes=20)).static.own.spec.barrier_states == "all"
     with pytest.raises(InvalidArgumentError, match="barrier_states = 'deep'"):
         RunConfig(**SMALL).replace(barrier_states="deep")
 
@@ -379,7 +380,7 @@ def test_baseline_window_defaults_to_5_under_the_practical_explore_and_pcpg():
     """The running baseline weighs at most 5 earlier visits under the practical explore (both
     stages) and PC-PG, every visit (0) elsewhere; a given value wins, a negative one is refused."""
     def window(**changes):
-        return float(prepare(RunConfig(**SMALL).replace(**changes)).params.estimator.baseline_window)
+        return float(prepare(RunConfig(**SMALL).replace(**changes)).params.own.estimator.baseline_window)
 
     assert window() == window(algorithm="pcpg") == 5.0
     assert window(preset="theory") == window(algorithm="maxent") == 0.0
@@ -404,9 +405,9 @@ def test_reuse_learns_during_exploration_and_starts_the_final_stage():
         before = curves["error"][:, :final]
         errors[reuse] = np.nanmin(before, axis=1) / float(program.rho @ program.v_star)
         if reuse:
-            assert np.asarray(states.theta_task).shape == (4, 10, 4)
+            assert np.asarray(states.own.theta_task).shape == (4, 10, 4)
         else:
-            assert np.asarray(states.theta_task).shape == (4, 1, 1)
+            assert np.asarray(states.own.theta_task).shape == (4, 1, 1)
     assert np.median(errors[True]) < 0.5 < np.median(errors[False])
 
 
@@ -416,14 +417,14 @@ def test_a_bounded_pool_never_exceeds_its_size_and_replaces_the_least_useful():
     share of the Visits, sum_s n_j(s) / n(s)."""
     import jax.numpy as jnp
 
-    from pgexplore.algorithms.engine import _victim
+    from pgexplore.algorithms.methods.explore.cover import victim as _victim
 
     cfg = RunConfig(mdp="crossroads:depth=8", algorithm="explore", runs=3, episodes=3000,
                     explore_steps=6, estimate_episodes=20, metrics=False, explore_stop=False,
                     ensemble_pool=3, checkpoint_every=500)
     program, states, _ = run(cfg)
-    assert np.asarray(states.ensemble).shape[1] == 3
-    assert np.asarray(states.members).tolist() == [3, 3, 3]
+    assert np.asarray(states.own.ensemble).shape[1] == 3
+    assert np.asarray(states.own.members).tolist() == [3, 3, 3]
     ex = summarize(program, states)["exploration"]
     assert all(np.isfinite(ex["cover_deep_mass"])) and len(ex["cover_min"]) == 3
     counts = jnp.asarray([[5.0, 0.0, 1.0], [1.0, 1.0, 0.0], [4.0, 3.0, 9.0]])
@@ -438,17 +439,17 @@ def test_records_by_sparse_solves_equal_the_dense_ones():
     """Beyond DENSE_RECORDS_MAX_STATES the records solve sparse LUs on the successor lists; on
     DeepSea 9 (82 states) both ways give the same records to rounding."""
     from pgexplore.algorithms import exploration as records
-    from pgexplore.algorithms.driver import exploration_summary
+    from pgexplore.algorithms.methods.explore import records as explore_records
 
     cfg = RunConfig(mdp="deepsea:size=9,layout_seed=2", algorithm="explore", runs=2, episodes=900,
                     explore_steps=3, estimate_episodes=20, metrics=False, seed=1)
     program, states, _ = run(cfg)
     assert program.mdp.n_states > records.DENSE_RECORDS_MAX_STATES
-    sparse = exploration_summary(program, states)
+    sparse = explore_records.summary(program, states.own)["exploration"]
     saved = records.DENSE_RECORDS_MAX_STATES
     try:
         records.DENSE_RECORDS_MAX_STATES = 10**9
-        dense = exploration_summary(program, states)
+        dense = explore_records.summary(program, states.own)["exploration"]
     finally:
         records.DENSE_RECORDS_MAX_STATES = saved
     for key in dense:
@@ -470,11 +471,11 @@ def test_maxent_inner_reward_is_the_rescaled_entropy_gradient():
     stop = int(np.flatnonzero((sched.kind == KIND_INNER) & (sched.phase == 1))[5]) + 1
     states, _ = advance(program, initial_states(program, 2), run_keys(3, range(2)), 0, stop)
     S = program.mdp.n_states
-    dhat = np.asarray(states.dhat_hist, np.float64)[:, 1]
+    dhat = np.asarray(states.own.dhat_hist, np.float64)[:, 1]
     want = np.log((1 + 1 / S) / (dhat + 1 / S)) / np.log((1 + 1 / S) / (1 / S))
     want[:, np.asarray(program.mdp.terminal)] = 0.0
-    np.testing.assert_allclose(np.asarray(states.reward)[:, :, 0], want, rtol=1e-5, atol=1e-6)
-    assert np.all(np.asarray(states.reward)[:, :, 1] == np.asarray(states.reward)[:, :, 0])
+    np.testing.assert_allclose(np.asarray(states.own.reward)[:, :, 0], want, rtol=1e-5, atol=1e-6)
+    assert np.all(np.asarray(states.own.reward)[:, :, 1] == np.asarray(states.own.reward)[:, :, 0])
     program, states, _ = run(cfg.replace(runs=4))
     assert sum(summarize(program, states)["solved"]) >= 3
 
@@ -496,7 +497,7 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     1{K^0}; the inner resets are rho_cov itself (mu^0 = d^{pi^0}). With beta = 0.12 between
     d(s1) = 0.082 and d(s0) = 0.182, K^0 = {s1}; D = 2000 puts d-hat within 4.5 standard
     deviations (0.0061, 0.0086) of the hand values, a miss at a rate below 1e-5 (fixed seed)."""
-    from pgexplore.algorithms.driver import exploration_summary
+    from pgexplore.algorithms.methods.explore import records as explore_records
     from pgexplore.algorithms.schedules import KIND_ESTIMATE
 
     path, d = _pcpg_chain(tmp_path / "chain.json")
@@ -507,16 +508,16 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     assert (sched.kind[:2000] == KIND_ESTIMATE).all()
     stop = int(np.flatnonzero((sched.kind == KIND_INNER) & (sched.phase == 0))[3]) + 1
     states, _ = advance(program, initial_states(program, 2), run_keys(5, range(2)), 0, stop)
-    dhat = np.asarray(states.dhat_hist, np.float64)[:, 0]
+    dhat = np.asarray(states.own.dhat_hist, np.float64)[:, 0]
     sd = np.sqrt(d * (1 - d) / 2000)
     assert np.all(np.abs(dhat[:, :2] - d) < 4.5 * sd), dhat
-    np.testing.assert_array_equal(np.asarray(states.k_hist)[:, 0], [[False, True, False]] * 2)
+    np.testing.assert_array_equal(np.asarray(states.own.k_hist)[:, 0], [[False, True, False]] * 2)
     r = np.asarray(program.mdp.r)
     want = r + 10.0 * np.array([0.0, 1.0, 0.0])[:, None]
-    np.testing.assert_allclose(np.asarray(states.reward), np.broadcast_to(want, (2, 3, 2)),
+    np.testing.assert_allclose(np.asarray(states.own.reward), np.broadcast_to(want, (2, 3, 2)),
                                rtol=1e-6)
     program, states, _ = run(cfg)
-    rec = exploration_summary(program, states)
+    rec = explore_records.summary(program, states.own)["exploration"]
     np.testing.assert_allclose(rec["mu_exact"], rec["d_exact"])  # q = 1: mu^n = rho_cov^n
     assert summarize(program, states)["solved"] == [True, True]
 
@@ -537,7 +538,7 @@ def test_pcpg_learns_crossroads_from_s0_and_keeps_its_policy():
     keys = run_keys(3, range(4))
     before, _ = advance(program, initial_states(program, 4), keys, 0, first_final)
     after, _ = advance(program, before, keys, first_final, 1)
-    assert not np.allclose(np.asarray(after.theta), 0.0)
+    assert not np.allclose(np.asarray(after.own.theta), 0.0)
 
 
 def test_pcpg_rejects_a_visit_prob_it_does_not_use():

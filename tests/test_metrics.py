@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run
-from pgexplore.algorithms.driver import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
 from pgexplore.algorithms.metrics import dense_values, sparse_values
+from pgexplore.algorithms.program import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
 from pgexplore.exact import evaluate_policy, policy_value, truncated_value
 from pgexplore.mdp.io import load_mdp
 from pgexplore.sampling.tables import env_tables
@@ -75,7 +75,7 @@ def test_metrics_on_a_grid_equal_the_every_episode_metrics_at_the_grid_points(sp
     assert p1.static.metrics == p7.static.metrics == mode
     grid = np.flatnonzero(p7.schedule.metric)
     assert grid[0] == 0 and grid[-1] == 299 and np.all(np.diff(grid)[:-1] == 7)
-    np.testing.assert_array_equal(np.asarray(s1.theta), np.asarray(s7.theta))
+    np.testing.assert_array_equal(np.asarray(s1.own.theta), np.asarray(s7.own.theta))
     np.testing.assert_array_equal(c1["ret"], c7["ret"])
     off = np.setdiff1d(np.arange(300), grid)
     assert np.isnan(c7["value"][:, off]).all() and np.isfinite(c7["value"][:, grid]).all()

@@ -146,10 +146,32 @@ def test_a_run_written_before_a_key_existed_still_resumes(tmp_path):
         run_experiment(CFG, out, progress=progress)
     toml = out / "config.toml"
     toml.write_text("".join(line for line in toml.read_text().splitlines(keepends=True)
-                            if not line.startswith("ucbvi_bonus_scale")))
+                            if not line.startswith("reuse_truncation")))
     ref = run_experiment(CFG, tmp_path / "ref")
     resumed = run_experiment(CFG, out, resume=True)
     ref.pop("out"), resumed.pop("out")
     assert _same(ref, resumed)
-    with pytest.raises(InvalidArgumentError, match="ucbvi_bonus_scale"):
-        run_experiment(CFG.replace(ucbvi_bonus_scale=0.5), out, resume=True)
+    with pytest.raises(InvalidArgumentError, match="reuse_truncation"):
+        run_experiment(CFG.replace(reuse_truncation=0.5), out, resume=True)
+    # a key of another method is no difference (it does not apply to this run's method)
+    run_experiment(CFG.replace(ucbvi_bonus_scale=0.5), out, resume=True)
+
+
+def test_a_checkpoint_of_another_state_layout_is_refused(tmp_path):
+    """A checkpoint written before the per-method states (positional leaves, no layout) would
+    unflatten into the wrong fields: resuming it is refused with a message."""
+    cfg = CFG.replace(algorithm="pg")
+    out = tmp_path / "old"
+    calls = []
+
+    def stop(done, total):
+        calls.append(done)
+        raise InterruptError
+
+    with pytest.raises(InterruptError):
+        run_experiment(cfg, out, progress=stop)
+    with np.load(out / "checkpoint.npz") as z:
+        arrays = {k: z[k] for k in z.files if k != "layout"}
+    np.savez(out / "checkpoint.npz", **arrays)
+    with pytest.raises(InvalidArgumentError, match="another layout"):
+        run_experiment(cfg, out, resume=True)

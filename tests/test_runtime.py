@@ -88,7 +88,7 @@ def test_pgexplore_works_with_the_same_numbers_when_jax_was_used_first():
             "from pgexplore.algorithms import RunConfig, run\n"
             "_, st, c = run(RunConfig(mdp='crossroads:depth=4', sampling='uniform', runs=3, "
             "episodes=100, checkpoint_every=100))\n"
-            "print(json.dumps([c['error'][:, -1].tolist(), st.theta.sum().item()]))\n")
+            "print(json.dumps([c['error'][:, -1].tolist(), st.own.theta.sum().item()]))\n")
     used_first = _python(code.format(first="jnp.ones(3).sum().block_until_ready()"))
     fresh = _python(code.format(first=""))
     assert used_first == fresh

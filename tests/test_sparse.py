@@ -41,7 +41,7 @@ def test_runs_on_successor_lists_equal_runs_on_the_dense_mdp():
                     metrics_every=10)
     pd, sd, cd = run(cfg, dense)
     ps, ss, cs = run(cfg, sparse_from_dense(dense))
-    np.testing.assert_array_equal(np.asarray(sd.theta), np.asarray(ss.theta))
+    np.testing.assert_array_equal(np.asarray(sd.own.theta), np.asarray(ss.own.theta))
     np.testing.assert_array_equal(cd["ret"], cs["ret"])
     np.testing.assert_allclose(cd["value"], cs["value"], atol=1e-6)
     np.testing.assert_allclose(summarize(pd, sd)["final_error"], summarize(ps, ss)["final_error"],

@@ -12,8 +12,9 @@ import pytest
 
 from pgexplore import reference
 from pgexplore.algorithms import RunConfig, prepare
-from pgexplore.algorithms.driver import advance, initial_states, prepare_tables, run_keys
+from pgexplore.algorithms.driver import advance, initial_states, run_keys
 from pgexplore.algorithms.metrics import solve_dominant
+from pgexplore.algorithms.program import prepare_tables
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.envs.random_mdp import random_successors
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
@@ -222,7 +223,7 @@ def test_tables_program_samples_like_the_dense_program():
     keys = run_keys(0, range(4))
     a, _ = advance(dense, initial_states(dense, 4), keys, 0, 120)
     b, rec = advance(sparse, initial_states(sparse, 4), keys, 0, 120)
-    np.testing.assert_array_equal(np.asarray(a.theta), np.asarray(b.theta))
+    np.testing.assert_array_equal(np.asarray(a.own.theta), np.asarray(b.own.theta))
     assert np.isnan(rec["error"]).all()
     with pytest.raises(InvalidArgumentError, match="explore"):
         prepare_tables(cfg.replace(algorithm="explore"), env_tables(m))

@@ -15,7 +15,7 @@ Importing pgexplore registers its Gymnasium ids (``pgexplore/NAME-v0``), as Gymn
 do, so ``gym.make("pgexplore/crossroads-v0")`` works after ``import pgexplore``.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 from pgexplore import runtime
 from pgexplore.algorithms.config import RunConfig

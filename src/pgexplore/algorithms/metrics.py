@@ -1,6 +1,6 @@
 """Exact per-episode metrics of the runs: V^{pi_k}(rho) (1.11) and the truncated V (5.1).
 
-Two ways, chosen per program (``pgexplore.algorithms.driver.metric_plan``):
+Two ways, chosen per program (``pgexplore.algorithms.program.metric_plan``):
 - ``dense``: one direct solve of (I - gamma P_pi) V = (1 - gamma) r_pi and the matrix power
   (gamma P_pi)^H by squarings (``dense_values``); exact to float32 rounding, S^3 log H work
   per run, and R dense S x S matrices in memory: for small MDPs only.

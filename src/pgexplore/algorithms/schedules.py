@@ -316,18 +316,34 @@ KEEPS = ("last", "spaced")
 def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_episodes: int,
                   ensemble_size: int) -> ExploreShape:
     """Split a budget: ``explore_fraction`` of it to the N exploration steps, the rest to the
-    final optimization (the thesis spends about 2000 of 4000 calls exploring, section 6.2.2)."""
+    final optimization (the thesis spends about 2000 of 4000 calls exploring, section 6.2.2).
+    A budget too small for N steps of D estimate episodes and one inner episode each is an
+    error that names the smallest budget that works and the options to change."""
     explore = round(episodes * explore_fraction)
     inner = explore // steps - estimate_episodes
-    if inner < 1:
+    final = episodes - steps * (estimate_episodes + max(inner, 1))
+    if inner < 1 or final < 1:
+        need = smallest_explore_budget(steps, explore_fraction, estimate_episodes)
+        fit = explore // steps - 1
+        other = (f" or --estimate-episodes {fit}" if fit >= 1 else "") + (
+            f" or --explore-steps {explore // (estimate_episodes + 1)}"
+            if explore // (estimate_episodes + 1) >= 1 else "")
         raise InvalidArgumentError(
-            f"budget {episodes} with explore_fraction {explore_fraction} leaves no inner episodes "
-            f"for {steps} exploration steps of {estimate_episodes} estimate episodes each"
-        )
-    final = episodes - steps * (estimate_episodes + inner)
-    if final < 1:
-        raise InvalidArgumentError(f"budget {episodes} leaves no episodes for the final optimization")
+            f"budget {episodes} is too small for {steps} exploration steps of {estimate_episodes} "
+            f"estimate episodes and at least one inner episode each (explore_fraction "
+            f"{explore_fraction:g}): use --episodes {need}{other}")
     return ExploreShape(steps, estimate_episodes, inner, final, min(ensemble_size, inner))
+
+
+def smallest_explore_budget(steps: int, explore_fraction: float, estimate_episodes: int) -> int:
+    """The fewest episodes ``explore_shape`` accepts for these N, fraction and D."""
+    episodes = max(int(steps * (estimate_episodes + 1) / explore_fraction) - 2, 2)
+    while True:
+        explore = round(episodes * explore_fraction)
+        if (explore // steps - estimate_episodes >= 1
+                and episodes - steps * (explore // steps) >= 1):
+            return episodes
+        episodes += 1
 
 
 def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,

@@ -7,6 +7,7 @@ second moment (3.4).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -83,13 +84,16 @@ def exact_objective_gradient(
 def gradcheck(
     mdp: FiniteMDP, spec: EstimatorSpec, params: EstimatorParams, *, theta: np.ndarray | None = None,
     sampling: str = "start", episodes: int = 10_000, horizon: int | None = None, seed: int = 0,
-    critic: str = "exact",
+    critic: str = "exact", gamma: float | None = None,
 ) -> dict:
     """Compare ``episodes`` estimates with the exact gradient; returns the report dict.
 
     ``critic``: "exact" starts critic-based estimators (and the baselines) at the exact
-    V^{pi_theta} so the check isolates the estimator; "zero" starts them at 0.
+    V^{pi_theta} so the check isolates the estimator; "zero" starts them at 0. ``gamma``: the
+    discount of both (default: the MDP's).
     """
+    if gamma is not None:
+        mdp = dataclasses.replace(mdp, gamma=mdp.resolve_gamma(gamma))
     if episodes < 2:
         raise InvalidArgumentError(f"episodes = {episodes} must be at least 2")
     if spec.name == "npg":

@@ -65,28 +65,17 @@ def mismatch_coefficient(
     return float(np.max(d[visited] / m[visited])) if visited.any() else 0.0
 
 
-def _with_reward(mdp: FiniteMDP, r: np.ndarray) -> FiniteMDP:
-    # Terminal rows are already absorbing; building without the terminal set keeps a reward
-    # placed on a terminal state (visiting it is what we maximize here).
-    return FiniteMDP(P=mdp.P, r=r, start=mdp.start, gamma=mdp.gamma, terminal=(),
-                     state_names=mdp.state_names, action_names=mdp.action_names)
-
-
 def max_visitation(mdp: FiniteMDP, gamma: float | None = None, mu: object = None) -> np.ndarray:
     """max_pi d^pi_mu(s) for every state s, shape (S,).
 
     For each s this is the optimal normalized value from mu of the MDP with reward 1{s' = s}
-    (Lemma 4.1: V = sum d r), solved exactly by policy iteration.
+    (Lemma 4.1: V = sum d r), solved exactly by policy iteration on the successor lists,
+    restricted to the states reachable from mu (``exact.control.max_visitation``; a test
+    checks it against one dense policy iteration per state).
     """
-    g = mdp.resolve_gamma(gamma)
-    m = as_distribution(mdp, mu, "mu")
-    S, A = mdp.n_states, mdp.n_actions
-    out = np.empty(S)
-    for s in range(S):
-        r = np.zeros((S, A))
-        r[s] = 1.0
-        out[s] = float(m @ solve(_with_reward(mdp, r), g).V)
-    return out
+    from pgexplore.exact.control import max_visitation as by_lists
+
+    return by_lists(mdp, gamma, mu)
 
 
 def exploitation_coefficient(
@@ -97,14 +86,20 @@ def exploitation_coefficient(
 
 
 def occupancy_constraints(
-    mdp: FiniteMDP, gamma: float, mu: np.ndarray
+    mdp: FiniteMDP, gamma: float, mu: np.ndarray, sparse: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Flow constraints of discounted occupancy measures d(s, a) >= 0 started from mu.
 
     sum_a d(s', a) - gamma sum_{s,a} P(s'|s, a) d(s, a) = (1 - gamma) mu(s') for every s'.
-    Returns (A_eq of shape (S, S*A), b_eq of shape (S,)).
+    Returns (A_eq of shape (S, S*A), b_eq of shape (S,)); ``sparse``: A_eq as a SciPy CSR
+    matrix with S A (K + 1) entries (K successors a pair) instead of S^2 A.
     """
     S, A = mdp.n_states, mdp.n_actions
+    if sparse:
+        import scipy.sparse as sp
+
+        flows = sp.kron(sp.identity(S, format="csr"), np.ones((1, A)), format="csr")
+        return (flows - gamma * sp.csr_matrix(mdp.P.reshape(S * A, S)).T).tocsr(), (1.0 - gamma) * mu
     A_eq = np.repeat(np.eye(S), A, axis=1) - gamma * mdp.P.reshape(S * A, S).T
     return A_eq, (1.0 - gamma) * mu
 
@@ -122,7 +117,8 @@ def optimal_explorative_policy(
 ) -> ExplorativePolicy:
     """pi^E in argmax_pi min_s d^pi_mu(s), Definition 3.14, by an LP over occupancy measures.
 
-    maximize t  s.t.  sum_a d(s, a) >= t for all s, d in the occupancy polytope of mu (HiGHS).
+    maximize t  s.t.  sum_a d(s, a) >= t for all s, d in the occupancy polytope of mu (HiGHS,
+    fed sparse constraint matrices: S A (K + 1) + S (A + 1) entries, not S^2 A).
     pi^E(a|s) = d(s, a) / sum_a d(s, a), uniform where d(s) = 0 (only when d-tilde = 0).
     ``exclude_terminal`` takes the min over non-terminal states only (samplers never start an
     episode in a terminal state). Note: on crossroads the max-min policy is not the thesis'
@@ -131,12 +127,15 @@ def optimal_explorative_policy(
     g = mdp.resolve_gamma(gamma)
     m = as_distribution(mdp, mu, "mu")
     S, A = mdp.n_states, mdp.n_actions
-    A_eq, b_eq = occupancy_constraints(mdp, g, m)
-    A_eq = np.hstack([A_eq, np.zeros((S, 1))])
+    import scipy.sparse as sp
+
+    A_eq, b_eq = occupancy_constraints(mdp, g, m, sparse=True)
+    A_eq = sp.hstack([A_eq, sp.csr_matrix((S, 1))], format="csr")
     rows = np.flatnonzero(~mdp.terminal) if exclude_terminal else np.arange(S)
     if rows.size == 0:
         raise InvalidArgumentError("every state is terminal: there is nothing to explore")
-    A_ub = np.hstack([-np.repeat(np.eye(S), A, axis=1)[rows], np.ones((rows.size, 1))])
+    flows = sp.kron(sp.identity(S, format="csr"), np.ones((1, A)), format="csr")[rows]
+    A_ub = sp.hstack([-flows, sp.csr_matrix(np.ones((rows.size, 1)))], format="csr")
     c = np.zeros(S * A + 1)
     c[-1] = -1.0
     from scipy.optimize import linprog  # lazy: importing SciPy's optimize costs 0.3 s

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.algorithms.config import RunConfig
-from pgexplore.algorithms.driver import SOLVED_SHARE
+from pgexplore.algorithms.summary import SOLVED_SHARE
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import run_cell
@@ -175,6 +175,7 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
                  "final_error_mean": float(np.mean(cat("final_error"))),
                  "final_error_over_v_star": float(np.mean(cat("final_error")) / parts[0]["v_star"]),
                  "regret_mean": float(np.nanmean(cat("regret"))),
+                 "regret_share": float(np.nanmean(cat("regret")) / (parts[0]["v_star"] * row.budget)),
                  "wall_s": float(sum(p["seconds"] for p in parts)),
                  "lower_bound": (lower_bound(row.depth, parts[0]["n_actions"])
                                  if row.depth else float("nan")),
@@ -236,12 +237,24 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     for family in dict.fromkeys(r["family"] for r in table):
         rows = [r for r in table if r["family"] == family]
         images.extend(benchmark_plot(rows, family, out / f"calls_to_solve_{family}", _size))
-    write_benchmark_report(out / "benchmark.html", COLUMNS,
+    write_benchmark_report(out / "benchmark.html", pivot(table), COLUMNS,
                            [display_row(r) for r in sorted_rows(table)], settings, images)
 
 
 COLUMNS = ("MDP", "algorithm", "budget", "runs", "solved", "median calls to solve",
-           "lower bound", "first reward", "final err / V*", "regret", "DeepSea score", "wall (s)")
+           "lower bound", "first reward", "final err / V*", "regret / (V* K)", "regret",
+           "DeepSea score", "wall (s)")
+
+
+def share(r: dict) -> str:
+    """The regret (5.12) over the budget's K calls as a share of V*(s0): the mean shortfall of
+    an episode, comparable across MDPs (RiverSwim's rewards make its plain regret 1e5-1e6).
+    Rows written before it was recorded derive it from the final error and its ratio to V*."""
+    value = r.get("regret_share")
+    if value is None and r["final_error_over_v_star"] > 0:
+        v_star = r["final_error_mean"] / r["final_error_over_v_star"]
+        value = r["regret_mean"] / (v_star * r["budget"])
+    return "-" if value is None or value != value else f"{value:.3f}"
 
 
 def display_row(r: dict) -> tuple[str, ...]:
@@ -253,7 +266,7 @@ def display_row(r: dict) -> tuple[str, ...]:
     return (r["mdp"], r["algorithm"], f"{r['budget']:,}", str(r["runs"]), f"{r['solved_share']:.0%}",
             num(r["median_calls_to_solve"]), num(r["lower_bound"]),
             num(r["median_calls_to_first_reward"]), f"{r['final_error_over_v_star']:.2f}",
-            f"{r['regret_mean']:.3g}", "-" if score != score else f"{score:.0%}",
+            share(r), f"{r['regret_mean']:.3g}", "-" if score != score else f"{score:.0%}",
             f"{r['wall_s']:.1f}")
 
 
@@ -273,13 +286,13 @@ def markdown_table(table: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def pivot_markdown(table: list[dict]) -> str:
-    """One line per MDP, one column per algorithm: runs solved and median calls to solve."""
+def pivot(table: list[dict]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """(header, rows): one row per MDP, one column per algorithm, each cell the runs solved and
+    the median calls to solve (the README's matrix and the top of benchmark.html)."""
     algorithms = list(dict.fromkeys(r["algorithm"] for r in table))
     by = {(r["mdp"], r["algorithm"]): r for r in table}
     mdps = list(dict.fromkeys(r["mdp"] for r in sorted_rows(table)))
-    lines = ["| MDP | calls | lower bound | " + " | ".join(algorithms) + " |",
-             "|" + " --- |" * (3 + len(algorithms))]
+    rows = []
     for mdp in mdps:
         first = next(by[(mdp, a)] for a in algorithms if (mdp, a) in by)
         cells = []
@@ -291,6 +304,13 @@ def pivot_markdown(table: list[dict]) -> str:
             solve = r["median_calls_to_solve"]
             cells.append(f"{r['solved_share']:.0%}" + (f" · {solve:,.0f}" if np.isfinite(solve) else ""))
         bound = first["lower_bound"]
-        lines.append(f"| {mdp} | {first['budget']:,} | {'-' if bound != bound else f'{bound:,.0f}'} | "
-                     + " | ".join(cells) + " |")
+        rows.append((mdp, f"{first['budget']:,}", "-" if bound != bound else f"{bound:,.0f}", *cells))
+    return ("MDP", "calls", "lower bound", *algorithms), rows
+
+
+def pivot_markdown(table: list[dict]) -> str:
+    """``pivot`` as a Markdown table."""
+    header, rows = pivot(table)
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines) + "\n"

@@ -21,24 +21,18 @@ import platform
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import fields
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from pgexplore import __version__
-from pgexplore.algorithms.config import RunConfig, load_toml, to_toml
-from pgexplore.algorithms.driver import (
-    advance,
-    finish_curves,
-    initial_states,
-    place,
-    prepare,
-    run_keys,
-    summarize,
-)
-from pgexplore.algorithms.engine import RunState
+from pgexplore.algorithms.config import RunConfig, build, load_toml, to_toml
+from pgexplore.algorithms.driver import advance, initial_states
+from pgexplore.algorithms.placement import place, run_keys
+from pgexplore.algorithms.program import prepare
+from pgexplore.algorithms.protocol import RunState
+from pgexplore.algorithms.summary import finish_curves, summarize
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.store import (
     DirectoryLock,
@@ -68,17 +62,17 @@ def _device() -> str:
 
 
 def _differences(old: dict, new: RunConfig) -> list[str]:
-    """The keys where ``new`` differs from a results directory's config. A key the directory
-    lacks is no difference while ``new`` holds its default: a key added to RunConfig after the
-    run was written (its default keeps the old behaviour), so older runs still resume."""
-    defaults = {f.name: f.default for f in fields(RunConfig)}
-    out = []
-    for key, value in ((f.name, getattr(new, f.name)) for f in fields(RunConfig)):
-        if key not in old and value == defaults[key]:
-            continue
-        if old.get(key) != value:
-            out.append(f"{key}: {old.get(key)!r} there, {value!r} now")
-    return out
+    """The keys where ``new`` differs from a results directory's config (``load_toml``'s
+    layer). Both are read through ``RunConfig``, so a key the directory lacks holds its default
+    (a key added after the run was written keeps the old behaviour), and a flat file written
+    before the per-method split compares the same as its tables."""
+    try:
+        there = build(old).to_dict()
+    except InvalidArgumentError as exc:
+        return [f"the config there no longer reads ({exc})"]
+    here = new.to_dict()
+    return [f"{key}: {there.get(key)!r} there, {here.get(key)!r} now"
+            for key in sorted(set(there) | set(here)) if there.get(key) != here.get(key)]
 
 
 CHUNKS = "checkpoint-curves"
@@ -93,11 +87,23 @@ def _save_checkpoint(out: Path, states: RunState, records: dict, start: int, don
     leaves = jax.tree.leaves(states)
     arrays = {f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)}
     arrays["episodes_done"] = np.asarray(done)
+    arrays["layout"] = np.asarray(_layout(states))
     atomic_write_npz(out / "checkpoint.npz", arrays)
+
+
+def _layout(states) -> str:
+    """The states' tree (field names) and leaf shapes: what a checkpoint must match to resume."""
+    leaves = ", ".join(f"{x.dtype}{list(np.shape(x))}" for x in jax.tree.leaves(states))
+    return f"{jax.tree.structure(states)} [{leaves}]"
 
 
 def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
     with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
+        if "layout" not in z.files or str(z["layout"]) != _layout(template):
+            raise InvalidArgumentError(
+                f"{out}/checkpoint.npz holds run states of another layout (written by another "
+                "pgexplore version, before the per-method states): finish it with that version, "
+                "or start afresh in another --out")
         treedef = jax.tree.structure(template)
         n = treedef.num_leaves
         states = jax.tree.unflatten(treedef, [np.asarray(z[f"state_{i}"]) for i in range(n)])
@@ -161,8 +167,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
             progress(done, total)
     curves = finish_curves({k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]})
     summary = summarize(program, states)
-    if program.static.explore:
-        summary["exploration"].update(exploration_costs(program, curves))
+    more, arrays = program.method.results(program, states.own, curves, summary)
+    summary.update(more)
     regret = curves["regret"][:, -1].astype(float)
     summary.update({"runs": config.runs, "out": str(out),
                     "metrics": {"mode": program.metrics.mode, "every": program.metrics.every,
@@ -172,30 +178,14 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
                     "mismatch_coefficient": program.mismatch
                     if np.isfinite(program.mismatch) else None})
     write_curves(out / "curves.parquet", curves, config.record_every)
-    final = {"theta": np.asarray(states.theta), "resets": np.asarray(states.counters.resets),
-             "steps": np.asarray(states.counters.steps)}
-    if program.static.explore:
-        final.update({"ensemble": np.asarray(states.ensemble), "dhat": np.asarray(states.dhat_hist),
-                      "K": np.asarray(states.k_hist),
-                      "mu_exact": np.asarray(summary["exploration"]["mu_exact"])})
+    own = states.own
+    final = {"theta": np.asarray(own.theta), "resets": np.asarray(own.counters.resets),
+             "steps": np.asarray(own.counters.steps), **arrays}
     atomic_write_npz(out / "final.npz", final)
     atomic_write_json(out / "summary.json", summary)
     atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
                                               "status": "finished", "seconds": time.time() - t0})
     return summary
-
-
-def exploration_costs(program, curves: dict) -> dict:
-    """Calls to the real model and decision epochs spent in each exploration step of Alg 5
-    (Visit estimates plus inner episodes), and in the final optimization, per run."""
-    phase = program.schedule.phase
-    N = program.static.steps
-    ends = [int(np.flatnonzero(phase == n)[-1]) for n in range(N)] + [phase.size - 1]
-    calls = curves["calls"][:, ends].astype(np.int64)
-    steps = curves["steps"][:, ends].astype(np.int64)
-    diff = lambda a: np.diff(np.concatenate([np.zeros((a.shape[0], 1), a.dtype), a], 1), axis=1)  # noqa: E731
-    return {"calls_per_step": diff(calls)[:, :N].tolist(), "steps_per_step": diff(steps)[:, :N].tolist(),
-            "final_calls": diff(calls)[:, N].tolist(), "final_steps": diff(steps)[:, N].tolist()}
 
 
 def read_results(out: str | Path, as_pandas: bool = False):

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pgexplore.algorithms.config import RunConfig, config_from_mapping
+from pgexplore.algorithms.config import RunConfig, build, config_from_mapping
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
@@ -69,7 +69,7 @@ def load_sweep(path: str | Path) -> list[Cell]:
     cells = []
     for combo in itertools.product(*grid.values()):
         values = dict(zip(grid.keys(), combo, strict=True))
-        cfg = RunConfig(**{**base, **config_from_mapping(values, f"{path} [grid]")})
+        cfg = build(base, config_from_mapping(values, f"{path} [grid]"))
         cells.append(Cell(_name(values), values, cfg))
     if len({c.name for c in cells}) != len(cells):
         raise InvalidArgumentError(f"{path}: two grid cells map to the same directory name")

@@ -48,12 +48,25 @@ def to_dot(mdp: FiniteMDP, rankdir: str = "LR") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_graph(mdp: FiniteMDP, path: str | os.PathLike) -> Path:
-    """Write the graph to ``path``: ``.dot`` as text, ``.svg``/``.png``/``.pdf`` through dot."""
+# A drawing of more states than this is unreadable (and slow for Graphviz): ``write_graph``
+# draws it only when asked (``max_states``); a .dot file is written at any size.
+READABLE_STATES = 200
+
+
+def write_graph(mdp: FiniteMDP, path: str | os.PathLike, max_states: int = READABLE_STATES) -> Path:
+    """Write the graph to ``path``: ``.dot`` as text, ``.svg``/``.png``/``.pdf`` through dot
+    (refused beyond ``max_states`` states, naming the way to draw it anyway)."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
     if fmt not in ("dot", "gv", "svg", "png", "pdf"):
         raise InvalidArgumentError(f"cannot write a graph to {path}: use .dot, .svg, .png or .pdf")
+    if not isinstance(mdp, FiniteMDP):
+        raise InvalidArgumentError(f"{getattr(mdp, 'name', 'this MDP')!r} is stored as successor "
+                                   "lists: its graph is not drawn (too large for a dense kernel)")
+    if fmt not in ("dot", "gv") and mdp.n_states > max_states:
+        raise InvalidArgumentError(
+            f"{mdp.name!r} has {mdp.n_states:,} states: a drawing of more than {max_states} is "
+            f"unreadable; --max-states {mdp.n_states} draws it anyway, or write a .dot file")
     dot_text = to_dot(mdp)
     tmp = path.with_name(f".{path.name}.tmp")
     if fmt in ("dot", "gv"):

@@ -17,6 +17,10 @@ import numpy as np
 # Okabe-Ito colours with distinct line styles: readable in colour and in grey.
 COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")
 STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1)), "-")
+# The benchmark's methods (up to 11 lines on one plot): a colour and a marker each.
+METHOD_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
+                 "#882255", "#999999", "#44AA99", "#F0E442")
+METHOD_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">")
 OPTIMUM = dict(color="#009E73", lw=1.2, ls=(0, (4, 2)), label="optimum")
 
 plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
@@ -269,11 +273,12 @@ def benchmark_plot(rows: list[dict], family: str, stem: Path, size) -> list[Path
         x = [size(r["mdp"]) for r in mine]
         y = [r["median_calls_to_solve"] for r in mine]
         solved = [v if np.isfinite(v) else np.nan for v in y]
-        ax.plot(x, solved, color=COLORS[i % len(COLORS)], ls=STYLES[i % len(STYLES)], marker="o",
-                label=algorithm)
+        color = METHOD_COLORS[i % len(METHOD_COLORS)]
+        marker = METHOD_MARKERS[i % len(METHOD_MARKERS)]
+        ax.plot(x, solved, color=color, ls=STYLES[i % len(STYLES)], marker=marker, label=algorithm)
         never = [xi for xi, v in zip(x, y, strict=True) if not np.isfinite(v)]
-        ax.plot(never, [top * 1.25**i] * len(never), ls="none", marker="o", mfc="none",
-                color=COLORS[i % len(COLORS)])
+        ax.plot(never, [top * 1.25**i] * len(never), ls="none", marker=marker, mfc="none",
+                color=color)
     bound = sorted((size(r["mdp"]), r["lower_bound"]) for r in rows if np.isfinite(r["lower_bound"]))
     if bound:
         bx, by = zip(*dict(bound).items(), strict=True)

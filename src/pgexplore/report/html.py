@@ -75,13 +75,19 @@ def write_report(path: Path, results: list, header: dict) -> Path:
     return path
 
 
-def write_benchmark_report(path: Path, columns: tuple[str, ...], rows: list[tuple[str, ...]],
-                           settings: dict, images: list[Path]) -> Path:
-    """``pgexplore benchmark``'s offline page: the table (rows as text), one plot per MDP
-    family, the settings."""
+def _html_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
     body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in row) + "</tr>"
                    for row in rows)
     cols = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+    return f"<table><tr>{cols}</tr>{body}</table>"
+
+
+def write_benchmark_report(path: Path, matrix: tuple[tuple[str, ...], list[tuple[str, ...]]],
+                           columns: tuple[str, ...], rows: list[tuple[str, ...]],
+                           settings: dict, images: list[Path]) -> Path:
+    """``pgexplore benchmark``'s offline page: the matrix (MDP rows, method columns: runs
+    solved · median calls to solve), one plot per MDP family, then the per-cell table (rows
+    as text) and the settings."""
     pngs = [p for p in images if p.suffix == ".png"]
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
              f"<title>pgexplore benchmark</title><style>{STYLE}</style>"
@@ -94,9 +100,17 @@ def write_benchmark_report(path: Path, columns: tuple[str, ...], rows: list[tupl
              "episodes. DeepSea score (bsuite): share of runs solved within min(2^N + 100, "
              "10,000) calls. First reward: the first call with a positive return (not recorded "
              "for Algorithm 5, whose episodes carry the reward they optimize).</p>",
-             f"<table><tr>{cols}</tr>{body}</table></header>"]
+             "<p>Each cell: runs solved (final error <= 0.1 V*(s0)) · median calls to solve, "
+             "shown where most runs solve. Read a row left to right: the fewer calls, the "
+             "less a method needs the reset model; the lower bound is the fewest any method "
+             "can need.</p>", _html_table(*matrix), "</header>"]
     for p in pngs:
         parts.append(f"<section><h2>{html.escape(p.stem)}</h2>{_img(p)}</section>")
+    parts.append("<section><h2>Every cell</h2><p>regret / (V* K): the regret (5.12) summed "
+                 "over the budget's K calls as a share of V*(s0) times K, the mean shortfall "
+                 "of an episode: comparable across MDPs, where the plain regret is on each "
+                 "MDP's own reward scale (RiverSwim's 10,000 makes it 1e5-1e6).</p>"
+                 + _html_table(columns, rows) + "</section>")
     parts.append("<section><h2>Settings</h2><pre>"
                  + html.escape(json.dumps(settings, indent=1)) + "</pre></section></body></html>")
     atomic_write_bytes(path, "\n".join(parts).encode())

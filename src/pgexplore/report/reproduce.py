@@ -190,7 +190,7 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
                                                      else "does not hold"))
             r = np.array(e["inner_ratio"], dtype=float)
             # The first inner problem starts cold, from the uniform policy, with the largest K^n
-            # (docs/exploration.md, "the first inner problem"): its ratio is shown apart.
+            # (benchmarks/exploration/LOG.md, "the first inner problem"): its ratio is shown apart.
             split = (f" ({np.nanmean(r[:, 0]):.2f} at the first, cold-started step, "
                      f"{np.nanmean(r[:, 1:]):.2f} after it)"
                      if np.isfinite(r[:, :1]).any() and np.isfinite(r[:, 1:]).any() else "")

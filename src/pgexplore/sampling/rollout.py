@@ -144,8 +144,21 @@ def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.
     One call of the unrolled Threefry of ``sampling.threefry`` (the bits of
     ``jax.random.uniform`` in JAX's original counter layout); a deterministic MDP skips the H
     next-state numbers. The engine draws a whole episode of R runs at once instead
-    (``algorithms.engine.episode_noises``)."""
+    (``algorithms.resets.episode_noises``)."""
     if is_deterministic(env):
         return uniform(key, horizon), None
     u = uniform(key, 2 * horizon)
     return u[:horizon], u[horizon:]
+
+
+def truncate(traj: Trajectory, horizon: jax.Array) -> Trajectory:
+    """Cut a trajectory sampled with the maximum horizon to its scheduled H^k."""
+    H = traj.states.shape[0]
+    t = jnp.arange(H)
+    cut = traj.length > horizon
+    valid = traj.valid & (t < horizon)
+    ext = jnp.concatenate([traj.states, traj.last_state[None]])
+    last = jnp.where(cut, ext[jnp.minimum(horizon, H)], traj.last_state)
+    return Trajectory(traj.states, traj.actions, jnp.where(valid, traj.rewards, 0.0), valid, last,
+                      jnp.minimum(traj.length, horizon), traj.terminated & ~cut,
+                      traj.truncated | cut)

@@ -134,3 +134,8 @@ def dense_kernel(env: EnvTables) -> jax.Array:
     S = env.succ.shape[0]
     p = jnp.diff(env.succ_cdf, axis=-1, prepend=0.0)
     return (jax.nn.one_hot(env.succ, S, dtype=p.dtype) * p[..., None]).sum(axis=2)
+
+
+def reward_scale(env: EnvTables) -> float:
+    """r_max = max |r(s, a)|, the scale of the bonuses (1e-30 for a reward-free MDP)."""
+    return max(float(jnp.max(jnp.abs(env.r))), 1e-30)

@@ -1,0 +1,56 @@
+"""``qlearning``: epsilon-greedy tabular Q-learning (Watkins 1989; the thesis' "Further
+improvements"), online: each step acts epsilon-greedily on the current Q and updates
+
+    Q(s, a) += alpha (r + gamma max_a' Q(s', a') - Q(s, a))    (0 after a terminal s').
+
+Q starts at 0; alpha = ``learning_rate`` (default 0.1) and epsilon = ``epsilon_greedy``
+(default 0.1), the constants of Sutton and Barto's tabular examples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.value_based import ValueConfig, greedy_policy
+from pgexplore.algorithms.options import number, option
+
+
+@dataclass(frozen=True)
+class QLearningConfig(ValueConfig):
+    """Q-learning's exploration rate and step."""
+
+    epsilon_greedy: float = option(0.1, "probability of a uniform action")
+    learning_rate: float = option(0.1, "constant step alpha")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        number("epsilon_greedy", self.epsilon_greedy, 0, 1)
+        number("learning_rate", self.learning_rate, 0, 1, lo_open=True)
+
+
+class QParams(NamedTuple):
+    epsilon: jax.Array
+    alpha: jax.Array
+
+
+def _act(params, values):
+    eps = params.own.extra.epsilon
+    return (1.0 - eps) * greedy_policy(values) + eps / values.shape[0]
+
+
+def _learn(static, params, st, s, a, r, nxt, alive):
+    env, theta = params.env, st.theta
+    v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(theta[nxt]))
+    new = theta[s, a] + params.own.extra.alpha * (r + env.gamma * v_next - theta[s, a])
+    return st._replace(theta=theta.at[s, a].set(jnp.where(alive, new, theta[s, a])))
+
+
+METHOD = value_based.make_method(
+    "qlearning", QLearningConfig, _act, _learn, extra=lambda static, start: (),
+    build_extra=lambda config, ctx, schedule: QParams(jnp.float32(config.epsilon_greedy),
+                                                      jnp.float32(config.learning_rate)))

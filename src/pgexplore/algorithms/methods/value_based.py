@@ -1,0 +1,161 @@
+"""The pieces the field's tabular value-based baselines share (``random``, ``qlearning``,
+``ucb-q``, ``ucbvi``): an online episode on pgexplore's sampler, acting on a table of action
+values and learning step by step, and the greedy policy the metrics evaluate.
+
+Each runs on the same sampling models, schedule rows (one row = one call to the real reset;
+the horizon H of Algorithm 1's rows), per-episode keys, exact metrics and results files as
+the policy-gradient methods, so that their curves compare call for call. The evaluated
+policy pi_k of episode k is the greedy policy of the action values at the start of the
+episode, ties split evenly (``greedy_policy``); ``random``'s is the uniform policy.
+A method gives ``make_method`` how it acts (a probability row from the values of s), how it
+learns from a step, and optionally how it moves (``ucbvi`` counts successor slots) and plans
+at an episode's start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pgexplore.algorithms.options import one_of, option, positive_int
+from pgexplore.algorithms.protocol import Built, Context, EpisodeOut, Method
+from pgexplore.algorithms.resets import NOISE_AXES, real_reset
+from pgexplore.algorithms.schedules import StepRule, pg_schedule
+from pgexplore.policies import sample_from_cdf
+from pgexplore.sampling.models import Counters
+from pgexplore.sampling.tables import next_state, reward_scale
+
+
+@dataclass(frozen=True)
+class ValueConfig:
+    """What the value-based methods share: the episodes' horizon H, from the preset as for
+    Algorithm 1's rows (practical: ceil(3 / (1 - gamma)); theory: (5.9)'s log k horizons)."""
+
+    preset: str = option("practical", "theory | practical: how the episodes' H is chosen")
+    horizon: int | None = option(None, "constant trajectory length H")
+
+    def __post_init__(self) -> None:
+        one_of("preset", self.preset, ("theory", "practical"))
+        positive_int("horizon", self.horizon, optional=True)
+
+    def resolved(self):
+        return self
+
+
+class ValueStatic(NamedTuple):
+    """A value-based method's compiled sizes: K, the successor slots of the tables."""
+
+    successors: int = 1
+
+
+class ValueParams(NamedTuple):
+    """start: the values' first entry (0, or V_max = r_max/(1 - gamma) for optimism); r_max =
+    max |r|; the method's own numbers in ``extra``."""
+
+    start: jax.Array
+    r_max: jax.Array
+    extra: Any
+
+
+class ValueState(NamedTuple):
+    """One run: theta (S, A) the action values acted on and evaluated, visits n(s, a), the
+    counters, and the method's own table ``extra`` (ucb-q's Q, ucbvi's successor counts)."""
+
+    theta: jax.Array
+    visits: jax.Array
+    counters: Counters
+    extra: Any
+
+
+def greedy_policy(values: jax.Array) -> jax.Array:
+    """The greedy policy of ``values`` (..., S, A): mass split evenly over the argmax ties."""
+    best = values >= jnp.max(values, axis=-1, keepdims=True)
+    return best / best.sum(axis=-1, keepdims=True)
+
+
+def greedy_np(theta: np.ndarray) -> np.ndarray:
+    """``greedy_policy`` in float64 NumPy (a summary's final policy)."""
+    best = theta >= theta.max(axis=-1, keepdims=True)
+    return best / best.sum(axis=-1, keepdims=True)
+
+
+def move(static, params, st: ValueState, s, a, u_s, alive):
+    """The next state by the MDP's kernel (the successor slots' CDF)."""
+    return next_state(params.env, s, a, u_s), st
+
+
+def make_method(name: str, config: type, act: Callable, learn: Callable, *, extra: Callable,
+                optimistic: bool = False, moves: Callable = move,
+                plan: Callable | None = None, uniform: bool = False,
+                build_extra: Callable = lambda config, ctx, schedule: ()) -> Method:
+    """A value-based method: act(params, values_s) -> action probabilities (A,);
+    learn(static, params, st, s, a, r, nxt, alive) -> st (before visits count the step);
+    extra(static) -> its own table (NumPy); moves as ``move``; plan(static, params, st) -> st
+    at an episode's start; ``uniform``: pi_k is uniform (else greedy of theta)."""
+
+    def init(static, params) -> ValueState:
+        S, A = static.n_states, static.n_actions
+        start = float(params.own.start) if optimistic else 0.0
+        return ValueState(theta=np.full((S, A), start, np.float32),
+                          visits=np.zeros((S, A), np.float32),
+                          counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
+                          extra=extra(static, float(params.own.start)))
+
+    def one_run(static, params, st: ValueState, s0, u_action, u_next, horizon):
+        env = params.env
+        gamma = env.gamma
+
+        def step(carry, x):
+            st, s, alive, ret, discount, length = carry
+            t, u_a, u_s = x
+            alive = alive & ~env.terminal[s] & (t < horizon)
+            a = sample_from_cdf(jnp.cumsum(act(params, st.theta[s])), u_a)
+            nxt, st = moves(static, params, st, s, a, u_s, alive)
+            r = env.r[s, a]
+            st = learn(static, params, st, s, a, r, nxt, alive)
+            st = st._replace(visits=st.visits.at[s, a].add(alive.astype(st.visits.dtype)))
+            ret = ret + jnp.where(alive, discount * r, 0.0)
+            discount = jnp.where(alive, discount * gamma, discount)
+            length = length + alive.astype(jnp.int32)
+            return (st, jnp.where(alive, nxt, s), alive, ret, discount, length), None
+
+        H = static.max_horizon
+        u_next = jnp.zeros(H, u_action.dtype) if u_next is None else u_next
+        carry = (st, s0, jnp.asarray(True), jnp.float32(0.0), jnp.float32(1.0), jnp.int32(0))
+        (st, _, _, ret, _, length), _ = jax.lax.scan(step, carry, (jnp.arange(H), u_action, u_next))
+        counters = Counters(st.counters.resets + 1, st.counters.steps + length)
+        return st._replace(counters=counters), (1.0 - gamma) * ret, length
+
+    def episode(static, params, states: ValueState, row, noise, n):
+        s0 = real_reset(static, params, noise, n)
+        if plan is not None:  # plan at the episode's start; pi_k acts on the plan
+            states = jax.vmap(lambda st: plan(static, params, st))(states)
+        pis = (jnp.full(states.theta.shape, 1.0 / static.n_actions, states.theta.dtype)
+               if uniform else jax.vmap(greedy_policy)(states.theta))
+        run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
+                                        row["horizon"])
+        states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
+        return states, EpisodeOut(ret, length, pis)
+
+    def build(config, ctx: Context) -> Built:
+        rule = StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
+                        mismatch=ctx.mismatch, horizon=config.horizon,
+                        lambda_=None if ctx.exact else 0.0)
+        schedule = pg_schedule(config.episodes, rule)
+        rm = reward_scale(ctx.env)
+        start = float(np.float32(rm)) / (1.0 - ctx.gamma)
+        return Built(schedule, ValueStatic(int(ctx.env.succ.shape[2])),
+                     ValueParams(jnp.float32(start), jnp.float32(rm),
+                                 build_extra(config, ctx, schedule)))
+
+    def final_policy(theta: np.ndarray) -> np.ndarray:
+        return np.full(theta.shape, 1.0 / theta.shape[-1]) if uniform else greedy_np(theta)
+
+    return Method(name=name, config=config, init=init, episode=episode, build=build,
+                  final_policy=final_policy,
+                  two_copies=lambda static: True)

@@ -1,0 +1,93 @@
+"""The ``pgexplore`` command line: a thin shell over the library.
+
+Every input error (file, spec, parameter, option) ends as one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from pgexplore import __version__
+from pgexplore.cli import exact, experiments, run  # noqa: F401 - they register their commands
+from pgexplore.cli.common import app, fmt_default
+from pgexplore.errors import PgexploreError
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"pgexplore {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version.")] = False,
+) -> None:
+    """Policy gradient and exploration on finite MDPs."""
+
+
+@app.command("list")
+def list_mdps() -> None:
+    """List the built-in MDPs and their parameters."""
+    from pgexplore.envs.registry import REGISTRY, params_of, summary_of
+
+    table = Table(title="Built-in MDPs (spec: NAME:key=value,...)")
+    table.add_column("name", style="bold")
+    table.add_column("parameters (default)")
+    table.add_column("what it is")
+    for name in REGISTRY:
+        params = ", ".join(f"{p.name}: {p.type_name} = {fmt_default(p.default)}"
+                           for p in params_of(name))
+        table.add_row(name, params, summary_of(name))
+    Console(width=160).print(table)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the app; input errors become one stderr line and exit code 2 (usage errors too: a
+    misspelt flag names the nearest ones, "No such option: --episodez (Possible options:
+    --episodes, ...)")."""
+    try:  # typer 0.2x vendors click; earlier releases use click itself
+        from typer._click import exceptions as click
+    except ImportError:
+        from click import exceptions as click
+    try:
+        app(args=argv, prog_name="pgexplore", standalone_mode=False)
+    except PgexploreError as exc:
+        typer.echo(f"pgexplore: error: {exc}", err=True)
+        return 2
+    except click.NoArgsIsHelpError as exc:
+        typer.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+        return 2
+    except click.UsageError as exc:
+        command = exc.ctx.command_path if exc.ctx else "pgexplore"
+        message = " ".join(exc.format_message().split())
+        typer.echo(f"pgexplore: error: {message} (see '{command} --help')", err=True)
+        return 2
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("pgexplore: interrupted", err=True)
+        return 130
+    except typer.Exit as exc:
+        return exc.exit_code
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+def console_main() -> None:
+    """Console-script entry point: the process-wide XLA set-up (``runtime.configure``: host
+    devices, loop threshold) and the on-disk compilation cache, then the command."""
+    from pgexplore.runtime import configure, enable_compilation_cache
+
+    configure()
+    enable_compilation_cache()
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""``reproduce``, ``sweep``, ``benchmark`` and ``bench``: the many-run commands."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from pgexplore.cli.common import Opt, app, require, with_config_file
+from pgexplore.errors import InvalidArgumentError
+
+
+@app.command()
+@with_config_file
+def reproduce(
+    quick: Annotated[bool, Opt("--quick", help="fewer runs and episodes (a few minutes)")] = False,
+    only: Annotated[list[str] | None, Opt("--only", help="figure number or name (repeatable)")] = None,
+    out: Annotated[Path, Opt("--out", help="output directory")] = Path("reproduce"),
+    jobs: Annotated[int, Opt("--jobs", help="processes running experiments in parallel")] = 1,
+) -> None:
+    """Re-run every chapter-6 experiment and write figures and OUT/report.html."""
+    from pgexplore.report.reproduce import reproduce as run_reproduce
+
+    require(jobs >= 1, f"--jobs {jobs} must be at least 1")
+    err = Console(stderr=True)
+    path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=lambda m: err.print(m))
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def sweep(
+    file: Annotated[Path | None, typer.Argument(metavar="[FILE.toml]", help="sweep definition")] = None,
+    backend: Annotated[str, Opt(help="local | ray")] = "local",
+    address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
+    out: Annotated[Path, Opt("--out", help="directory of the cells")] = Path("sweep"),
+    summary: Annotated[Path | None, Opt("--summary", help="print the table of a sweep DIR")] = None,
+    as_json: Annotated[bool, Opt("--json", help="with --summary: JSON on stdout")] = False,
+) -> None:
+    """Run a TOML grid of `run` options (one results directory per cell), or summarize one."""
+    from pgexplore.experiments.sweep import run_sweep, summarize_sweep
+
+    if summary is None:
+        if file is None:
+            raise InvalidArgumentError("give a sweep FILE.toml, or --summary DIR")
+        err = Console(stderr=True)
+        run_sweep(file, out, backend=backend, address=address, log=lambda m: err.print(m))
+        summary = out
+    rows = summarize_sweep(summary)
+    if as_json:
+        sys.stdout.write(json.dumps(rows) + "\n")
+        return
+    table = Table(title=f"sweep {summary}")
+    cols = [k for k in rows[0] if k not in ("status",)] + ["status"] if rows else []
+    for c in cols:
+        table.add_column(c)
+    for row in rows:
+        table.add_row(*[f"{row[c]:.4g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
+                        for c in cols])
+    Console(width=200).print(table)
+
+
+@app.command()
+@with_config_file
+def benchmark(
+    quick: Annotated[bool, Opt("--quick", help="a small grid, 4 runs per cell (minutes)")] = False,
+    only: Annotated[list[str] | None, Opt("--only", help="an algorithm, MDP family or row "
+                                                         "(repeatable)")] = None,
+    runs: Annotated[int | None, Opt("--runs", help="runs per cell (default 20; quick 4)")] = None,
+    out: Annotated[Path, Opt("--out", help="output directory (resumable)")] = Path("benchmark"),
+    jobs: Annotated[int, Opt("--jobs", help="processes running cells in parallel")] = 1,
+    backend: Annotated[str, Opt(help="local | ray")] = "local",
+    address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
+    as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
+    markdown: Annotated[bool, Opt("--markdown", help="the summary and the full table as Markdown")] = False,
+) -> None:
+    """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved,
+    lower bounds; writes OUT/benchmark.html, .json, .parquet and plots."""
+    from pgexplore.experiments.benchmark import markdown_table, pivot_markdown, run_benchmark
+
+    require(jobs >= 1, f"--jobs {jobs} must be at least 1")
+    require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
+    err = Console(stderr=True)
+    table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
+                          address=address, log=lambda m: err.print(m))
+    if as_json:
+        sys.stdout.write(json.dumps(table) + "\n")
+    elif markdown:
+        sys.stdout.write(pivot_markdown(table) + "\n" + markdown_table(table))
+    else:
+        typer.echo(pivot_markdown(table) + f"wrote {out / 'benchmark.html'}")
+
+
+@app.command()
+@with_config_file
+def bench(
+    quick: Annotated[bool, Opt("--quick", help="smaller workloads, no end-to-end runs")] = False,
+    as_json: Annotated[bool, Opt("--json", help="JSON on stdout")] = False,
+    from_json: Annotated[Path | None, Opt("--from-json", help="print a saved --json run")] = None,
+    markdown: Annotated[bool, Opt("--markdown", help="a Markdown table (for RESULTS.md)")] = False,
+    plot: Annotated[Path | None, Opt("--plot", help="write the scaling rows' log-log plot here")] = None,
+) -> None:
+    """Time the engine against the in-repo NumPy reference, side by side in one run."""
+    from pgexplore.bench import run_all
+
+    if from_json is not None:
+        try:
+            rows = json.loads(from_json.read_text())
+        except (OSError, ValueError) as exc:
+            raise InvalidArgumentError(f"cannot read benchmark results {from_json}: {exc}") from exc
+    else:
+        rows = run_all(quick)
+    if plot is not None:
+        from pgexplore.bench import scaling_plot
+
+        scaling_plot(rows, str(plot))
+    if as_json:
+        sys.stdout.write(json.dumps(rows) + "\n")
+        return
+    cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
+            "ratio_to_reference", "ratio_to_plain", "metrics_share", "metrics_share_wall", "compile_s",
+            "peak_mb", "note"]
+
+    def cell(row: dict, c: str) -> str:
+        v = row.get(c, "")
+        return "-" if isinstance(v, float) and v != v else f"{v:,.3g}" if isinstance(v, float) else str(v)
+
+    if markdown:
+        lines = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+        lines += ["| " + " | ".join(cell(row, c) for c in cols) + " |" for row in rows]
+        sys.stdout.write("\n".join(lines) + "\n")
+        return
+    table = Table(title="pgexplore bench" + (" (quick)" if quick else ""))
+    for c in cols:
+        table.add_column(c)
+    for row in rows:
+        table.add_row(*[cell(row, c) for c in cols])
+    Console(width=200).print(table)
+
+

@@ -1,0 +1,175 @@
+"""``pgexplore run``: one method for R runs into a results directory; its options grouped by
+the methods that take them."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import sys
+import typing
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+
+from pgexplore.cli.common import Opt, app
+from pgexplore.errors import InvalidArgumentError
+
+
+def progress_bar():
+    """A rich progress bar (episodes per second, ETA) on a terminal; nothing otherwise."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(TextColumn("episodes"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                   TextColumn("{task.fields[rate]} ep/s"), TimeRemainingColumn(),
+                   console=Console(stderr=True))
+    task = bar.add_task("run", total=None, rate="-")
+    t0 = [None, 0]
+
+    def update(done: int, total: int) -> None:
+        import time
+
+        if t0[0] is None:
+            t0[0], t0[1] = time.time(), done
+        rate = (done - t0[1]) / max(time.time() - t0[0], 1e-9)
+        bar.update(task, completed=done, total=total, rate=f"{rate:,.0f}")
+
+    return bar, update
+
+
+def _panels() -> dict[str, tuple[str, ...]]:
+    """Each option's help panel: the methods that take it (shared options: "Run")."""
+    from dataclasses import fields
+
+    from pgexplore.algorithms.config import all_configs
+
+    takers: dict[str, list[str]] = {}
+    for name, cls in all_configs().items():
+        for f in fields(cls):
+            takers.setdefault(f.name, []).append(name)
+    every = tuple(all_configs())
+    return {k: ("every method",) if tuple(v) == every else tuple(v) for k, v in takers.items()}
+
+
+def _preset_note(key: str) -> str:
+    """Where an option's default comes from the method's practical preset: its values, each
+    with the methods that take it, the most common one last ("else")."""
+    from collections import Counter
+
+    from pgexplore.algorithms.config import all_configs
+
+    seen = {name: cls.PRESETS["practical"][key] for name, cls in all_configs().items()
+            if key in getattr(cls, "PRESETS", {}).get("practical", {})}
+    values = Counter(map(str, seen.values()))
+    if len(values) < 2:
+        return ""
+    common = values.most_common(1)[0][0]
+    parts = [f"{v.lower()} ({', '.join(m for m, x in seen.items() if str(x) == v)})"
+             for v in values if v != common]
+    return f" (practical preset: {'; '.join(parts)}; else {common.lower()})"
+
+
+def _config_parameters() -> list[inspect.Parameter]:
+    """One ``--name`` option per config key (``--lambda`` for lambda_), typed from its
+    annotation, its help from the field, default None (not given), in one help panel per
+    group of methods that take it."""
+    from dataclasses import fields
+
+    from pgexplore.algorithms.config import RunConfig, all_configs, key_types
+    from pgexplore.algorithms.options import help_of
+
+    types_ = key_types()
+    panels = _panels()
+    owners = {f.name: RunConfig for f in fields(RunConfig) if f.name not in ("mdp", "options")}
+    for cls in all_configs().values():
+        for f in fields(cls):
+            owners.setdefault(f.name, cls)
+    out = []
+    for name, cls in owners.items():
+        args = [t for t in typing.get_args(types_[name]) if t is not type(None)] or [types_[name]]
+        base = args[0]
+        flag = "--lambda" if name == "lambda_" else "--" + name.replace("_", "-")
+        decls = [f"{flag}/--no-{flag[2:]}"] if base is bool else [flag]
+        panel = "Run" if cls is RunConfig else "Options of " + ", ".join(panels[name])
+        text = help_of(cls, name) + _preset_note(name)
+        out.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[base | None, Opt(*decls, help=text,
+                                                                           rich_help_panel=panel)]))
+    return out
+
+
+def run_cmd(
+    mdp: Annotated[str | None, typer.Argument(metavar="[SPEC_OR_FILE]",
+                                              help="MDP (or 'mdp' in --config)")] = None,
+    config: Annotated[Path | None, Opt("--config", help="TOML file with any of these options")] = None,
+    out: Annotated[Path | None, Opt("--out", help="results directory (default results/<name>)")] = None,
+    resume: Annotated[bool, Opt("--resume", help="continue an interrupted run in --out")] = False,
+    as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
+    **options,
+) -> None:
+    """Run a method (``--algorithm``: Algorithm 1, 2 or 5, a variant or a baseline) for R
+    independent runs and write a results directory. Its options are grouped below by the
+    methods that take them; a TOML file may give them flat or in [run] and [METHOD] tables."""
+    from dataclasses import fields
+
+    from pgexplore.algorithms.config import build, config_from_mapping, load_toml
+    from pgexplore.algorithms.options import field_name
+    from pgexplore.experiments.runner import run_experiment
+
+    given = {("lambda" if k == "lambda_" else k): v for k, v in options.items() if v is not None}
+    if mdp is not None:
+        given["mdp"] = mdp
+    layers = [load_toml(config)] if config is not None else []
+    layers.append(config_from_mapping(given, "command line"))
+    if not any("mdp" in layer for layer in layers):
+        raise InvalidArgumentError("no MDP: give SPEC_OR_FILE or set mdp in --config")
+    cfg = build(*layers)
+    applied = {f.name for f in fields(cfg)} | {f.name for f in fields(cfg.options)}
+    ignored = sorted(k for k in given if field_name(k) not in applied)
+    if ignored:
+        Console(stderr=True).print(f"note: {', '.join('--' + k.replace('_', '-') for k in ignored)} "
+                                   f"not an option of {cfg.algorithm}; ignored")
+    if out is None:
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in cfg.mdp)
+        out = Path("results") / f"{safe}-{cfg.algorithm}-{cfg.sampling}-seed{cfg.seed}"
+    bar, update = progress_bar()
+    if bar is not None:
+        with bar:
+            summary = run_experiment(cfg, out, resume=resume, progress=update)
+    else:
+        summary = run_experiment(cfg, out, resume=resume)
+    keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
+            "solved", "out")
+    if as_json:
+        sys.stdout.write(json.dumps({k: summary[k] for k in keys}) + "\n")
+        return
+    fe = np.asarray(summary["final_error"])
+    regret = [r for r in summary["regret"] if r is not None]
+    console = Console()
+    console.print(f"{cfg.algorithm} on {cfg.mdp} ({cfg.sampling} resets), {cfg.runs} runs x "
+                  f"{cfg.episodes} calls: final err_rho {fe.mean():.4g} +- {fe.std():.2g}, "
+                  f"regret {np.mean(regret) if regret else float('nan'):.4g}, solved (err <= 0.1 V*) in "
+                  f"{sum(summary['solved'])}/{cfg.runs} runs, greedy optimal in "
+                  f"{sum(summary['greedy_optimal'])}/{cfg.runs} -> {summary['out']}")
+
+
+def _with_config_options(func):
+    """``func`` with the RunConfig options added to its signature (typer reads both the
+    signature and the annotations)."""
+    hints = typing.get_type_hints(func, include_extras=True)
+    sig = inspect.signature(func)
+    keep = [p.replace(annotation=hints[p.name]) for p in sig.parameters.values()
+            if p.kind != inspect.Parameter.VAR_KEYWORD]
+    extra = _config_parameters()
+    func.__signature__ = sig.replace(parameters=keep + extra, return_annotation=None)
+    func.__annotations__ = {**{p.name: p.annotation for p in keep + extra}, "return": None}
+    return func
+
+
+app.command("run")(_with_config_options(run_cmd))
+
+

@@ -1,0 +1,125 @@
+"""A method defined here, outside the package, runs through the shared loop: registered by one
+line, with the exact metrics, the counters and a results directory that resumes to the same
+bytes (docs/architecture.md, "Adding a method")."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, methods, run
+from pgexplore.algorithms.options import number, option
+from pgexplore.algorithms.protocol import Built, EpisodeOut, Method
+from pgexplore.algorithms.resets import NOISE_AXES, real_reset
+from pgexplore.algorithms.schedules import StepRule, pg_schedule
+from pgexplore.exact import policy_value, softmax
+from pgexplore.policies import policy_cdf, softmax_policy
+from pgexplore.sampling.models import Counters
+from pgexplore.sampling.rollout import rollout_from_uniforms
+
+
+@dataclass(frozen=True)
+class ChaseConfig:
+    """theta(s, a) += lr r(s, a) at every visited (s, a): a softmax that chases rewards."""
+
+    lr: float = option(0.5, "step of theta toward the rewards seen")
+
+    def __post_init__(self):
+        number("lr", self.lr, 0, lo_open=True)
+
+    def resolved(self):
+        return self
+
+
+class ChaseState(NamedTuple):
+    theta: jax.Array
+    counters: Counters
+
+
+def _init(static, params):
+    return ChaseState(np.zeros((static.n_states, static.n_actions), np.float32),
+                      Counters(np.zeros((), np.int32), np.zeros((), np.int32)))
+
+
+def _episode(static, params, states, row, noise, n):
+    env = params.env
+    pi = jax.vmap(softmax_policy)(states.theta)
+    s0 = real_reset(static, params, noise, n)
+
+    def one(st, nz, p, s):
+        traj = rollout_from_uniforms(env, policy_cdf(p), s, nz.u_action, nz.u_next)
+        step = jnp.zeros_like(st.theta).at[traj.states, traj.actions].add(
+            jnp.where(traj.valid, params.own * traj.rewards, 0.0))
+        t = jnp.arange(traj.rewards.shape[0], dtype=jnp.float32)
+        ret = (1.0 - env.gamma) * jnp.sum(env.gamma**t * traj.rewards)
+        counters = Counters(st.counters.resets + 1, st.counters.steps + traj.length)
+        return ChaseState(st.theta + step, counters), ret, traj.length
+
+    states, ret, length = jax.vmap(one, in_axes=(0, NOISE_AXES, 0, 0))(states, noise, pi, s0)
+    return states, EpisodeOut(ret, length, pi)
+
+
+def _build(config, ctx):
+    rule = StepRule(preset="practical", gamma=ctx.gamma, n_states=ctx.n_states, mismatch=ctx.mismatch)
+    return Built(pg_schedule(config.episodes, rule), None, jnp.float32(config.lr))
+
+
+CHASE = Method(name="chase", config=ChaseConfig, init=_init, episode=_episode, build=_build,
+               final_policy=softmax)
+
+
+@pytest.fixture(autouse=True)
+def chase():
+    methods.register("chase", CHASE)  # the one registry line
+    yield
+    methods.REGISTRY.pop("chase")
+
+
+CFG = dict(mdp="crossroads:depth=3", algorithm="chase", runs=3, episodes=120, checkpoint_every=50,
+           seed=2)
+
+
+def test_a_method_of_ones_own_runs_with_metrics_and_counters():
+    program, states, curves = run(RunConfig(**CFG, lr=0.5))
+    assert program.static.method is CHASE and program.config.lr == 0.5
+    assert (np.asarray(states.own.counters.resets) == 120).all()
+    assert curves["calls"][:, -1].tolist() == [120] * 3
+    # the loop's metrics evaluate the method's pi_k: at the last episode, against float64
+    theta = np.asarray(states.own.theta, np.float64)
+    mdp = program.mdp
+    err = [float(program.rho @ program.v_star) - policy_value(mdp, softmax(t), program.gamma, program.rho)
+           for t in theta]
+    assert np.isfinite(curves["error"]).any()
+    # the loop's last metric point evaluates pi_k, the policy before the last update
+    assert np.allclose(curves["error"][:, -1], err, atol=0.05)
+    assert (theta >= 0).all() and theta.max() > 0  # rewards were seen and chased
+
+
+def test_a_method_of_ones_own_resumes_to_the_same_bytes(tmp_path):
+    from pgexplore.experiments.runner import run_experiment
+
+    cfg = RunConfig(**CFG)
+    run_experiment(cfg, tmp_path / "ref")
+    calls = []
+
+    def stop(done, total):
+        calls.append(done)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(cfg, tmp_path / "cut", progress=stop)
+    run_experiment(cfg, tmp_path / "cut", resume=True)
+    for name in ("curves.parquet", "final.npz"):
+        digest = [hashlib.sha256((tmp_path / d / name).read_bytes()).hexdigest() for d in ("ref", "cut")]
+        assert digest[0] == digest[1], name
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("ref", "cut"))
+    assert {k: v for k, v in a.items() if k != "out"} == {k: v for k, v in b.items() if k != "out"}
+    assert "lr = 0.5" in (tmp_path / "ref" / "config.toml").read_text()
