@@ -145,3 +145,33 @@ def test_errors_do_not_rely_on_assert_under_optimize_flag():
                           timeout=120)
     assert "refused: P[0, 0, :] sums to 0.8" in proc.stdout, proc.stderr
     assert issubclass(InvalidMDPError, PgexploreError)
+
+
+def test_a_full_disk_stops_the_run_with_one_line_and_resume_gives_the_same_bytes(tmp_path):
+    """A file-size limit (RLIMIT_FSIZE, as a full disk) stops ``run`` with one stderr line that
+    names the path and the cause and exit status 3; no final-named file is partial, and once the
+    limit is gone ``--resume`` ends with the bytes of an uninterrupted run."""
+    import shlex
+
+    from pgexplore.cli import main
+
+    args = ["run", "crossroads:depth=10", "--runs", "20", "--episodes", "3000", "--sampling",
+            "uniform", "--checkpoint-every", "150", "--seed", "3"]
+    assert main([*args, "--out", str(tmp_path / "ref")]) == 0
+    cut = tmp_path / "cut"
+    limit = 300 * 1024  # the chunks fit, curves.parquet does not
+    assert (tmp_path / "ref" / "curves.parquet").stat().st_size > limit
+
+    command = shlex.join([sys.executable, "-m", "pgexplore", *args, "--out", str(cut)])
+    proc = subprocess.run(["bash", "-c", f"ulimit -f {limit // 1024} && exec {command}"],
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "PGEXPLORE_CACHE_DIR": "off"})
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert f"cannot write {cut / 'curves.parquet'}" in lines[0] and "errno 27" in lines[0]
+    assert not (cut / "curves.parquet").exists() and not list(cut.glob(".*.tmp"))
+    assert not (cut / "summary.json").exists()
+    assert main([*args, "--out", str(cut), "--resume"]) == 0
+    for name in ("curves.parquet", "final.npz"):
+        assert (cut / name).read_bytes() == (tmp_path / "ref" / name).read_bytes(), name

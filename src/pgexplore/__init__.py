@@ -18,18 +18,30 @@ do, so ``gym.make("pgexplore/crossroads-v0")`` works after ``import pgexplore``.
 __version__ = "0.2.0"
 
 from pgexplore import runtime
-from pgexplore.algorithms.config import RunConfig
-from pgexplore.algorithms.driver import run
 from pgexplore.envs.registry import from_spec, make
 from pgexplore.errors import PgexploreError
 from pgexplore.exact.optimality import solve
-from pgexplore.experiments.runner import read_results, run_experiment
 from pgexplore.gym.finite_env import register_envs
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp, save
-from pgexplore.report.reproduce import reproduce
 
 register_envs()
+
+# The JAX side is imported on first use (``pgexplore.run`` and the rest below): the exact
+# side and ``pgexplore solve`` start without JAX's import (about 1.7 s on 2 cores).
+_LAZY = {"RunConfig": "pgexplore.algorithms.config", "run": "pgexplore.algorithms.driver",
+         "read_results": "pgexplore.experiments.runner",
+         "run_experiment": "pgexplore.experiments.runner", "reproduce": "pgexplore.report.reproduce"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from importlib import import_module
+
+        value = getattr(import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pgexplore' has no attribute {name!r}")
 
 __all__ = ["FiniteMDP", "PgexploreError", "RunConfig", "__version__", "from_spec", "load_mdp",
            "make", "read_results", "register_envs", "reproduce", "run", "run_experiment",

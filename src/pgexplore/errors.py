@@ -27,3 +27,13 @@ class NumericalError(PgexploreError):
 
 class InvalidArgumentError(PgexploreError):
     """A function or CLI argument (gamma, a policy, a distribution) is out of its domain."""
+
+
+class StorageError(PgexploreError):
+    """A result file could not be written (a full disk, a file-size limit, no permission); the
+    message names the path and the cause. What was written before stays valid: every file is
+    written to a temporary name and renamed, so ``--resume`` continues once space returns.
+    The command line exits with ``EXIT_STORAGE`` (3) for it."""
+
+
+EXIT_STORAGE = 3

@@ -41,6 +41,7 @@ from pgexplore.bench.engine import (
     random_large,
     random_large_subprocess,
 )
+from pgexplore.bench.exact import exact_scaling
 from pgexplore.bench.plain import crossroads_lists, plain_python, reference_reinforce
 
 
@@ -77,10 +78,11 @@ def run_all(quick: bool = False) -> list[dict]:
         e2e["ratio_to_plain"] = e2e["steps_per_s"] / plain63["steps_per_s"]
     rows.extend([e2e, ref63, plain63, reproduce_quick()])
     rows.extend(scaling())
+    rows.extend(exact_scaling())
     return rows
 
 
 __all__ = ["PAIRS", "SHORT_RUN_S", "compile_times", "crossroads_lists", "engine_explore",
-           "engine_reinforce", "plain_python", "random_large", "random_large_subprocess",
+           "engine_reinforce", "exact_scaling", "plain_python", "random_large", "random_large_subprocess",
            "reference_reinforce", "reproduce_quick", "run_all", "run_end_to_end", "scaling",
            "scaling_plot"]

@@ -1,6 +1,8 @@
 """The ``pgexplore`` command line: a thin shell over the library.
 
-Every input error (file, spec, parameter, option) ends as one line on stderr and exit code 2.
+Every input error (file, spec, parameter, option) ends as one line on stderr and exit code 2;
+a result file that cannot be written (a full disk, a file-size limit) as one line naming the
+path and exit code 3, after which ``--resume`` continues.
 """
 
 from __future__ import annotations
@@ -13,9 +15,24 @@ from rich.console import Console
 from rich.table import Table
 
 from pgexplore import __version__
-from pgexplore.cli import exact, experiments, run  # noqa: F401 - they register their commands
 from pgexplore.cli.common import app, fmt_default
-from pgexplore.errors import PgexploreError
+from pgexplore.errors import EXIT_STORAGE, PgexploreError, StorageError
+
+# Commands that do not need ``run``'s options (whose panels read every method's config, and
+# so import JAX: about 1.7 s of a start on 2 cores).
+WITHOUT_RUN = frozenset({"list", "solve", "graph", "gradcheck", "reproduce", "sweep", "benchmark",
+                         "bench"})
+
+
+def _register(argv: list[str]) -> None:
+    """Import the command modules (each registers its commands), ``run`` unless the command
+    line names another command."""
+    from pgexplore.cli import exact  # noqa: F401
+
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first not in WITHOUT_RUN:
+        from pgexplore.cli import run  # noqa: F401
+    from pgexplore.cli import experiments  # noqa: F401
 
 
 def _version(value: bool) -> None:
@@ -56,8 +73,12 @@ def main(argv: list[str] | None = None) -> int:
         from typer._click import exceptions as click
     except ImportError:
         from click import exceptions as click
+    _register(sys.argv[1:] if argv is None else list(argv))
     try:
         app(args=argv, prog_name="pgexplore", standalone_mode=False)
+    except StorageError as exc:
+        typer.echo(f"pgexplore: error: {exc}", err=True)
+        return EXIT_STORAGE
     except PgexploreError as exc:
         typer.echo(f"pgexplore: error: {exc}", err=True)
         return 2
@@ -83,11 +104,16 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
+# Commands that run no JAX program: they skip the compilation cache's set-up (which imports JAX).
+WITHOUT_JAX = frozenset({"list", "solve", "graph"})
+
+
 def console_main() -> None:
     """Console-script entry point: the process-wide XLA set-up (``runtime.configure``: host
     devices, loop threshold) and the on-disk compilation cache, then the command."""
     from pgexplore.runtime import configure, enable_compilation_cache
 
     configure()
-    enable_compilation_cache()
+    if next((a for a in sys.argv[1:] if not a.startswith("-")), None) not in WITHOUT_JAX:
+        enable_compilation_cache()
     sys.exit(main())

@@ -26,8 +26,9 @@ from pgexplore.cli.common import (
 
 # Beyond this many states ``solve`` skips the exploitation coefficient unless asked
 # (--coefficients): its S control problems cost about S times one sparse policy iteration
-# (taxi, 500 states: 3 s; DeepSea 50, 2,501 states: benchmarks/RESULTS.md, "The exact side").
-COEFFICIENT_MAX_STATES = 5_000
+# (taxi, 500 states, 0.3 s; DeepSea 50, 2,501 states, 1 s; a random MDP of 2,000 states with
+# 5 successors a pair 28 s: benchmarks/RESULTS.md, "The exact side").
+COEFFICIENT_MAX_STATES = 3_000
 
 
 def _names(m, kind: str) -> list[str]:
@@ -47,8 +48,10 @@ def solve(
              f"{COEFFICIENT_MAX_STATES:,} states; beyond, d* and the mismatch only)")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
 ) -> None:
-    """Solve an MDP exactly: V*, optimal actions, visitation and coefficients, dense or on
-    successor lists (a SparseMDP, or any MDP over 64 states)."""
+    """Solve an MDP exactly: V*, optimal actions, visitation and coefficients.
+
+    Small dense MDPs by dense policy iteration; successor lists (a SparseMDP, or any MDP over
+    64 states) by value iteration or sparse policy iteration, at any size."""
     from pgexplore.exact import control, optimal_actions, optimal_policy_uniform
     from pgexplore.mdp.io import load_mdp
 
@@ -68,9 +71,9 @@ def solve(
         if coefficients or S <= COEFFICIENT_MAX_STATES:
             if S > COEFFICIENT_MAX_STATES:
                 Console(stderr=True).print(
-                    f"exploitation coefficient: {S:,} control problems of up to {S:,} states, each "
-                    "a sparse policy iteration (time about S times one V* solve by policy "
-                    "iteration; memory that of one sparse LU of S states)")
+                    f"exploitation coefficient: {S:,} control problems of up to {S:,} states "
+                    "(time: about S^2 A K products, growing as S^2: a random MDP of 2,000 states "
+                    "took 28 s on 2 cores; memory: 256 S floats, or one sparse LU of S states)")
             exploit = float(control.max_visitation(m, g, "start").sum())
         else:
             skipped["exploitation_coefficient"] = (

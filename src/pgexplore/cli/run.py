@@ -111,9 +111,11 @@ def run_cmd(
     as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
     **options,
 ) -> None:
-    """Run a method (``--algorithm``: Algorithm 1, 2 or 5, a variant or a baseline) for R
-    independent runs and write a results directory. Its options are grouped below by the
-    methods that take them; a TOML file may give them flat or in [run] and [METHOD] tables."""
+    """Run a method for R independent runs and write a results directory.
+
+    --algorithm picks Algorithm 1, 2 or 5, a variant or a baseline. Its options are grouped
+    below by the methods that take them; a TOML file (--config) gives them flat, or in a table
+    "run" for the shared keys and one named after the method."""
     from dataclasses import fields
 
     from pgexplore.algorithms.config import build, config_from_mapping, load_toml

@@ -98,10 +98,17 @@ def occupancy_constraints(
     if sparse:
         import scipy.sparse as sp
 
+        from pgexplore.exact.sparse import kernel
+        from pgexplore.mdp.sparse import SparseMDP
+
+        P = kernel(mdp) if isinstance(mdp, SparseMDP) else sp.csr_matrix(mdp.P.reshape(S * A, S))
         flows = sp.kron(sp.identity(S, format="csr"), np.ones((1, A)), format="csr")
-        return (flows - gamma * sp.csr_matrix(mdp.P.reshape(S * A, S)).T).tocsr(), (1.0 - gamma) * mu
+        return (flows - gamma * P.T).tocsr(), (1.0 - gamma) * mu
     A_eq = np.repeat(np.eye(S), A, axis=1) - gamma * mdp.P.reshape(S * A, S).T
     return A_eq, (1.0 - gamma) * mu
+
+
+SIMPLEX_MAX_STATES = 200
 
 
 class ExplorativePolicy(NamedTuple):
@@ -113,7 +120,7 @@ class ExplorativePolicy(NamedTuple):
 
 
 def optimal_explorative_policy(
-    mdp: FiniteMDP, gamma: float | None = None, mu: object = None, exclude_terminal: bool = False
+    mdp, gamma: float | None = None, mu: object = None, exclude_terminal: bool = False
 ) -> ExplorativePolicy:
     """pi^E in argmax_pi min_s d^pi_mu(s), Definition 3.14, by an LP over occupancy measures.
 
@@ -123,6 +130,7 @@ def optimal_explorative_policy(
     ``exclude_terminal`` takes the min over non-terminal states only (samplers never start an
     episode in a terminal state). Note: on crossroads the max-min policy is not the thesis'
     "always a0" of section 6.2.2: returning to s0 from s_H raises the deepest states' mass.
+    ``mdp``: a FiniteMDP or a SparseMDP (its successor lists give the constraints).
     """
     g = mdp.resolve_gamma(gamma)
     m = as_distribution(mdp, mu, "mu")
@@ -140,8 +148,11 @@ def optimal_explorative_policy(
     c[-1] = -1.0
     from scipy.optimize import linprog  # lazy: importing SciPy's optimize costs 0.3 s
 
+    # HiGHS's dual simplex up to SIMPLEX_MAX_STATES states, its interior point beyond (random
+    # sparse MDPs, 4 actions: 1,000 states 70 s by simplex, 8 s by the interior point).
+    method = "highs" if S <= SIMPLEX_MAX_STATES else "highs-ipm"
     res = linprog(c, A_ub=A_ub, b_ub=np.zeros(rows.size), A_eq=A_eq, b_eq=b_eq,
-                  bounds=[(0, None)] * (S * A + 1), method="highs")
+                  bounds=[(0, None)] * (S * A + 1), method=method)
     if res.status != 0:
         raise InvalidArgumentError(f"the LP for the explorative policy failed: {res.message}")
     d_sa = np.clip(res.x[:-1].reshape(S, A), 0.0, None)
@@ -149,6 +160,8 @@ def optimal_explorative_policy(
     pi = np.full((S, A), 1.0 / A)
     pos = d_s > 0
     pi[pos] = d_sa[pos] / d_s[pos, None]
-    visitation = state_visitation(mdp, pi, g, m)
+    from pgexplore.exact.control import visitation as visits
+
+    visitation = visits(mdp, pi, g, m)
     return ExplorativePolicy(policy=pi, d_tilde=float(visitation[rows].min()),
                              visitation=visitation)

@@ -11,8 +11,8 @@ of S A K products instead of S x S solves.
 the MDP with reward 1{s} (Lemma 4.1), one control problem per state. Each is solved by policy
 iteration with a sparse LU of (I - gamma P_pi) restricted to the states reachable from mu
 (the others are never visited: their entry is 0), starting from the policy that is greedy
-for the one-step reward. Cost: S problems of a few sparse solves each, where the dense loop
-paid S dense policy iterations with S x S solves.
+for the one-step reward. Cost: S problems of one or two sparse solves each (taxi: 0.5 s for
+its 500), where the dense loop paid S dense policy iterations with S x S solves (78 s).
 """
 
 from __future__ import annotations
@@ -30,6 +30,11 @@ from pgexplore.mdp.sparse import SparseMDP, sparse_from_dense
 DENSE_MAX_STATES = 64
 # The sparse solvers' tolerance on a sweep's change: |V - V*| <= TIGHT.
 TIGHT = 1e-13
+# V* by policy iteration with sparse LU instead of value iteration where that needs more than
+# this many sweeps, up to DIRECT_MAX_STATES states (taxi, gamma 0.99: 3,500 sweeps 1.1 s,
+# policy iteration 0.1 s); beyond, a random graph's LU can fill in, and sweeps stay cheap.
+DIRECT_SWEEPS = 1000
+DIRECT_MAX_STATES = 50_000
 
 
 def as_lists(mdp: FiniteMDP | SparseMDP) -> SparseMDP:
@@ -45,7 +50,10 @@ def optimal(mdp: FiniteMDP | SparseMDP, gamma: float) -> tuple[np.ndarray, np.nd
 
         sol = solve(mdp, gamma)
         return sol.V, sol.Q
-    return sparse_exact.optimal_values(as_lists(mdp), gamma, tol=TIGHT)
+    lists = as_lists(mdp)
+    direct = (sparse_exact._cap(gamma, TIGHT) > DIRECT_SWEEPS
+              and lists.n_states <= DIRECT_MAX_STATES) or None
+    return sparse_exact.optimal_values(lists, gamma, tol=TIGHT, direct=direct)
 
 
 def reachable(lists: SparseMDP, mu: np.ndarray) -> np.ndarray:
@@ -78,7 +86,10 @@ def max_visitation(mdp: FiniteMDP | SparseMDP, gamma: float | None = None, mu: o
     Problem s maximizes V_s(mu), V_s the normalized value of the reward 1{x = s} (every
     action; a terminal target counts, as its absorbing loop is visited), by policy iteration:
     evaluate (I - gamma P_pi) V = (1 - gamma) r_pi with SciPy's sparse LU, switch each state
-    to an action that improves by more than 1e-14, until none does."""
+    to an action that improves by more than 1e-14, until none does. It starts from the policy
+    that steps toward s (least expected graph distance to s; on a deterministic MDP that is
+    already optimal for reaching s), so that most problems take one or two evaluations."""
+    from scipy.sparse.csgraph import shortest_path
     from scipy.sparse.linalg import splu
 
     g = mdp.resolve_gamma(gamma)
@@ -87,31 +98,67 @@ def max_visitation(mdp: FiniteMDP | SparseMDP, gamma: float | None = None, mu: o
     keep = reachable(lists, m)
     succ, prob = _restricted(lists, keep)
     n, _, K = succ.shape
-    rows = np.repeat(np.arange(n), K)
+    if K > 1 and sparse_exact._cap(g, TIGHT) <= DIRECT_SWEEPS:
+        out = np.zeros(lists.n_states)
+        out[keep] = _max_visitation_sweeps(succ, prob, g, m[keep])
+        return out
+    on = prob > 0
+    graph = sp.csr_matrix((np.ones(int(on.sum())), (np.repeat(np.arange(n), succ[0].size)[on.reshape(-1)],
+                                                    succ.reshape(-1)[on.reshape(-1)])), shape=(n, n))
+    reverse = graph.T.tocsr()
     mu_k = m[keep]
     out = np.zeros(lists.n_states)
-    targets = np.flatnonzero(keep)
-    eye = sp.identity(n, format="csc")
-    for t, s in enumerate(targets):
-        # The one-step greedy start: at s any action, elsewhere the action most likely to
-        # step onto s (ties: action 0).
-        onto = (prob * (succ == t)).sum(axis=-1)
-        actions = onto.argmax(axis=1)
+    here = np.arange(n)
+    # Row x of (I - gamma P_pi) in CSR: its diagonal, then x's K successors under pi.
+    indptr = np.arange(0, n * (K + 1) + 1, K + 1)
+    for t, s in enumerate(np.flatnonzero(keep)):
+        # steps to t: the reversed graph's distances from t
+        dist = shortest_path(reverse, indices=t, unweighted=True, directed=True).reshape(-1)
+        dist = np.where(np.isfinite(dist), dist, 2.0 * n)
+        actions = (prob * dist[succ]).sum(axis=-1).argmin(axis=1)
         for _ in range(max_iterations):
-            P_pi = sp.csr_matrix((prob[np.arange(n), actions].reshape(-1),
-                                  (rows, succ[np.arange(n), actions].reshape(-1))), shape=(n, n))
+            cols = np.concatenate([here[:, None], succ[here, actions]], axis=1).reshape(-1)
+            data = np.concatenate([np.ones((n, 1)), -g * prob[here, actions]], axis=1).reshape(-1)
+            M = sp.csr_matrix((data, cols, indptr), shape=(n, n))
+            M.sum_duplicates()
             b = np.zeros(n)
             b[t] = 1.0 - g
-            V = splu((eye - g * P_pi).tocsc()).solve(b)
+            # CSR of M is CSC of its transpose: factor M^T, solve with M (trans="T").
+            V = splu(sp.csc_matrix((M.data, M.indices, M.indptr), shape=(n, n))).solve(b, trans="T")
             Q = g * (prob * V[succ]).sum(axis=-1)
             Q[t] += 1.0 - g
-            better = Q.max(axis=1) > Q[np.arange(n), actions] + 1e-14
+            better = Q.max(axis=1) > Q[here, actions] + 1e-14
             if not better.any():
                 break
             actions = np.where(better, Q.argmax(axis=1), actions)
         else:
             raise NumericalError(f"policy iteration for max d(s = {s}) did not converge")
         out[s] = float(mu_k @ V)
+    return out
+
+
+def _max_visitation_sweeps(succ: np.ndarray, prob: np.ndarray, g: float, mu: np.ndarray,
+                           block: int = 256) -> np.ndarray:
+    """``max_visitation`` of a stochastic MDP by value iteration on blocks of targets at once:
+    V (n, T), each sweep one sparse product P V (a random MDP's LU fills in and its policy
+    iteration takes many steps: 500 states 33 s by policy iteration, against sweeps of all the
+    targets together), until a sweep moves V by at most TIGHT (1 - gamma)."""
+    n, A, K = succ.shape
+    P = sp.csr_matrix((prob.reshape(-1), succ.reshape(-1), np.arange(0, n * A * K + 1, K)),
+                      shape=(n * A, n))
+    out = np.empty(n)
+    for lo in range(0, n, block):
+        T = np.arange(lo, min(lo + block, n))
+        V = np.zeros((n, T.size))
+        for _ in range(sparse_exact._cap(g, TIGHT)):
+            new = g * (P @ V).reshape(n, A, T.size).max(axis=1)
+            new[T, np.arange(T.size)] += 1.0 - g
+            if np.max(np.abs(new - V)) <= TIGHT * (1.0 - g):
+                break
+            V = new
+        else:
+            raise NumericalError("value iteration for max d(s) did not converge")
+        out[T] = mu @ new
     return out
 
 

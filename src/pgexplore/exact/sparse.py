@@ -64,12 +64,12 @@ def _solve(P_pi: sp.csr_matrix, b: np.ndarray, gamma: float, transpose: bool = F
     return np.asarray(spsolve(M, b))
 
 
-def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE,
+                   direct: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(V*, Q*) by value iteration, the Bellman optimality operator (Theorem 1.30), or by
-    policy iteration with direct solves when gamma is near 1."""
+    policy iteration with direct solves when gamma is near 1 (``direct`` forces either)."""
     P = kernel(mdp)
-    if _direct(gamma, tol):
+    if _direct(gamma, tol) if direct is None else direct:
         actions = np.zeros(mdp.n_states, int)
         for _ in range(10 * mdp.n_states + 10):
             pi = np.eye(mdp.n_actions)[actions]

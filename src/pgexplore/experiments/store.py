@@ -13,18 +13,25 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pgexplore.errors import InvalidArgumentError
+from pgexplore.errors import InvalidArgumentError, StorageError
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write to a temporary file, fsync it, rename it over ``path``, fsync the directory."""
+    """Write to a temporary file, fsync it, rename it over ``path``, fsync the directory. A
+    write that fails (a full disk, RLIMIT_FSIZE) removes the temporary file and raises
+    ``StorageError`` naming ``path``: no final-named file is ever partial."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise StorageError(f"cannot write {path}: {exc.strerror or exc} (errno {exc.errno}); "
+                           "free space or raise the limit, then --resume") from None
     fd = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -117,9 +117,26 @@ def sparse_mdp(succ: object, prob: object, r: object, start: object = None,
 
 
 def sparse_from_dense(mdp) -> SparseMDP:
-    """The successor lists of a ``FiniteMDP`` (for tests and small MDPs)."""
-    from pgexplore.sampling.tables import successor_lists
-
+    """The successor lists of a ``FiniteMDP`` (the exact side's solvers at scale, tests)."""
     succ, prob = successor_lists(mdp.P)
     return sparse_mdp(succ, prob, mdp.r, mdp.start, np.flatnonzero(mdp.terminal), mdp.gamma,
                       mdp.name)
+
+
+def successor_lists(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense (S, A, S) kernel -> (succ (S, A, K) int32, prob (S, A, K)) with K = max branching.
+
+    Successors keep their increasing state order, so the inverse-CDF draw picks the same
+    state as a draw from the dense row with the same uniform.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    nz = P > 0
+    K = max(int(nz.sum(axis=-1).max()), 1)
+    # Stable sort puts the positive entries first, in state order.
+    order = np.argsort(~nz, axis=-1, kind="stable")[..., :K]
+    prob = np.take_along_axis(P, order, axis=-1)
+    count = nz.sum(axis=-1, keepdims=True)
+    k = np.arange(K)
+    last = np.take_along_axis(order, np.maximum(count - 1, 0), axis=-1)
+    succ = np.where(k < count, order, last)
+    return succ.astype(np.int32), np.where(k < count, prob, 0.0)

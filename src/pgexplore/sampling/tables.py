@@ -16,6 +16,7 @@ import numpy as np
 
 from pgexplore.errors import InvalidMDPError
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import successor_lists
 from pgexplore.policies import sample_from_cdf
 
 
@@ -44,25 +45,6 @@ def exact_cdf(p: np.ndarray) -> np.ndarray:
     last = p.shape[-1] - 1 - np.argmax((p > 0)[..., ::-1], axis=-1)
     idx = np.arange(p.shape[-1])
     return np.where(idx >= last[..., None], 1.0, np.minimum(cdf, 1.0))
-
-
-def successor_lists(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Dense (S, A, S) kernel -> (succ (S, A, K) int32, prob (S, A, K)) with K = max branching.
-
-    Successors keep their increasing state order, so the inverse-CDF draw picks the same
-    state as a draw from the dense row with the same uniform.
-    """
-    P = np.asarray(P, dtype=np.float64)
-    nz = P > 0
-    K = max(int(nz.sum(axis=-1).max()), 1)
-    # Stable sort puts the positive entries first, in state order.
-    order = np.argsort(~nz, axis=-1, kind="stable")[..., :K]
-    prob = np.take_along_axis(P, order, axis=-1)
-    count = nz.sum(axis=-1, keepdims=True)
-    k = np.arange(K)
-    last = np.take_along_axis(order, np.maximum(count - 1, 0), axis=-1)
-    succ = np.where(k < count, order, last)
-    return succ.astype(np.int32), np.where(k < count, prob, 0.0)
 
 
 def sparse_env_tables(
