@@ -439,17 +439,16 @@ def test_records_by_sparse_solves_equal_the_dense_ones():
     """Beyond DENSE_RECORDS_MAX_STATES the records solve sparse LUs on the successor lists; on
     DeepSea 9 (82 states) both ways give the same records to rounding."""
     from pgexplore.algorithms import exploration as records
-    from pgexplore.algorithms.methods.explore import records as explore_records
 
     cfg = RunConfig(mdp="deepsea:size=9,layout_seed=2", algorithm="explore", runs=2, episodes=900,
                     explore_steps=3, estimate_episodes=20, metrics=False, seed=1)
     program, states, _ = run(cfg)
     assert program.mdp.n_states > records.DENSE_RECORDS_MAX_STATES
-    sparse = explore_records.summary(program, states.own)["exploration"]
+    sparse = program.method.summary(program, states.own)["exploration"]
     saved = records.DENSE_RECORDS_MAX_STATES
     try:
         records.DENSE_RECORDS_MAX_STATES = 10**9
-        dense = explore_records.summary(program, states.own)["exploration"]
+        dense = program.method.summary(program, states.own)["exploration"]
     finally:
         records.DENSE_RECORDS_MAX_STATES = saved
     for key in dense:
@@ -497,7 +496,6 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     1{K^0}; the inner resets are rho_cov itself (mu^0 = d^{pi^0}). With beta = 0.12 between
     d(s1) = 0.082 and d(s0) = 0.182, K^0 = {s1}; D = 2000 puts d-hat within 4.5 standard
     deviations (0.0061, 0.0086) of the hand values, a miss at a rate below 1e-5 (fixed seed)."""
-    from pgexplore.algorithms.methods.explore import records as explore_records
     from pgexplore.algorithms.schedules import KIND_ESTIMATE
 
     path, d = _pcpg_chain(tmp_path / "chain.json")
@@ -517,7 +515,7 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     np.testing.assert_allclose(np.asarray(states.own.reward), np.broadcast_to(want, (2, 3, 2)),
                                rtol=1e-6)
     program, states, _ = run(cfg)
-    rec = explore_records.summary(program, states.own)["exploration"]
+    rec = program.method.summary(program, states.own)["exploration"]
     np.testing.assert_allclose(rec["mu_exact"], rec["d_exact"])  # q = 1: mu^n = rho_cov^n
     assert summarize(program, states)["solved"] == [True, True]
 

@@ -53,7 +53,8 @@ def make_method(name: str, inner: InnerReward, config: type = ExploreConfig, bui
 
     return Method(name=name, config=config, init=init, episode=make_episode(inner), build=build,
                   final_policy=softmax, two_copies=lambda static: static.own.normalizes,
-                  hold=hold, summary=records.summary,
+                  hold=hold,
+                  summary=lambda program, states: records.summary(program, states, inner),
                   results=records.results, compiler_options=((EMITTER_OPTION, False),))
 
 

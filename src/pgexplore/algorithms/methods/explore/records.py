@@ -9,14 +9,15 @@ import numpy as np
 from pgexplore.algorithms.exploration import exploration_records
 
 
-def summary(program, states) -> dict:
-    """The ``exploration`` entry of a run's summary."""
+def summary(program, states, inner) -> dict:
+    """The ``exploration`` entry of a run's summary; ``inner``: the method's inner reward (its
+    inner MDPs add the bonus to r where ``inner.adds_reward``, as PC-PG's do)."""
     own = program.params.own
     return {"exploration": exploration_records(
         program.mdp, program.gamma, np.asarray(states.ensemble, np.float64),
         np.asarray(states.members), np.asarray(states.k_hist), np.asarray(states.dhat_hist),
         float(own.visit_prob), float(own.explore_beta), pooled=bool(program.static.own.pool),
-        bonus=float(own.bonus) if program.static.method.name == "pcpg" else None)}
+        bonus=float(own.bonus) if inner.adds_reward else None)}
 
 
 def exploration_costs(program, curves: dict) -> dict:
