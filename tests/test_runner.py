@@ -175,3 +175,31 @@ def test_a_checkpoint_of_another_state_layout_is_refused(tmp_path):
     np.savez(out / "checkpoint.npz", **arrays)
     with pytest.raises(InvalidArgumentError, match="another layout"):
         run_experiment(cfg, out, resume=True)
+
+
+def test_a_run_written_by_another_install_is_refused_then_continued_when_allowed(tmp_path, capsys):
+    """Resuming a directory another pgexplore, JAX or jaxlib wrote names both versions and
+    refuses; --allow-version-change continues it and the manifest keeps the earlier versions;
+    a finished run re-prints with its status unchanged."""
+    cfg = CFG.replace(algorithm="pg")
+    out = tmp_path / "r"
+    calls = []
+
+    def stop(done, total):
+        calls.append(done)
+        raise InterruptError
+
+    with pytest.raises(InterruptError):
+        run_experiment(cfg, out, progress=stop)
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest["versions"]["jaxlib"] = "0.0.1"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(InvalidArgumentError, match=r"jaxlib 0\.0\.1 there, .* here.*--allow-version-change"):
+        run_experiment(cfg, out, resume=True)
+    args = ["run", "--config", str(out / "config.toml"), "--out", str(out), "--resume"]
+    assert main(args) == 2 and "--allow-version-change" in capsys.readouterr().err
+    assert main([*args, "--allow-version-change"]) == 0
+    after = json.loads((out / "manifest.json").read_text())
+    assert after["status"] == "finished" and after["written_with"][0]["jaxlib"] == "0.0.1"
+    assert main(args) == 0  # finished: re-prints, the status stays
+    assert json.loads((out / "manifest.json").read_text())["status"] == "finished"

@@ -108,6 +108,8 @@ def run_cmd(
     config: Annotated[Path | None, Opt("--config", help="TOML file with any of these options")] = None,
     out: Annotated[Path | None, Opt("--out", help="results directory (default results/<name>)")] = None,
     resume: Annotated[bool, Opt("--resume", help="continue an interrupted run in --out")] = False,
+    allow_version_change: Annotated[bool, Opt("--allow-version-change", help=(
+        "with --resume: continue a run another pgexplore, JAX or jaxlib wrote"))] = False,
     as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
     **options,
 ) -> None:
@@ -141,9 +143,10 @@ def run_cmd(
     bar, update = progress_bar()
     if bar is not None:
         with bar:
-            summary = run_experiment(cfg, out, resume=resume, progress=update)
+            summary = run_experiment(cfg, out, resume=resume, progress=update,
+                                     allow_version_change=allow_version_change)
     else:
-        summary = run_experiment(cfg, out, resume=resume)
+        summary = run_experiment(cfg, out, resume=resume, allow_version_change=allow_version_change)
     keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
             "solved", "out")
     if as_json:

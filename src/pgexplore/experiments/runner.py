@@ -117,9 +117,23 @@ def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunStat
     return states, {k: np.concatenate(v, axis=1) for k, v in parts.items()}, done
 
 
+# The versions a resumed run must share with the one that wrote its checkpoint: another
+# pgexplore, JAX or jaxlib can compile other kernels, so the resumed numbers could differ.
+PINNED = ("pgexplore", "jax", "jaxlib")
+
+
+def _version_change(manifest: dict) -> list[str]:
+    """'jaxlib 0.10.2 there, 0.10.3 here' for each of PINNED that differs."""
+    there, here = manifest.get("versions", {}), library_versions()
+    return [f"{k} {there.get(k, 'unknown')} there, {here[k]} here" for k in PINNED
+            if there.get(k) != here[k]]
+
+
 def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
-                   progress: Progress | None = None) -> dict:
-    """Run ``config`` into directory ``out`` (resuming when asked) and return the summary."""
+                   progress: Progress | None = None, allow_version_change: bool = False) -> dict:
+    """Run ``config`` into directory ``out`` (resuming when asked) and return the summary.
+    Resuming a run another pgexplore, JAX or jaxlib wrote is refused, naming both versions,
+    unless ``allow_version_change`` (the manifest then records the versions it was written with)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"--out {out} exists and is not a directory")
@@ -137,10 +151,20 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
                                            + "; ".join(diffs[:3]) + ")")
             if (out / "summary.json").exists():
                 return json.loads((out / "summary.json").read_text())
+            manifest = json.loads(manifest_path.read_text())
+            changed = _version_change(manifest)
+            if changed and not allow_version_change:
+                raise InvalidArgumentError(f"{out} was written by another install ("
+                                           + "; ".join(changed) + "): --allow-version-change "
+                                           "continues it (its numbers may differ)")
+            earlier = [*manifest.get("written_with", []),
+                       *([manifest.get("versions", {})] if changed else [])]
+            return _run(config, out, progress, written_with=earlier)
         return _run(config, out, progress)
 
 
-def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
+def _run(config: RunConfig, out: Path, progress: Progress | None,
+         written_with: list[dict] | None = None) -> dict:
     program = prepare(config)
     total = program.schedule.episodes
     states = initial_states(program, config.runs)
@@ -152,7 +176,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None) -> dict:
     manifest = {"pgexplore": __version__, "versions": library_versions(), "device": _device(),
                 "machine": platform.machine(), "argv": sys.argv, "status": "running",
                 "episodes_total": total, "episodes_done": done, "seed": config.seed,
-                "runs": config.runs, "started": time.time()}
+                "runs": config.runs, "started": time.time(),
+                **({"written_with": written_with} if written_with else {})}
     atomic_write_bytes(out / "config.toml", to_toml(config).encode())
     atomic_write_json(out / "manifest.json", manifest)
     t0 = time.time()
