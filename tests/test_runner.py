@@ -31,6 +31,15 @@ class InterruptError(Exception):
     pass
 
 
+def _interrupt_after_first_chunk(cfg: RunConfig, out) -> None:
+    """Start ``cfg`` into ``out`` and stop it once its first chunk is checkpointed."""
+    def stop(done, total):
+        raise InterruptError
+
+    with pytest.raises(InterruptError):
+        run_experiment(cfg, out, progress=stop)
+
+
 def test_results_directory_layout_and_contents(tmp_path):
     summary = run_experiment(CFG, tmp_path / "r")
     out = tmp_path / "r"
@@ -136,14 +145,7 @@ def test_a_run_written_before_a_key_existed_still_resumes(tmp_path):
     """A results directory whose config.toml lacks a key added since (here the line is
     removed) resumes while the key keeps its default, and refuses when it is changed."""
     out = tmp_path / "old"
-    calls = []
-
-    def progress(done, total):
-        calls.append(done)
-        raise InterruptError
-
-    with pytest.raises(InterruptError):
-        run_experiment(CFG, out, progress=progress)
+    _interrupt_after_first_chunk(CFG, out)
     toml = out / "config.toml"
     toml.write_text("".join(line for line in toml.read_text().splitlines(keepends=True)
                             if not line.startswith("reuse_truncation")))
@@ -162,14 +164,7 @@ def test_a_checkpoint_of_another_state_layout_is_refused(tmp_path):
     unflatten into the wrong fields: resuming it is refused with a message."""
     cfg = CFG.replace(algorithm="pg")
     out = tmp_path / "old"
-    calls = []
-
-    def stop(done, total):
-        calls.append(done)
-        raise InterruptError
-
-    with pytest.raises(InterruptError):
-        run_experiment(cfg, out, progress=stop)
+    _interrupt_after_first_chunk(cfg, out)
     with np.load(out / "checkpoint.npz") as z:
         arrays = {k: z[k] for k in z.files if k != "layout"}
     np.savez(out / "checkpoint.npz", **arrays)
@@ -183,14 +178,7 @@ def test_a_run_written_by_another_install_is_refused_then_continued_when_allowed
     a finished run re-prints with its status unchanged."""
     cfg = CFG.replace(algorithm="pg")
     out = tmp_path / "r"
-    calls = []
-
-    def stop(done, total):
-        calls.append(done)
-        raise InterruptError
-
-    with pytest.raises(InterruptError):
-        run_experiment(cfg, out, progress=stop)
+    _interrupt_after_first_chunk(cfg, out)
     manifest = json.loads((out / "manifest.json").read_text())
     manifest["versions"]["jaxlib"] = "0.0.1"
     (out / "manifest.json").write_text(json.dumps(manifest))

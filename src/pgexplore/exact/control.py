@@ -8,11 +8,12 @@ policy iteration with sparse LU where gamma is near 1), so V* of 100,000 states 
 of S A K products instead of S x S solves.
 
 ``max_visitation`` is max_pi d^pi_mu(s) for every s: the optimal normalized value from mu of
-the MDP with reward 1{s} (Lemma 4.1), one control problem per state. Each is solved by policy
-iteration with a sparse LU of (I - gamma P_pi) restricted to the states reachable from mu
-(the others are never visited: their entry is 0), starting from the policy that is greedy
-for the one-step reward. Cost: S problems of one or two sparse solves each (taxi: 0.5 s for
-its 500), where the dense loop paid S dense policy iterations with S x S solves (78 s).
+the MDP with reward 1{s} (Lemma 4.1), one control problem per state reachable from mu (the
+others are never visited: their entry is 0). On a deterministic MDP, or with gamma near 1,
+each is solved by policy iteration with a sparse LU of (I - gamma P_pi), starting from the
+policy that steps toward s (one or two solves each: taxi's 500 in 0.3 s); on a stochastic MDP
+by value iteration on blocks of targets at once (a random graph's LU fills in). The dense loop
+paid S dense policy iterations with S x S solves (taxi 78 s).
 """
 
 from __future__ import annotations
@@ -51,18 +52,22 @@ def optimal(mdp: FiniteMDP | SparseMDP, gamma: float) -> tuple[np.ndarray, np.nd
         sol = solve(mdp, gamma)
         return sol.V, sol.Q
     lists = as_lists(mdp)
-    direct = (sparse_exact._cap(gamma, TIGHT) > DIRECT_SWEEPS
+    direct = (sparse_exact.sweep_cap(gamma, TIGHT) > DIRECT_SWEEPS
               and lists.n_states <= DIRECT_MAX_STATES) or None
     return sparse_exact.optimal_values(lists, gamma, tol=TIGHT, direct=direct)
 
 
+def _graph(succ: np.ndarray, prob: np.ndarray) -> sp.csr_matrix:
+    """The transition graph (S x S): an edge s -> s' where some action reaches s'."""
+    S = succ.shape[0]
+    on = prob.reshape(-1) > 0
+    source = np.repeat(np.arange(S), succ[0].size)[on]
+    return sp.csr_matrix((np.ones(int(on.sum())), (source, succ.reshape(-1)[on])), shape=(S, S))
+
+
 def reachable(lists: SparseMDP, mu: np.ndarray) -> np.ndarray:
     """The states some policy reaches from the support of mu, (S,) bool (a graph search)."""
-    S = lists.n_states
-    on = lists.prob.reshape(-1) > 0
-    source = np.repeat(np.arange(S), lists.succ[0].size)[on]
-    graph = sp.csr_matrix((np.ones(int(on.sum())), (source, lists.succ.reshape(-1)[on])),
-                          shape=(S, S))
+    graph = _graph(lists.succ, lists.prob)
     seen = mu > 0
     frontier = seen.copy()
     while frontier.any():
@@ -98,14 +103,11 @@ def max_visitation(mdp: FiniteMDP | SparseMDP, gamma: float | None = None, mu: o
     keep = reachable(lists, m)
     succ, prob = _restricted(lists, keep)
     n, _, K = succ.shape
-    if K > 1 and sparse_exact._cap(g, TIGHT) <= DIRECT_SWEEPS:
+    if K > 1 and sparse_exact.sweep_cap(g, TIGHT) <= DIRECT_SWEEPS:
         out = np.zeros(lists.n_states)
         out[keep] = _max_visitation_sweeps(succ, prob, g, m[keep])
         return out
-    on = prob > 0
-    graph = sp.csr_matrix((np.ones(int(on.sum())), (np.repeat(np.arange(n), succ[0].size)[on.reshape(-1)],
-                                                    succ.reshape(-1)[on.reshape(-1)])), shape=(n, n))
-    reverse = graph.T.tocsr()
+    reverse = _graph(succ, prob).T.tocsr()
     mu_k = m[keep]
     out = np.zeros(lists.n_states)
     here = np.arange(n)
@@ -150,7 +152,7 @@ def _max_visitation_sweeps(succ: np.ndarray, prob: np.ndarray, g: float, mu: np.
     for lo in range(0, n, block):
         T = np.arange(lo, min(lo + block, n))
         V = np.zeros((n, T.size))
-        for _ in range(sparse_exact._cap(g, TIGHT)):
+        for _ in range(sparse_exact.sweep_cap(g, TIGHT)):
             new = g * (P @ V).reshape(n, A, T.size).max(axis=1)
             new[T, np.arange(T.size)] += 1.0 - g
             if np.max(np.abs(new - V)) <= TIGHT * (1.0 - g):

@@ -24,7 +24,8 @@ TOLERANCE = 1e-10
 DIRECT_SWEEPS = 5000
 
 
-def _cap(gamma: float, tol: float) -> int:
+def sweep_cap(gamma: float, tol: float) -> int:
+    """Sweeps that bring any start within ``tol`` (1 - gamma) of the fixed point, plus 10."""
     return 10 if gamma == 0 else math.ceil(math.log(tol * (1 - gamma) / 2) / math.log(gamma)) + 10
 
 
@@ -53,7 +54,7 @@ def q_values(mdp: SparseMDP, V: np.ndarray, gamma: float, P: sp.csr_matrix | Non
 
 
 def _direct(gamma: float, tol: float) -> bool:
-    return _cap(gamma, tol) > DIRECT_SWEEPS
+    return sweep_cap(gamma, tol) > DIRECT_SWEEPS
 
 
 def _solve(P_pi: sp.csr_matrix, b: np.ndarray, gamma: float, transpose: bool = False) -> np.ndarray:
@@ -81,7 +82,7 @@ def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE,
             actions = np.where(better, Q.argmax(axis=1), actions)
         raise NumericalError(f"policy iteration on {mdp.name!r} did not converge")
     V = np.zeros(mdp.n_states)
-    for _ in range(_cap(gamma, tol)):
+    for _ in range(sweep_cap(gamma, tol)):
         new = q_values(mdp, V, gamma, P).max(axis=1)
         if np.max(np.abs(new - V)) <= tol * (1 - gamma):
             return new, q_values(mdp, new, gamma, P)
@@ -97,7 +98,7 @@ def policy_values(mdp: SparseMDP, pi: np.ndarray, gamma: float, tol: float = TOL
     if _direct(gamma, tol):
         return _solve(P_pi, base, gamma)
     V = np.zeros(mdp.n_states) if V0 is None else np.asarray(V0, dtype=np.float64)
-    for _ in range(_cap(gamma, tol)):
+    for _ in range(sweep_cap(gamma, tol)):
         new = base + gamma * (P_pi @ V)
         if np.max(np.abs(new - V)) <= tol * (1 - gamma):
             return new
@@ -113,7 +114,7 @@ def visitation(mdp: SparseMDP, pi: np.ndarray, gamma: float, rho: np.ndarray,
         return np.clip(_solve(policy_kernel(mdp, pi), (1.0 - gamma) * rho, gamma, transpose=True), 0.0, None)
     P_t = policy_kernel(mdp, pi).T.tocsr()
     d = (1.0 - gamma) * rho
-    for _ in range(_cap(gamma, tol)):
+    for _ in range(sweep_cap(gamma, tol)):
         new = (1.0 - gamma) * rho + gamma * (P_t @ d)
         if np.abs(new - d).sum() <= tol * (1 - gamma):
             return np.clip(new, 0.0, None)
