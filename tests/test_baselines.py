@@ -103,10 +103,14 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
     assert solved == {"ucb-q": 4, "ucbvi": 4, "qlearning": 0}
 
 
-@pytest.mark.parametrize("algorithm", ["qlearning", "ucb-q", "ucbvi", "pcpg", "pg-bonus"])
-def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm):
+@pytest.mark.parametrize("algorithm,options", [
+    *((a, {}) for a in ("qlearning", "ucb-q", "ucbvi", "pcpg", "pg-bonus", "optimistic-npg")),
+    ("ucbvi", {"ucbvi_bonus": "bernstein"}),
+    ("optimistic-npg", {"npg_update_every": 3, "npg_bonus": "bernstein", "npg_rewards": "empirical",
+                        "npg_barrier": 0.01})])
+def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
     cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=3, episodes=300,
-                    checkpoint_every=100, seed=2, explore_steps=3, estimate_episodes=10)
+                    checkpoint_every=100, seed=2, explore_steps=3, estimate_episodes=10, **options)
     whole = run_experiment(cfg, tmp_path / "a")
 
     class StopError(Exception):

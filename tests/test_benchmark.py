@@ -61,6 +61,19 @@ def test_the_grid_shares_layouts_and_seeds_across_algorithms():
         select(FULL_ROWS, ["nope"])
 
 
+def test_set_gives_each_cell_its_methods_option():
+    from pgexplore.cli.common import parse_settings
+
+    options = parse_settings(["ucbvi_bonus=bernstein", "ucbvi_bonus_scale=1e-4", "npg_step=30"])
+    assert options == {"ucbvi_bonus": "bernstein", "ucbvi_bonus_scale": 1e-4, "npg_step": 30}
+    grid = cells(QUICK_ROWS[:1], ("ucbvi", "optimistic-npg"), runs=2, groups=1, options=options)
+    ucbvi, npg = (c.config.resolved() for c in grid)
+    assert (ucbvi.options.ucbvi_bonus, ucbvi.options.ucbvi_bonus_scale) == ("bernstein", 1e-4)
+    assert npg.options.npg_step == 30 and not hasattr(npg.options, "ucbvi_bonus")
+    with pytest.raises(InvalidArgumentError, match="unknown key 'ucbvi_bonuz'"):
+        cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"ucbvi_bonuz": 1})
+
+
 def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys):
     out = tmp_path / "b"
     argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "riverswim",

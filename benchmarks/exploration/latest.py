@@ -2,7 +2,8 @@
 
 Every method's cells come from the last full run that changed them (README.md beside this file
 lists the runs): the 2026-12-15 grid for every method, then `explore`'s cells of 2026-12-19
-(its running baseline's window) and `pcpg`'s of the same day. Writes latest/benchmark.json,
+(its running baseline's window), `pcpg`'s of the same day, and `optimistic-npg`'s and
+`ucbvi`'s of 2026-12-20 (the new method, and UCBVI re-measured beside it). Writes latest/benchmark.json,
 .parquet, the calls-to-solve plots and benchmark.html, as `pgexplore benchmark` would, and
 prints the README's matrix. Nothing is re-run: `pgexplore benchmark --out DIR` re-measures.
 
@@ -17,7 +18,8 @@ from pgexplore.experiments.benchmark import pivot_markdown, write_outputs
 HERE = Path(__file__).parent
 SOURCES = (("2026-12-15-full-pg-bonus.json", None),
            ("2026-12-19-baseline-window-5.json", {"explore"}),
-           ("2026-12-19-others-baseline-window-5.json", {"pcpg"}))
+           ("2026-12-19-others-baseline-window-5.json", {"pcpg"}),
+           ("2026-12-20-optimistic-npg.json", {"optimistic-npg", "ucbvi"}))
 
 
 def main() -> None:

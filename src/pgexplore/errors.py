@@ -29,6 +29,11 @@ class InvalidArgumentError(PgexploreError):
     """A function or CLI argument (gamma, a policy, a distribution) is out of its domain."""
 
 
+class DirectoryBusyError(InvalidArgumentError):
+    """A results directory is locked by another live pgexplore process (two writers); a lock
+    left by a killed process is released by the kernel and never blocks."""
+
+
 class StorageError(PgexploreError):
     """A result file could not be written (a full disk, a file-size limit, no permission); the
     message names the path and the cause. What was written before stays valid: every file is

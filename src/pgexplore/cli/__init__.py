@@ -75,7 +75,12 @@ def main(argv: list[str] | None = None) -> int:
         from click import exceptions as click
     _register(sys.argv[1:] if argv is None else list(argv))
     try:
-        app(args=argv, prog_name="pgexplore", standalone_mode=False)
+        code = app(args=argv, prog_name="pgexplore", standalone_mode=False)
+        # typer >= 0.2x returns an Exit's code, Ctrl-C's included (130), instead of raising it.
+        if isinstance(code, int) and not isinstance(code, bool) and code:
+            if code == 130:
+                raise KeyboardInterrupt
+            return code
     except StorageError as exc:
         typer.echo(f"pgexplore: error: {exc}", err=True)
         return EXIT_STORAGE
@@ -91,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"pgexplore: error: {message} (see '{command} --help')", err=True)
         return 2
     except (typer.Abort, KeyboardInterrupt):
-        typer.echo("pgexplore: interrupted", err=True)
+        typer.echo("pgexplore: interrupted; what was written is kept: the same command continues "
+                   "it (run: with --resume)", err=True)
         return 130
     except typer.Exit as exc:
         return exc.exit_code

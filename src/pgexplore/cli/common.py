@@ -84,3 +84,18 @@ def require(cond: bool, message: str) -> None:
         raise InvalidArgumentError(message)
 
 
+def parse_settings(items: list[str]) -> dict:
+    """``--set KEY=VALUE`` items as a dict; VALUE read as a TOML value (3, 1e-4, true, "x"),
+    else as the string itself (bernstein)."""
+    import tomllib
+
+    out = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        require(bool(eq) and bool(key.strip()), f"--set {item!r} must be KEY=VALUE")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        out[key.strip()] = value
+    return out

@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pgexplore.cli.common import Opt, app, require, with_config_file
+from pgexplore.cli.common import Opt, app, parse_settings, require, with_config_file
 from pgexplore.errors import InvalidArgumentError
 
 
@@ -40,6 +40,8 @@ def sweep(
     out: Annotated[Path, Opt("--out", help="directory of the cells")] = Path("sweep"),
     summary: Annotated[Path | None, Opt("--summary", help="print the table of a sweep DIR")] = None,
     as_json: Annotated[bool, Opt("--json", help="with --summary: JSON on stdout")] = False,
+    resume: Annotated[bool, Opt("--resume", help="continue the sweep OUT holds (an error if "
+                                                 "none); a plain re-run continues too")] = False,
 ) -> None:
     """Run a TOML grid of `run` options (one results directory per cell), or summarize one."""
     from pgexplore.experiments.sweep import run_sweep, summarize_sweep
@@ -48,7 +50,8 @@ def sweep(
         if file is None:
             raise InvalidArgumentError("give a sweep FILE.toml, or --summary DIR")
         err = Console(stderr=True)
-        run_sweep(file, out, backend=backend, address=address, log=lambda m: err.print(m))
+        run_sweep(file, out, backend=backend, address=address, log=lambda m: err.print(m),
+                  resume=resume)
         summary = out
     rows = summarize_sweep(summary)
     if as_json:
@@ -77,6 +80,8 @@ def benchmark(
     address: Annotated[str | None, Opt(help="Ray cluster address (default: auto)")] = None,
     as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
     markdown: Annotated[bool, Opt("--markdown", help="the summary and the full table as Markdown")] = False,
+    set_: Annotated[list[str] | None, Opt("--set", help="KEY=VALUE: a method option for every "
+                                                        "cell (repeatable; use a new --out)")] = None,
 ) -> None:
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved,
     lower bounds; writes OUT/benchmark.html, .json, .parquet and plots."""
@@ -85,8 +90,9 @@ def benchmark(
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
     err = Console(stderr=True)
+    options = parse_settings(set_ or [])
     table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
-                          address=address, log=lambda m: err.print(m))
+                          address=address, log=lambda m: err.print(m), options=options)
     if as_json:
         sys.stdout.write(json.dumps(table) + "\n")
     elif markdown:

@@ -152,13 +152,25 @@ def parse_spec(spec: str) -> tuple[str, dict[str, object]]:
     return name, values
 
 
-def make(name: str, **params: object) -> FiniteMDP:
-    """Build a built-in MDP by name; bad parameter values raise naming the parameter."""
+def _known(name: str, params: dict) -> Callable[..., FiniteMDP]:
     factory = _factory(name)
     known = {p.name for p in params_of(name)}
     unknown = sorted(set(params) - known)
     if unknown:
         raise SpecError(f"unknown parameter {unknown[0]!r} for MDP {name!r}; known: {', '.join(known)}")
+    return factory
+
+
+def check_spec(spec: str) -> None:
+    """Refuse a spec whose MDP name, parameter names or parameter types are wrong, without
+    building the MDP (a sweep checks every cell's spec before it runs any)."""
+    name, params = parse_spec(spec)
+    _known(name, params)
+
+
+def make(name: str, **params: object) -> FiniteMDP:
+    """Build a built-in MDP by name; bad parameter values raise naming the parameter."""
+    factory = _known(name, params)
     try:
         return factory(**params)
     except InvalidArgumentError as exc:

@@ -34,7 +34,8 @@ from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import run_cell
 
-ALGORITHMS = ("pg-bonus", "explore", "maxent", "pcpg", "pg", "random", "qlearning", "ucb-q", "ucbvi")
+ALGORITHMS = ("pg-bonus", "explore", "maxent", "pcpg", "pg", "random", "qlearning", "ucb-q", "ucbvi",
+              "optimistic-npg")
 
 
 @dataclass(frozen=True)
@@ -105,9 +106,10 @@ class Cell:
 
 
 def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups: int,
-          seed: int = 0) -> list[Cell]:
+          seed: int = 0, options: dict | None = None) -> list[Cell]:
     """The grid: each (algorithm, row) as ``groups`` cells of runs/groups runs, group g with
-    layout_seed g + 1 and seed seed + g (the same layouts and seeds for every algorithm)."""
+    layout_seed g + 1 and seed seed + g (the same layouts and seeds for every algorithm);
+    ``options`` (``--set``) go to every cell's config, each method taking its own."""
     if runs < groups:
         raise InvalidArgumentError(f"--runs {runs} must be at least the {groups} seed groups")
     out = []
@@ -118,7 +120,7 @@ def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups:
                 else row.spec
             cfg = RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=n,
                             episodes=row.budget, seed=seed + g,
-                            checkpoint_every=min(row.budget, 20_000))
+                            checkpoint_every=min(row.budget, 20_000), **(options or {}))
             out.append(Cell(algorithm, row, g, cfg))
     return out
 
@@ -187,14 +189,15 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
 
 def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None = None,
                   runs: int | None = None, groups: int = 2, backend: str = "local",
-                  jobs: int = 1, address: str | None = None, log=print) -> list[dict]:
+                  jobs: int = 1, address: str | None = None, log=print,
+                  options: dict | None = None) -> list[dict]:
     """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots
     and benchmark.html; returns the table."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
     rows, algorithms = select(QUICK_ROWS if quick else FULL_ROWS, only)
     runs = runs if runs is not None else (4 if quick else 20)
-    grid = cells(rows, algorithms, runs, min(groups, runs))
+    grid = cells(rows, algorithms, runs, min(groups, runs), options=options)
     out = Path(out)
     (out / "cells").mkdir(parents=True, exist_ok=True)
     t0 = time.time()
@@ -202,7 +205,7 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     if backend == "ray":
         from pgexplore.experiments.sweep import on_ray
 
-        on_ray(run_cell, todo, address)
+        on_ray(run_cell, [(*t, 0.5) for t in todo], address)
     elif jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -218,6 +221,7 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
                 "sampling": "start", "algorithms": list(algorithms),
                 "rows": [{"spec": r.spec, "budget": r.budget} for r in rows],
+                "options": dict(options or {}),
                 "seconds": time.time() - t0}
     write_outputs(out, table, settings)
     return table

@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pgexplore.errors import InvalidArgumentError, StorageError
+from pgexplore.errors import DirectoryBusyError, StorageError
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -113,7 +113,9 @@ def write_parquet(path: Path, table: pa.Table) -> None:
 
 
 class DirectoryLock:
-    """An exclusive lock on a results directory, so two processes never write one."""
+    """An exclusive lock on a results directory, so two processes never write one: an
+    ``flock`` on DIR/.lock, which holds the owner's pid for the message. The kernel drops the
+    lock when its process dies, so a stale .lock (a killed run) never blocks a later one."""
 
     def __init__(self, directory: Path) -> None:
         self.path = Path(directory) / ".lock"
@@ -124,9 +126,16 @@ class DirectoryLock:
         try:
             fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            self._f.seek(0)
+            owner = self._f.read().strip()
             self._f.close()
-            raise InvalidArgumentError(
-                f"{self.path.parent} is in use by another pgexplore process") from None
+            raise DirectoryBusyError(
+                f"{self.path.parent} is in use by another pgexplore process"
+                + (f" (pid {owner})" if owner else "")) from None
+        self._f.seek(0)
+        self._f.truncate()
+        self._f.write(str(os.getpid()))
+        self._f.flush()
         return self
 
     def __exit__(self, *exc) -> None:

@@ -11,7 +11,11 @@ File format::
 
 Cells run locally (one after the other, resumable) or as Ray tasks on an existing cluster.
 A cell is ``run_experiment(config, OUT/<cell>, resume=True)``, so a retried task (a worker
-killed mid-cell) resumes from the cell's last checkpoint and writes the same bytes.
+killed mid-cell) resumes from the cell's last checkpoint and writes the same bytes, and
+running the same sweep again continues it. Two local sweeps of one OUT share the cells: a
+cell another process holds (its directory lock) is passed over and, once that process is
+done with it, read back. OUT/sweep.json names the cells; an OUT holding another sweep's cells
+is refused.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import itertools
 import json
 import os
 import re
+import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.algorithms.config import RunConfig, build, config_from_mapping
-from pgexplore.errors import InvalidArgumentError
+from pgexplore.envs.registry import check_spec
+from pgexplore.errors import DirectoryBusyError, InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
 
@@ -71,6 +77,12 @@ def load_sweep(path: str | Path) -> list[Cell]:
         values = dict(zip(grid.keys(), combo, strict=True))
         cfg = build(base, config_from_mapping(values, f"{path} [grid]"))
         cells.append(Cell(_name(values), values, cfg))
+    for spec in dict.fromkeys(c.config.mdp for c in cells):  # before any cell runs
+        if Path(spec).suffix in (".json", ".npz"):
+            if not Path(spec).exists():
+                raise InvalidArgumentError(f"{path}: no such MDP file {spec!r}")
+        else:
+            check_spec(spec)
     if len({c.name for c in cells}) != len(cells):
         raise InvalidArgumentError(f"{path}: two grid cells map to the same directory name")
     return cells
@@ -85,33 +97,62 @@ def cell_dir(out: Path, cell: Cell) -> Path:
     return target
 
 
-def run_cell(config: RunConfig, directory: str) -> dict:
+def run_cell(config: RunConfig, directory: str, wait_s: float | None = None) -> dict:
     """``run_experiment(config, directory, resume=True)``, recording the worker's pid (so a
-    test can kill it)."""
+    test can kill it). ``wait_s``: while another process holds the cell (a Ray task of a
+    killed driver still running it), wait and try again every wait_s seconds; None: raise
+    DirectoryBusyError."""
     Path(directory).mkdir(parents=True, exist_ok=True)
     (Path(directory) / ".worker_pid").write_text(str(os.getpid()))
-    return run_experiment(config, directory, resume=True)
+    while True:
+        try:
+            return run_experiment(config, directory, resume=True)
+        except DirectoryBusyError:
+            if wait_s is None:
+                raise
+            time.sleep(wait_s)
 
 
 def run_sweep(path: str | Path, out: str | Path, backend: str = "local",
-              address: str | None = None, log=print) -> list[dict]:
-    """Run every cell of the sweep into ``out``; returns the cells' summaries."""
+              address: str | None = None, log=print, resume: bool = False,
+              wait_s: float = 0.5) -> list[dict]:
+    """Run every cell of the sweep into ``out``; returns the cells' summaries. ``resume``:
+    OUT must already hold this sweep (an error otherwise); without it a fresh or the same
+    sweep's OUT is run (a re-run continues either way)."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
     cells = load_sweep(path)
     out = Path(out)
+    listing = {"cells": [{"name": c.name, "values": c.values} for c in cells]}
+    meta = out / "sweep.json"
+    if meta.exists():
+        try:
+            held = json.loads(meta.read_text())
+        except (OSError, ValueError) as exc:
+            raise InvalidArgumentError(f"cannot read {meta}: {exc}") from None
+        if held != listing:
+            raise InvalidArgumentError(f"{out} holds another sweep's cells (its sweep.json): "
+                                       "use another --out")
+    elif resume:
+        raise InvalidArgumentError(f"--resume: {out} holds no sweep (no sweep.json)")
     out.mkdir(parents=True, exist_ok=True)
     dirs = [cell_dir(out, c) for c in cells]
-    atomic_write_json(out / "sweep.json", {"cells": [{"name": c.name, "values": c.values}
-                                                      for c in cells]})
-    if backend == "local":
-        results = []
-        for c, d in zip(cells, dirs, strict=True):
-            log(f"cell {c.name}")
-            results.append(run_cell(c.config, str(d)))
-        return results
-    return on_ray(run_cell, [(c.config, str(d)) for c, d in zip(cells, dirs, strict=True)],
-                  address)
+    atomic_write_json(meta, listing)
+    if backend == "ray":
+        return on_ray(run_cell, [(c.config, str(d), wait_s) for c, d in zip(cells, dirs, strict=True)],
+                      address)
+    results: dict[int, dict] = {}
+    busy = []
+    for i, (c, d) in enumerate(zip(cells, dirs, strict=True)):
+        log(f"cell {c.name}")
+        try:
+            results[i] = run_cell(c.config, str(d))
+        except DirectoryBusyError:
+            log(f"cell {c.name} is being run by another process; passed over")
+            busy.append(i)
+    for i in busy:  # the other process's cells: wait for each to be released, then read it
+        results[i] = run_cell(cells[i].config, str(dirs[i]), wait_s)
+    return [results[i] for i in range(len(cells))]
 
 
 def on_ray(fn, calls: list[tuple], address: str | None = None) -> list:

@@ -24,6 +24,7 @@ REGISTRY: dict[str, str | Method] = {
     "qlearning": f"{_HERE}.qlearning:METHOD",
     "ucb-q": f"{_HERE}.ucb_q:METHOD",
     "ucbvi": f"{_HERE}.ucbvi:METHOD",
+    "optimistic-npg": f"{_HERE}.optimistic_npg:METHOD",
 }
 
 

@@ -1,17 +1,13 @@
-"""``ucbvi``: model-based optimism (Azar, Osband and Munos 2017, UCBVI with the Hoeffding
-bonus, "UCBVI-CH"), in discounted form: at the start of each episode it plans on the
-empirical model P-hat(s'|s, a) = n(s, a, s')/n(s, a) with the known rewards,
-
-    Q(s, a) = min(V_max, r(s, a) + b(s, a) + gamma sum_s' P-hat(s'|s, a) V(s')),
-    b(s, a) = c V_max sqrt(L / n(s, a)),  L = ln(5 S A T / delta),  V_max = r_max/(1 - gamma)
-
-(Q = V_max where n(s, a) = 0), and acts greedily on Q for the episode. The paper's episodic
-bonus is 7 H L sqrt(1/n); here H becomes V_max, T = episodes x H the steps of the budget,
-delta = 0.1, and c is ``ucbvi_bonus_scale`` (default 1e-3: the sweep of docs/baselines.md).
+"""``ucbvi``: model-based optimism (Azar, Osband and Munos 2017, UCBVI), in discounted form: at
+the start of each episode it plans on the empirical model P-hat(s'|s, a) = n(s, a, s')/n(s, a)
+with the known rewards (``optimism.optimistic_sweeps`` with V(s) = max_a Q(s, a)), and acts
+greedily on Q for the episode. The bonus is Hoeffding's (UCBVI-CH, the default) or
+Bernstein's (UCBVI-BF, ``ucbvi_bonus = "bernstein"``); the paper's episodic H becomes V_max =
+r_max/(1 - gamma), T = episodes x H the steps of the budget, delta = 0.1, and c is
+``ucbvi_bonus_scale`` (default 1e-3: the sweep of docs/baselines.md).
 Planning is UCBVI_SWEEPS sweeps of value iteration per episode, warm-started from the last
 episode's Q (the optimistic values only fall as counts grow, so they converge over episodes
-rather than within one). Counts are kept per successor slot of the tables: the same
-n(s, a, s') in O(S A K) memory instead of O(S^2 A).
+rather than within one).
 """
 
 from __future__ import annotations
@@ -25,9 +21,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.optimism import BONUSES, optimistic_sweeps, successor_slot
 from pgexplore.algorithms.methods.value_based import ValueConfig, greedy_policy
-from pgexplore.algorithms.options import number, option
-from pgexplore.policies import sample_from_cdf
+from pgexplore.algorithms.options import number, one_of, option
 
 UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
 UCBVI_DELTA = 0.1
@@ -39,10 +35,12 @@ class UcbviConfig(ValueConfig):
     """UCBVI's bonus constant c."""
 
     ucbvi_bonus_scale: float = option(UCBVI_BONUS_SCALE, "c of the bonus c V_max sqrt(L/n)")
+    ucbvi_bonus: str = option("hoeffding", "hoeffding (UCBVI-CH) | bernstein (UCBVI-BF)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         number("ucbvi_bonus_scale", self.ucbvi_bonus_scale, 0)
+        one_of("ucbvi_bonus", self.ucbvi_bonus, BONUSES)
 
 
 class UcbviParams(NamedTuple):
@@ -51,22 +49,13 @@ class UcbviParams(NamedTuple):
 
 
 def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.Array,
-               r_max: jax.Array, log_term: jax.Array, sweeps: int) -> jax.Array:
+               r_max: jax.Array, log_term: jax.Array, sweeps: int,
+               bonus: str = "hoeffding") -> jax.Array:
     """UCBVI's optimistic Q (module docstring) by ``sweeps`` sweeps of value iteration from
     Q0 on the empirical model of the counts ``trans`` (S, A, K) (slot k: successor
     env.succ[s, a, k]); (S, A)."""
-    gamma = env.gamma
-    v_max = r_max / (1.0 - gamma)
-    n = jnp.maximum(visits, 1.0)
-    p_hat = trans / n[..., None]
-    bonus = c * v_max * jnp.sqrt(log_term / n)
-
-    def sweep(Q, _):
-        V = jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1))
-        Q = env.r + bonus + gamma * jnp.sum(p_hat * V[env.succ], axis=-1)
-        return jnp.where(visits > 0, jnp.minimum(Q, v_max), v_max), None
-
-    return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
+    return optimistic_sweeps(Q0, lambda Q: jnp.max(Q, axis=-1), trans, visits, env, c, r_max,
+                             log_term, sweeps, bonus)
 
 
 def _act(params, values):
@@ -80,16 +69,20 @@ def _learn(static, params, st, s, a, r, nxt, alive):
 def _move(static, params, st, s, a, u_s, alive):
     """The next state's successor slot, counted: n(s, a, s') per slot."""
     env = params.env
-    slot = (jnp.int32(0) if static.own.successors == 1
-            else sample_from_cdf(env.succ_cdf[s, a], u_s))
+    slot = successor_slot(static, env, s, a, u_s)
     return env.succ[s, a, slot], st._replace(extra=st.extra.at[s, a, slot].add(
         alive.astype(st.extra.dtype)))
 
 
-def _plan(static, params, st):
+def _plan(static, params, states, n):
     own = params.own
-    return st._replace(theta=ucbvi_plan(st.theta, st.extra, st.visits, params.env, own.extra.bonus,
-                                        own.r_max, own.extra.log_term, UCBVI_SWEEPS))
+
+    def one(st):
+        return st._replace(theta=ucbvi_plan(st.theta, st.extra, st.visits, params.env,
+                                            own.extra.bonus, own.r_max, own.extra.log_term,
+                                            UCBVI_SWEEPS, static.own.options))
+
+    return jax.vmap(one)(states)
 
 
 def _build_extra(config, ctx, schedule) -> UcbviParams:
@@ -101,5 +94,6 @@ def _build_extra(config, ctx, schedule) -> UcbviParams:
 
 METHOD = value_based.make_method(
     "ucbvi", UcbviConfig, _act, _learn, optimistic=True, moves=_move, plan=_plan, build_extra=_build_extra,
+    static_options=lambda config: config.ucbvi_bonus,
     extra=lambda static, start: np.zeros((static.n_states, static.n_actions,
                                           static.own.successors), np.float32))

@@ -48,9 +48,11 @@ class ValueConfig:
 
 
 class ValueStatic(NamedTuple):
-    """A value-based method's compiled sizes: K, the successor slots of the tables."""
+    """A value-based method's compiled choices: K, the successor slots of the tables, and the
+    method's own (``static_options(config)``: ucbvi's bonus, optimistic-npg's NpgStatic)."""
 
     successors: int = 1
+    options: Any = None
 
 
 class ValueParams(NamedTuple):
@@ -92,11 +94,15 @@ def move(static, params, st: ValueState, s, a, u_s, alive):
 def make_method(name: str, config: type, act: Callable, learn: Callable, *, extra: Callable,
                 optimistic: bool = False, moves: Callable = move,
                 plan: Callable | None = None, uniform: bool = False,
-                build_extra: Callable = lambda config, ctx, schedule: ()) -> Method:
+                build_extra: Callable = lambda config, ctx, schedule: (),
+                static_options: Callable = lambda config: None,
+                policy: tuple[Callable, Callable] = (greedy_policy, greedy_np)) -> Method:
     """A value-based method: act(params, values_s) -> action probabilities (A,);
     learn(static, params, st, s, a, r, nxt, alive) -> st (before visits count the step);
-    extra(static) -> its own table (NumPy); moves as ``move``; plan(static, params, st) -> st
-    at an episode's start; ``uniform``: pi_k is uniform (else greedy of theta)."""
+    extra(static) -> its own table (NumPy); moves as ``move``; plan(static, params, states, n)
+    -> states for the R runs at episode n's start; ``uniform``: pi_k is uniform, else
+    policy[0](theta) (JAX; policy[1] the float64 NumPy one a summary evaluates; default the
+    greedy policy)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
@@ -134,9 +140,9 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
     def episode(static, params, states: ValueState, row, noise, n):
         s0 = real_reset(static, params, noise, n)
         if plan is not None:  # plan at the episode's start; pi_k acts on the plan
-            states = jax.vmap(lambda st: plan(static, params, st))(states)
+            states = plan(static, params, states, n)
         pis = (jnp.full(states.theta.shape, 1.0 / static.n_actions, states.theta.dtype)
-               if uniform else jax.vmap(greedy_policy)(states.theta))
+               if uniform else jax.vmap(policy[0])(states.theta))
         run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
                                         row["horizon"])
         states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
@@ -149,12 +155,12 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         schedule = pg_schedule(config.episodes, rule)
         rm = reward_scale(ctx.env)
         start = float(np.float32(rm)) / (1.0 - ctx.gamma)
-        return Built(schedule, ValueStatic(int(ctx.env.succ.shape[2])),
+        return Built(schedule, ValueStatic(int(ctx.env.succ.shape[2]), static_options(config)),
                      ValueParams(jnp.float32(start), jnp.float32(rm),
                                  build_extra(config, ctx, schedule)))
 
     def final_policy(theta: np.ndarray) -> np.ndarray:
-        return np.full(theta.shape, 1.0 / theta.shape[-1]) if uniform else greedy_np(theta)
+        return np.full(theta.shape, 1.0 / theta.shape[-1]) if uniform else policy[1](theta)
 
     return Method(name=name, config=config, init=init, episode=episode, build=build,
                   final_policy=final_policy,

@@ -1,0 +1,63 @@
+"""Optimistic evaluation on the empirical model of a run's counts, shared by ``ucbvi``
+(the greedy value, V(s) = max_a Q(s, a)) and ``optimistic-npg`` (the current policy's value,
+V(s) = sum_a pi(a|s) Q(s, a)). In unnormalized values, V_max = r_max/(1 - gamma):
+
+    Q(s, a) = min(V_max, r(s, a) + b(s, a) + gamma sum_s' P-hat(s'|s, a) V(s')),
+    P-hat(s'|s, a) = n(s, a, s')/n(s, a),   Q(s, a) = V_max where n(s, a) = 0,
+
+with one of two bonuses, c a scale and L = ln(5 S A T/delta) (Azar, Osband and Munos 2017;
+their episodic H becomes V_max):
+
+- ``hoeffding`` (UCBVI-CH): b = c V_max sqrt(L/n);
+- ``bernstein`` (UCBVI-BF, its first two terms): b = c (sqrt(8 L Var/n) + 14 V_max L/(3 n)),
+  Var = Var_{s' ~ P-hat(.|s, a)} V(s') of the current sweep's V. The paper's third term, a
+  correction for V-hat's own error summed over successors, is left out, as empirical-Bernstein
+  implementations do (it is of lower order in n).
+
+Counts sit in the successor slots of the tables (slot k: successor env.succ[s, a, k]), the same
+n(s, a, s') in O(S A K) memory instead of O(S^2 A).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.policies import sample_from_cdf
+
+BONUSES = ("hoeffding", "bernstein")
+
+
+def optimistic_sweeps(Q0: jax.Array, value: Callable, trans: jax.Array, visits: jax.Array, env,
+                      c, r_max, log_term, sweeps: int, bonus: str = "hoeffding",
+                      r: jax.Array | None = None) -> jax.Array:
+    """``sweeps`` sweeps of the optimistic backup (module docstring) from Q0 (S, A): value(Q)
+    -> V (S,) before terminal states are zeroed; trans (S, A, K) and visits (S, A) the counts;
+    r (S, A) the rewards (default env.r, the known ones). Returns Q (S, A), unnormalized."""
+    gamma = env.gamma
+    v_max = r_max / (1.0 - gamma)
+    n = jnp.maximum(visits, 1.0)
+    p_hat = trans / n[..., None]
+    rewards = env.r if r is None else r
+    hoeffding = c * v_max * jnp.sqrt(log_term / n)
+
+    def sweep(Q, _):
+        V = jnp.where(env.terminal, 0.0, value(Q))
+        nxt = V[env.succ]
+        mean = jnp.sum(p_hat * nxt, axis=-1)
+        if bonus == "hoeffding":
+            b = hoeffding
+        else:
+            var = jnp.maximum(jnp.sum(p_hat * nxt * nxt, axis=-1) - mean * mean, 0.0)
+            b = c * (jnp.sqrt(8.0 * log_term * var / n) + 14.0 * v_max * log_term / (3.0 * n))
+        Q = rewards + b + gamma * mean
+        return jnp.where(visits > 0, jnp.minimum(Q, v_max), v_max), None
+
+    return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
+
+
+def successor_slot(static, env, s, a, u_s):
+    """The successor slot k of (s, a) that u_s draws (its successor is env.succ[s, a, k])."""
+    return jnp.int32(0) if static.own.successors == 1 else sample_from_cdf(env.succ_cdf[s, a], u_s)

@@ -1,0 +1,217 @@
+"""``optimistic-npg``: tabular optimistic natural policy gradient, i.e. optimistic policy mirror
+descent on a softmax table (Shani, Efroni, Rosenberg and Mannor 2020, POMD; Cai, Yang, Jin and
+Wang 2020, OPPO; Liu, Weisz, Gyorgy, Jin and Szepesvari 2023), in discounted form.
+
+Every K episodes (``npg_update_every``, default 1), before the episode:
+
+1. **Optimistic evaluation** of the current policy pi_k = softmax(theta_k) on the empirical
+   model of the run's counts (``optimism.optimistic_sweeps`` with V(s) = sum_a pi_k(a|s)
+   Q(s, a)): Q-hat(s, a) = min(V_max, r + b + gamma sum_s' P-hat(s'|s, a) V(s')), V_max where
+   n(s, a) = 0, with the Hoeffding bonus b = c V_max sqrt(L/n) or the Bernstein one
+   (``npg_bonus``). ``npg_sweeps`` sweeps (default 20) warm-started from the last update's
+   Q-hat, as ``ucbvi`` plans: over updates they track the moving policy's value rather than
+   solve each evaluation exactly.
+2. **The natural-gradient step.** For a tabular softmax the NPG step is mirror descent with
+   the KL divergence (Kakade 2001; Agarwal et al. 2021, Lemma 15):
+
+       pi_{k+1}(a|s) ∝ pi_k(a|s) exp(eta Q-hat_k(s, a)),  i.e.  theta_{k+1} = theta_k + eta Q-hat_k,
+
+   with Q-hat in pgexplore's normalized values (1.11): (1 - gamma) Q-hat, in [0, r_max]. The
+   step is per state; theta is re-centred (each row's maximum subtracted) after it, which
+   leaves pi unchanged and keeps float32 logits small.
+
+The episode is then sampled with pi_{k+1} from the s0-reset model (each call counted, as for
+every method); its pairs' counts n(s, a) and n(s, a, s') enter the next evaluation.
+Rewards are known (as in ``ucbvi``: the table r(s, a)); ``npg_rewards = "empirical"`` uses the
+mean reward seen at (s, a) instead (equal to r(s, a) on pgexplore's MDPs, whose rewards are
+deterministic, so the option matters for a user's own MDP with noisy rewards only when such
+rewards are supplied).
+
+**eta.** ``npg_step_schedule = "theory"``: the papers' constant eta = sqrt(2 ln A / U)/r_max for
+U updates in the budget (POMD's sqrt(2 ln A/(H^2 K)) with Q in [0, H], here Q in [0, r_max]).
+``constant`` (the default): ``npg_step`` (default NPG_STEP = 30, measured in
+docs/optimistic_npg.md). With a large eta each step is close to a policy-iteration step on the
+optimistic model, softened: an action whose normalized Q-hat is 0.1 below its state's best
+loses a factor e^-3 of probability in one step, and one 1 below (an unvisited pair's V_max
+against a visited one's value near 0) a factor e^-30: a frontier pair is taken at once, small
+differences only over several steps.
+Because theta adds up every step, pi_{k+1} is greedy in the *sum* of the optimistic Q-hats, not
+the last one; each row's logits are re-centred and clipped from below at -``npg_logit_floor``
+(default 30: pi(a|s) >= e^-30 times the row's best), so a once-bad action comes back within a
+bounded number of steps when it turns better (a large floor, 1e9, is the papers' plain step;
+docs/optimistic_npg.md measures both).
+
+**Log barrier** (``npg_barrier`` lambda, default 0): the log barrier of (4.1),
+lambda/(S A) sum log pi, in each state's step as its gradient in pi, lambda/(A pi_k(a|s)),
+added to Q-hat (the barrier linearized at pi_k, as mirror descent linearizes the objective; pi
+floored at 1e-6). Dann, Wei and Zimmert (2023) regularize policy optimization with one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.optimism import BONUSES, optimistic_sweeps, successor_slot
+from pgexplore.algorithms.options import number, one_of, option, positive_int
+from pgexplore.exact import softmax
+from pgexplore.policies import softmax_policy
+from pgexplore.sampling.tables import reward_scale
+
+NPG_STEP = 30.0
+NPG_DELTA = 0.1
+NPG_BONUS_SCALE = 1e-4
+NPG_LOGIT_FLOOR = 30.0
+BARRIER_FLOOR = 1e-6
+
+
+@dataclass(frozen=True)
+class OptimisticNpgConfig(value_based.ValueConfig):
+    """Optimistic NPG's step, schedule, update period, bonus, rewards, sweeps and barrier."""
+
+    npg_step: float = option(NPG_STEP, "eta of pi <- pi exp(eta Q-hat), Q-hat normalized (1.11)")
+    npg_step_schedule: str = option(
+        "constant", "constant: npg_step | theory: sqrt(2 ln A / U)/r_max for U updates")
+    npg_update_every: int = option(1, "K: one optimistic evaluation and step every K episodes")
+    npg_bonus_scale: float = option(NPG_BONUS_SCALE, "c of the bonus (c V_max sqrt(L/n), Hoeffding)")
+    npg_bonus: str = option("hoeffding", "hoeffding | bernstein (optimism.py)")
+    npg_rewards: str = option("known", "known: r(s, a) | empirical: the mean reward seen at (s, a)")
+    npg_sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started")
+    npg_barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)")
+    npg_logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        number("npg_step", self.npg_step, 0, lo_open=True)
+        one_of("npg_step_schedule", self.npg_step_schedule, ("constant", "theory"))
+        positive_int("npg_update_every", self.npg_update_every)
+        number("npg_bonus_scale", self.npg_bonus_scale, 0)
+        one_of("npg_bonus", self.npg_bonus, BONUSES)
+        one_of("npg_rewards", self.npg_rewards, ("known", "empirical"))
+        positive_int("npg_sweeps", self.npg_sweeps)
+        number("npg_barrier", self.npg_barrier, 0)
+        number("npg_logit_floor", self.npg_logit_floor, 0, lo_open=True)
+
+
+class NpgStatic(NamedTuple):
+    bonus: str
+    rewards: str
+    sweeps: int
+    every: int
+    barrier: bool
+
+
+class NpgParams(NamedTuple):
+    step: jax.Array      # eta
+    bonus: jax.Array     # c
+    log_term: jax.Array  # L = ln(5 S A T/delta)
+    barrier: jax.Array   # lambda
+    floor: jax.Array     # the logit floor
+
+
+class NpgTables(NamedTuple):
+    """One run's own tables: successor counts n(s, a, k) (S, A, K), the last optimistic
+    evaluation Q-hat (S, A, unnormalized; the next one's warm start), the reward sums (S, A)."""
+
+    trans: jax.Array
+    q: jax.Array
+    reward_sum: jax.Array
+
+
+def optimistic_q(Q0, pi, trans, visits, env, c, r_max, log_term, sweeps: int,
+                 bonus: str = "hoeffding", r=None) -> jax.Array:
+    """Q-hat^{pi} (S, A), unnormalized: ``sweeps`` optimistic policy-evaluation sweeps of pi
+    (S, A) from Q0 (module docstring, step 1)."""
+    return optimistic_sweeps(Q0, lambda Q: jnp.sum(pi * Q, axis=-1), trans, visits, env, c,
+                             r_max, log_term, sweeps, bonus, r)
+
+
+def npg_step(theta, q_norm, eta, barrier=None, floor=NPG_LOGIT_FLOOR) -> jax.Array:
+    """theta + eta (Q-hat_norm + lambda/(A pi_theta)), re-centred per row and clipped at
+    -floor (module docstring, step 2); barrier None: no barrier term; (S, A)."""
+    step = q_norm
+    if barrier is not None:
+        pi = softmax_policy(theta)
+        step = step + barrier / (theta.shape[-1] * jnp.maximum(pi, BARRIER_FLOOR))
+    new = theta + eta * step
+    return jnp.maximum(new - jnp.max(new, axis=-1, keepdims=True), -floor)
+
+
+def _act(params, logits):
+    return softmax_policy(logits)
+
+
+def _learn(static, params, st, s, a, r, nxt, alive):
+    if static.own.options.rewards == "known":
+        return st
+    tables = st.extra
+    return st._replace(extra=tables._replace(
+        reward_sum=tables.reward_sum.at[s, a].add(jnp.where(alive, r, 0.0))))
+
+
+def _move(static, params, st, s, a, u_s, alive):
+    """The next state's successor slot, counted: n(s, a, s') per slot."""
+    env, tables = params.env, st.extra
+    slot = successor_slot(static, env, s, a, u_s)
+    trans = tables.trans.at[s, a, slot].add(alive.astype(tables.trans.dtype))
+    return env.succ[s, a, slot], st._replace(extra=tables._replace(trans=trans))
+
+
+def _plan(static, params, states, n):
+    """Every K-th episode: optimistic evaluation of pi_k, then the NPG step, for the R runs."""
+    opts, own, env = static.own.options, params.own, params.env
+
+    def one(st):
+        pi = softmax_policy(st.theta)
+        r = None if opts.rewards == "known" else st.extra.reward_sum / jnp.maximum(st.visits, 1.0)
+        q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
+                         own.r_max, own.extra.log_term, opts.sweeps, opts.bonus, r)
+        theta = npg_step(st.theta, (1.0 - env.gamma) * q, own.extra.step,
+                         own.extra.barrier if opts.barrier else None, own.extra.floor)
+        return st._replace(theta=theta, extra=st.extra._replace(q=q))
+
+    if opts.every == 1:
+        return jax.vmap(one)(states)
+    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s: s, states)
+
+
+def _step_size(config, ctx, schedule) -> float:
+    if config.npg_step_schedule == "constant":
+        return config.npg_step
+    updates = math.ceil(schedule.episodes / config.npg_update_every)
+    return math.sqrt(2.0 * math.log(ctx.n_actions) / updates) / reward_scale(ctx.env)
+
+
+def _build_extra(config, ctx, schedule) -> NpgParams:
+    S, A = ctx.n_states, ctx.n_actions
+    steps = schedule.episodes * schedule.max_horizon
+    return NpgParams(jnp.float32(_step_size(config, ctx, schedule)),
+                     jnp.float32(config.npg_bonus_scale),
+                     jnp.float32(math.log(5 * S * A * steps / NPG_DELTA)),
+                     jnp.float32(config.npg_barrier), jnp.float32(config.npg_logit_floor))
+
+
+def _tables(static, start) -> NpgTables:
+    S, A = static.n_states, static.n_actions
+    return NpgTables(np.zeros((S, A, static.own.successors), np.float32),
+                     np.full((S, A), start, np.float32), np.zeros((S, A), np.float32))
+
+
+def _static(config) -> NpgStatic:
+    return NpgStatic(config.npg_bonus, config.npg_rewards, config.npg_sweeps,
+                     config.npg_update_every, config.npg_barrier > 0)
+
+
+_method = value_based.make_method(
+    "optimistic-npg", OptimisticNpgConfig, _act, _learn, moves=_move, plan=_plan,
+    build_extra=_build_extra, static_options=_static, extra=_tables, optimistic=True,
+    policy=(softmax_policy, softmax))
+# theta starts at 0 (the uniform policy), not at the optimistic start the value tables take.
+METHOD = _method._replace(init=lambda static, params: _method.init(static, params)._replace(
+    theta=np.zeros((static.n_states, static.n_actions), np.float32)))

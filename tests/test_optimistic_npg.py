@@ -1,0 +1,199 @@
+"""``optimistic-npg`` and ``ucbvi``'s Bernstein bonus against independent computations:
+pgexplore.exact's Q^pi and policy iteration, a hand computation on a chain, a plain-NumPy
+loop and a statistical test of optimism (resume and R: tests/test_baselines.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, run, summarize
+from pgexplore.algorithms.methods.optimistic_npg import npg_step, optimistic_q
+from pgexplore.algorithms.methods.ucbvi import ucbvi_plan
+from pgexplore.envs import from_spec
+from pgexplore.exact import evaluate_policy, solve
+from pgexplore.mdp import FiniteMDP
+from pgexplore.sampling.tables import env_tables
+
+RANDOM = "random:n_states=5,n_actions=3,branching=3,seed=8"
+
+
+def _model(spec):
+    mdp = from_spec(spec)
+    env = env_tables(mdp, mdp.gamma)
+    prob = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0)
+    return mdp, env, prob
+
+
+def _softmax(theta):
+    e = np.exp(theta - theta.max(-1, keepdims=True))
+    return e / e.sum(-1, keepdims=True)
+
+
+def test_one_update_on_the_true_model_is_the_exact_mirror_descent_step():
+    """c = 0 and counts proportional to P (P-hat = P): the evaluation is pgexplore.exact's
+    normalized Q^pi over (1 - gamma), and the step is pi exp(eta Q^pi) renormalized."""
+    mdp, env, prob = _model(RANDOM)
+    rng = np.random.default_rng(1)
+    theta = rng.normal(size=(5, 3)).astype(np.float32)
+    pi = _softmax(theta.astype(np.float64))
+    v_max = float(np.abs(mdp.r).max()) / (1 - mdp.gamma)
+    q = optimistic_q(np.full((5, 3), v_max, np.float32), pi.astype(np.float32), prob * 1e4,
+                     np.full((5, 3), 1e4), env, 0.0, float(np.abs(mdp.r).max()), 1.0, 600)
+    want = evaluate_policy(mdp, pi).Q                     # normalized (1.11)
+    np.testing.assert_allclose((1 - mdp.gamma) * np.asarray(q), want, atol=2e-5)
+    eta = 3.0
+    new = np.asarray(npg_step(theta, want.astype(np.float32), eta))
+    step = pi * np.exp(eta * want)
+    np.testing.assert_allclose(_softmax(new.astype(np.float64)), step / step.sum(-1, keepdims=True),
+                               atol=1e-5)
+    np.testing.assert_allclose(new.max(-1), 0.0)          # re-centred rows
+
+
+def test_constant_large_step_converges_to_an_optimal_policy():
+    """Exact policy mirror descent (true model, c = 0) with eta = 50 reaches the optimal
+    actions of exact policy iteration and V* to 1e-4 on a stochastic MDP and a chain."""
+    for spec in (RANDOM, "crossroads:depth=4,layout_seed=2"):
+        mdp, env, prob = _model(spec)
+        S, A = mdp.n_states, mdp.n_actions
+        r_max = float(np.abs(mdp.r).max())
+        theta = np.zeros((S, A), np.float32)
+        q = np.full((S, A), r_max / (1 - mdp.gamma), np.float32)
+        for _ in range(60):
+            q = optimistic_q(q, _softmax(theta.astype(np.float64)).astype(np.float32), prob * 1e4,
+                             np.full((S, A), 1e4), env, 0.0, r_max, 1.0, 200)
+            theta = np.asarray(npg_step(theta, (1 - mdp.gamma) * np.asarray(q), 50.0))
+        best = solve(mdp)
+        pi = _softmax(theta.astype(np.float64))
+        got = evaluate_policy(mdp, pi).V
+        reach = np.asarray(mdp.start) > 0
+        assert np.all(np.abs(got - best.V)[reach] < 1e-4), spec
+        live = ~np.asarray(mdp.terminal)
+        greedy = np.argmax(pi, -1)
+        np.testing.assert_array_equal(greedy[live & reach], np.asarray(best.policy)[live & reach])
+
+
+def _chain():
+    """3 states: s0 -a0-> s1 (r 0), s0 -a1-> s0 (r 0.5); s1 -a0-> s2 (r 1), s1 -a1-> s0 (r 0);
+    s2 terminal. gamma 0.5."""
+    P = np.zeros((3, 2, 3))
+    P[0, 0, 1] = P[0, 1, 0] = P[1, 0, 2] = P[1, 1, 0] = P[2, :, 2] = 1.0
+    r = np.array([[0.0, 0.5], [1.0, 0.0], [0.0, 0.0]])
+    return FiniteMDP(P=P, r=r, gamma=0.5, start=np.array([1.0, 0, 0]),
+                     terminal=np.array([False, False, True]))
+
+
+def test_bonus_and_evaluation_match_a_hand_computation_on_a_chain():
+    """Counts n(s0, a0) = 4, n(s0, a1) = 1, n(s1, a0) = 16, n(s1, a1) = 0; pi uniform;
+    c = 0.1, L = 4, r_max = 1: V_max = 1/(1 - 0.5) = 2, b = 0.1 * 2 * sqrt(4/n) = 0.4/sqrt(n):
+    b(s0, a0) = 0.2, b(s0, a1) = 0.4, b(s1, a0) = 0.1; (s1, a1) unvisited: Q = V_max = 2.
+    V(s2) = 0 (terminal). The fixed point:
+      Q(s1, a0) = 1 + 0.1 + 0.5 * 0 = 1.1;  V(s1) = (1.1 + 2)/2 = 1.55
+      Q(s0, a0) = 0 + 0.2 + 0.5 V(s1) = 0.975
+      Q(s0, a1) = min(2, 0.5 + 0.4 + 0.5 V(s0)),  V(s0) = (Q(s0, a0) + Q(s0, a1))/2
+      => Q(s0, a1) = 0.9 + 0.25 (0.975 + Q(s0, a1))  => Q(s0, a1) = (0.9 + 0.24375)/0.75 = 1.525."""
+    mdp = _chain()
+    env = env_tables(mdp, mdp.gamma)
+    succ = np.asarray(env.succ)
+    trans = np.zeros(succ.shape)
+    for s, a, n in ((0, 0, 4), (0, 1, 1), (1, 0, 16)):
+        trans[s, a, 0] = n                     # one successor: slot 0
+    visits = trans.sum(-1)
+    pi = np.full((3, 2), 0.5, np.float32)
+    q = np.asarray(optimistic_q(np.full((3, 2), 2.0, np.float32), pi, trans, visits, env,
+                                0.1, 1.0, 4.0, 200))
+    assert q[1, 0] == pytest.approx(1.1, abs=1e-6)
+    assert q[1, 1] == pytest.approx(2.0, abs=1e-6)
+    assert q[0, 0] == pytest.approx(0.975, abs=1e-6)
+    assert q[0, 1] == pytest.approx(1.525, abs=1e-5)
+
+
+def test_optimism_holds_on_sampled_counts_at_the_stated_confidence():
+    """Counts of m = 200 draws per pair from the true model, c = 1 (Hoeffding's constant;
+    delta = 0.1 in L): Q-hat^pi >= Q^pi on every pair in at least 95 of 100 draws (the bound
+    promises a failure probability below delta = 0.1 per draw; seed 0). With c = 0 it fails
+    in most draws, so the test can fail."""
+    mdp, env, prob = _model("random:n_states=6,n_actions=2,branching=3,seed=5")
+    S, A, _ = env.succ.shape
+    rng = np.random.default_rng(0)
+    r_max = float(np.abs(mdp.r).max())
+    v_max = r_max / (1 - mdp.gamma)
+    L = math.log(5 * S * A * 200 * 100 / 0.1)
+    pi = _softmax(rng.normal(size=(S, A)))
+    exact = evaluate_policy(mdp, pi).Q / (1 - mdp.gamma)   # unnormalized
+    held = {1.0: 0, 0.0: 0}
+    for _ in range(100):
+        trans = np.stack([[rng.multinomial(200, prob[s, a]) for a in range(A)] for s in range(S)])
+        for c in held:
+            q = np.asarray(optimistic_q(np.full((S, A), v_max, np.float32), pi.astype(np.float32),
+                                        trans.astype(np.float32), trans.sum(-1), env, c, r_max,
+                                        L, 400), np.float64)
+            held[c] += bool(np.all(q >= exact - 1e-3 * v_max))
+    assert held[1.0] >= 95
+    assert held[0.0] <= 60
+
+
+def test_bernstein_plan_matches_a_numpy_loop():
+    """UCBVI-BF's plan (ucbvi_bonus = bernstein) against a plain loop of
+    Q = min(V_max, r + c (sqrt(8 L Var/n) + 14 V_max L/(3 n)) + gamma sum P-hat V)."""
+    mdp, env, _ = _model(RANDOM)
+    rng = np.random.default_rng(0)
+    trans = rng.integers(0, 4, size=env.succ.shape).astype(np.float64)
+    trans[0, 1] = 0
+    visits = trans.sum(-1)
+    c, r_max, L, g = 0.01, float(np.abs(mdp.r).max()), 7.0, mdp.gamma
+    v_max = r_max / (1 - g)
+    succ, r = np.asarray(env.succ), np.asarray(env.r, np.float64)
+    Q = np.full((5, 3), v_max)
+    for _ in range(60):
+        V = Q.max(-1)
+        new = np.full_like(Q, v_max)
+        for s in range(5):
+            for a in range(3):
+                n = visits[s, a]
+                if n == 0:
+                    continue
+                p = trans[s, a] / n
+                nxt = V[succ[s, a]]
+                mean = float(p @ nxt)
+                var = max(float(p @ nxt ** 2) - mean ** 2, 0.0)
+                b = c * (math.sqrt(8 * L * var / n) + 14 * v_max * L / (3 * n))
+                new[s, a] = min(v_max, r[s, a] + b + g * mean)
+        Q = new
+    got = ucbvi_plan(np.full((5, 3), v_max, np.float32), trans, visits, env, c, r_max, L, 60,
+                     "bernstein")
+    np.testing.assert_allclose(np.asarray(got), Q, rtol=1e-5)
+
+
+def test_solves_a_crossroads_that_pg_needs_thousands_of_calls_for():
+    """Depth 10 (pg-bonus' median is 1,525 calls): every one of 4 runs solved within 400."""
+    cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=3", algorithm="optimistic-npg", runs=4,
+                    episodes=400, seed=2, metrics=False)
+    program, states, _ = run(cfg)
+    assert all(summarize(program, states)["solved"])
+
+
+def test_update_every_k_holds_the_policy_between_updates():
+    """With K = 5 the evaluated policy pi_k changes only at episodes 0, 5, 10, ..."""
+    cfg = RunConfig(mdp="crossroads:depth=4,layout_seed=1", algorithm="optimistic-npg", runs=2,
+                    episodes=30, seed=1, npg_update_every=5)
+    _, _, curves = run(cfg)
+    value = np.asarray(curves["value"])
+    for k in range(30):
+        if k % 5:
+            np.testing.assert_array_equal(value[:, k], value[:, k - 1])
+
+
+def test_the_theory_step_and_bad_options():
+    from pgexplore.algorithms.methods.optimistic_npg import OptimisticNpgConfig
+
+    cfg = RunConfig(mdp="crossroads:depth=4", algorithm="optimistic-npg", episodes=800,
+                    npg_step_schedule="theory", npg_update_every=2, runs=1)
+    program, _, _ = run(cfg.replace(episodes=8))
+    # U = 8/2 = 4 updates, A = 4, r_max = 1: eta = sqrt(2 ln 4 / 4)
+    assert float(program.params.own.extra.step) == pytest.approx(math.sqrt(2 * math.log(4) / 4),
+                                                                 rel=1e-6)
+    with pytest.raises(Exception, match="npg_bonus"):
+        OptimisticNpgConfig(npg_bonus="bennett")
+    with pytest.raises(Exception, match="npg_step"):
+        OptimisticNpgConfig(npg_step=0.0)
