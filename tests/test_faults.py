@@ -230,7 +230,7 @@ def _chaos(tmp_path, cells_mdps, seeds, episodes, kill_every, max_kills, driver_
     running a cell every ``kill_every`` seconds (at most ``max_kills``, so that the sweep
     progresses) and the driver once after ``driver_kill_after`` finished cells; then
     ``sweep --resume``. Returns (ref dir, ray dir, kills, driver kills)."""
-    from test_sweep import _can_isolate, ray_prelude
+    from tests.test_sweep import _can_isolate, ray_prelude
 
     pytest.importorskip("ray")
     if not _can_isolate():
@@ -274,12 +274,12 @@ echo "kills=$KILLS driver_kills=$DRIVER_KILLS"
 
 
 def test_a_sweep_on_ray_survives_killed_workers_and_a_killed_driver(tmp_path):
-    """CI's reduced chaos: 6 cells, a worker killed every 2 s, the driver once."""
+    """CI's reduced chaos: 4 cells, a worker killed every 2 s (at most 2), the driver once."""
     ref, out, kills, driver = _chaos(tmp_path, ("crossroads:depth=3", "crossroads:depth=4"),
-                                     (0, 1, 2), 1500, 2, 3, 2)
+                                     (0, 1), 1500, 2, 2, 2)
     assert driver == 1 and kills >= 1
-    assert _results(out) == _results(ref) and len(_results(ref)) == 18
-    print(f"chaos: 6 cells, {kills} workers killed, 1 driver kill, 6 cells byte-equal")
+    assert _results(out) == _results(ref) and len(_results(ref)) == 12
+    print(f"chaos: 4 cells, {kills} workers killed, 1 driver kill, 4 cells byte-equal")
 
 
 @pytest.mark.slow

@@ -4,11 +4,13 @@ loop and a statistical test of optimism (resume and R: tests/test_baselines.py).
 
 import math
 
+import jax
 import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.methods.optimistic_npg import npg_step, optimistic_q
+from pgexplore.algorithms.methods.optimistic_npg import npg_step
+from pgexplore.algorithms.methods.optimistic_npg import optimistic_q as _optimistic_q
 from pgexplore.algorithms.methods.ucbvi import ucbvi_plan
 from pgexplore.envs import from_spec
 from pgexplore.exact import evaluate_policy, solve
@@ -16,6 +18,8 @@ from pgexplore.mdp import FiniteMDP
 from pgexplore.sampling.tables import env_tables
 
 RANDOM = "random:n_states=5,n_actions=3,branching=3,seed=8"
+# One compilation per shape, not per call (the tests call it hundreds of times).
+optimistic_q = jax.jit(_optimistic_q, static_argnames=("sweeps", "bonus"))
 
 
 def _model(spec):

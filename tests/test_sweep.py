@@ -1,17 +1,15 @@
-"""Sweeps: grid parsing, local backend, summary, and the Ray backend with a killed worker."""
+"""Sweeps: grid parsing, local backend, summary; the helpers of the Ray tests (a killed worker
+and driver under a chaos loop: tests/test_faults.py)."""
 
-import hashlib
 import json
 import os
 import shutil
-import subprocess
-import sys
 
 import pytest
 
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.experiments.sweep import Cell, cell_dir, load_sweep, run_sweep
+from pgexplore.experiments.sweep import Cell, cell_dir, load_sweep
 
 SWEEP = """
 [run]
@@ -29,11 +27,6 @@ def _file(tmp_path, episodes=150):
     p = tmp_path / "sweep.toml"
     p.write_text(SWEEP.format(episodes=episodes))
     return p
-
-
-def _hashes(out):
-    return {(d.name, n): hashlib.sha256((d / n).read_bytes()).hexdigest()
-            for d in sorted(out.iterdir()) if d.is_dir() for n in ("curves.parquet", "final.npz")}
 
 
 def test_grid_is_crossed_and_validated(tmp_path):
@@ -88,33 +81,3 @@ trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
 def _can_isolate():
     return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
             and shutil.which("ray"))
-
-
-def test_ray_backend_retries_a_killed_worker_and_matches_local(tmp_path):
-    pytest.importorskip("ray")
-    if not _can_isolate():
-        pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in a loopback-only namespace")
-    toml = _file(tmp_path, episodes=600)
-    local = tmp_path / "local"
-    run_sweep(toml, local, log=lambda m: None)
-    out = tmp_path / "ray"
-    first = sorted(c.name for c in load_sweep(toml))[0]
-    # A fresh network namespace has only the loopback device: Ray cannot reach anything else.
-    script = ray_prelude(6391) + f"""
-{sys.executable} -m pgexplore sweep {toml} --backend ray --address 127.0.0.1:6391 --out {out} \\
-    >/dev/null 2>&1 &
-SWEEP=$!
-for i in $(seq 2400); do
-  if [ -f "{out}/{first}/checkpoint.npz" ] && [ -f "{out}/{first}/.worker_pid" ] \\
-     && [ ! -f "{out}/{first}/summary.json" ]; then
-    kill -9 "$(cat "{out}/{first}/.worker_pid")" && echo killed; break
-  fi
-  sleep 0.05
-done
-wait $SWEEP
-"""
-    proc = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "killed" in proc.stdout
-    assert _hashes(out) == _hashes(local)
