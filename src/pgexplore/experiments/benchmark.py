@@ -32,7 +32,7 @@ from pgexplore.algorithms.config import RunConfig
 from pgexplore.algorithms.summary import SOLVED_SHARE
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.store import atomic_write_json
-from pgexplore.experiments.sweep import run_cell
+from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
 
 ALGORITHMS = ("pg-bonus", "explore", "maxent", "pcpg", "pg", "random", "qlearning", "ucb-q", "ucbvi",
               "optimistic-npg")
@@ -205,7 +205,7 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     if backend == "ray":
         from pgexplore.experiments.sweep import on_ray
 
-        on_ray(run_cell, [(*t, 0.5) for t in todo], address)
+        on_ray(run_cell, [(*t, BUSY_WAIT_S) for t in todo], address)
     elif jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor

@@ -37,6 +37,8 @@ from pgexplore.errors import DirectoryBusyError, InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
 
+BUSY_WAIT_S = 0.5  # how often a cell another process holds is tried again
+
 
 @dataclass(frozen=True)
 class Cell:
@@ -115,7 +117,7 @@ def run_cell(config: RunConfig, directory: str, wait_s: float | None = None) -> 
 
 def run_sweep(path: str | Path, out: str | Path, backend: str = "local",
               address: str | None = None, log=print, resume: bool = False,
-              wait_s: float = 0.5) -> list[dict]:
+              wait_s: float = BUSY_WAIT_S) -> list[dict]:
     """Run every cell of the sweep into ``out``; returns the cells' summaries. ``resume``:
     OUT must already hold this sweep (an error otherwise); without it a fresh or the same
     sweep's OUT is run (a re-run continues either way)."""
