@@ -82,17 +82,22 @@ def benchmark(
     markdown: Annotated[bool, Opt("--markdown", help="the summary and the full table as Markdown")] = False,
     set_: Annotated[list[str] | None, Opt("--set", help="KEY=VALUE: a method option for every "
                                                         "cell (repeatable; use a new --out)")] = None,
+    remeasure: Annotated[bool, Opt("--remeasure", help="run again the cells of OUT measured on "
+                                                       "the old metric grid")] = False,
 ) -> None:
-    """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved,
-    lower bounds; writes OUT/benchmark.html, .json, .parquet and plots."""
-    from pgexplore.experiments.benchmark import markdown_table, pivot_markdown, run_benchmark
+    """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved and
+    regret, each read from the error of every episode, with 95% intervals; writes
+    OUT/benchmark.html, .json, .parquet and plots."""
+    from pgexplore.experiments.benchmark import run_benchmark
+    from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
 
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
     err = Console(stderr=True)
     options = parse_settings(set_ or [])
     table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
-                          address=address, log=lambda m: err.print(m), options=options)
+                          address=address, log=lambda m: err.print(m), options=options,
+                          remeasure=remeasure)
     if as_json:
         sys.stdout.write(json.dumps(table) + "\n")
     elif markdown:

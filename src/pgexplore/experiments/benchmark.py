@@ -6,16 +6,22 @@ seed groups, each with its own ``layout_seed`` (the MDP's random good actions, w
 them) and its own results directory (resumable: a killed benchmark re-run with the same
 ``--out`` continues where it stopped).
 
-Per (algorithm, MDP), over all runs of its groups:
+Every cell runs with the exact error of every episode's policy (``metrics_every = 1``), and
+every measure is read from it (``experiments.measures``), never from a grid. Per (algorithm,
+MDP), over all runs of its groups:
 
+- calls to solve: the first call after which err <= 0.1 V*(s0) in every later episode to the
+  end of the budget (inf when the last episode is not solved), median and bootstrap 95%
+  interval;
+- calls to first solve: the first call whose episode's policy has err <= 0.1 V*(s0);
 - calls to the first reward: the first call whose episode has a positive return under the
   MDP's reward (the explorers' inner episodes included; their Visit-only episodes have none);
-- calls to solve: the first call after which err <= 0.1 V*(s0) holds on the metric grid until
-  the end of the budget (inf when a run is not solved at the end; the median is reported, its
-  resolution the grid's spacing, at most about budget/500);
-- the share of runs solved within the budget, the mean final error and regret (5.12), wall;
+- the share of runs solved (the method's final policy, ``algorithms.summary``; Wilson 95%
+  interval), the mean final error, the regret (1.30) summed over every episode (mean and
+  bootstrap 95% interval, and its curve against calls), wall;
 - DeepSea rows: bsuite's score, the share of runs solved by min(2^N + 100, 10,000) calls;
-- crossroads rows: the information lower bound 1 + H (A - 1)/2 (``lower_bound``).
+- crossroads rows: the information lower bound 1 + H (A - 1)/2 (``lower_bound``);
+- provenance: the versions, commit, date and cores that measured the cell.
 """
 
 from __future__ import annotations
@@ -28,9 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pgexplore.algorithms.config import RunConfig
-from pgexplore.algorithms.summary import SOLVED_SHARE
+from pgexplore.algorithms.config import RunConfig, build, load_toml
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments import measures
+from pgexplore.experiments.provenance import differing, provenance
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
 
@@ -76,23 +83,6 @@ def lower_bound(depth: int, n_actions: int) -> float:
     return 1.0 + depth * (n_actions - 1) / 2.0
 
 
-def calls_to_solve(error: np.ndarray, calls: np.ndarray, v_star: float) -> float:
-    """The first call after which err <= SOLVED_SHARE V* holds on the grid to the end (inf: the
-    last grid point is not solved). ``error`` is NaN off the grid."""
-    grid = np.flatnonzero(~np.isnan(error))
-    bad = grid[error[grid] > SOLVED_SHARE * v_star]
-    if bad.size and bad[-1] == grid[-1]:
-        return float("inf")
-    first = grid[np.searchsorted(grid, bad[-1]) + 1] if bad.size else grid[0]
-    return float(calls[first])
-
-
-def first_reward(ret: np.ndarray, calls: np.ndarray) -> float:
-    """The first call whose episode return is positive (inf: none)."""
-    hit = np.flatnonzero(np.nan_to_num(ret, nan=0.0) > 0)
-    return float(calls[hit[0]]) if hit.size else float("inf")
-
-
 @dataclass(frozen=True)
 class Cell:
     algorithm: str
@@ -105,6 +95,27 @@ class Cell:
         return f"{self.algorithm}__{self.row.spec.replace(':', '_').replace('=', '-')}__g{self.group}"
 
 
+# The run keys a benchmark cell fixes: the exact error of every episode, kept in the curves.
+EXACT = {"metrics": True, "metrics_every": 1, "record_every": 1}
+
+
+def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
+                options: dict | None = None) -> RunConfig:
+    """One cell's run: ``runs`` runs of ``algorithm`` on ``row`` (layout ``layout`` where the
+    family has layouts) from s0, the row's budget, the error at every episode (``EXACT``);
+    ``options`` (``--set``) are the method's own and may not change the measurement."""
+    fixed = sorted(set(options or {}) & {*EXACT, "episodes", "runs", "sampling", "seed", "mdp",
+                                          "algorithm"})
+    if fixed:
+        raise InvalidArgumentError(f"--set {fixed[0]} is fixed by the benchmark (every cell reads "
+                                   "the error of every episode from s0 on its row's budget)")
+    spec = f"{row.spec}{',' if ':' in row.spec else ':'}layout_seed={layout}" if row.layouts \
+        else row.spec
+    return RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=runs,
+                     episodes=row.budget, seed=seed, checkpoint_every=min(row.budget, 20_000),
+                     **EXACT, **(options or {}))
+
+
 def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups: int,
           seed: int = 0, options: dict | None = None) -> list[Cell]:
     """The grid: each (algorithm, row) as ``groups`` cells of runs/groups runs, group g with
@@ -112,17 +123,9 @@ def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups:
     ``options`` (``--set``) go to every cell's config, each method taking its own."""
     if runs < groups:
         raise InvalidArgumentError(f"--runs {runs} must be at least the {groups} seed groups")
-    out = []
-    for algorithm, row in itertools.product(algorithms, rows):
-        for g in range(groups):
-            n = runs // groups + (g < runs % groups)
-            spec = f"{row.spec}{',' if ':' in row.spec else ':'}layout_seed={g + 1}" if row.layouts \
-                else row.spec
-            cfg = RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=n,
-                            episodes=row.budget, seed=seed + g,
-                            checkpoint_every=min(row.budget, 20_000), **(options or {}))
-            out.append(Cell(algorithm, row, g, cfg))
-    return out
+    return [Cell(algorithm, row, g, cell_config(row, algorithm, runs // groups + (g < runs % groups),
+                                                g + 1, seed + g, options))
+            for algorithm, row in itertools.product(algorithms, rows) for g in range(groups)]
 
 
 def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ...], tuple[str, ...]]:
@@ -140,20 +143,41 @@ def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ..
     return picked, algs
 
 
-def _cell_numbers(cell: Cell, directory: Path) -> dict:
-    summary = json.loads((directory / "summary.json").read_text())
+def _run_measures(cell: Cell, directory: Path) -> dict:
+    """Each run's measures (``experiments.measures``) from a finished cell's directory."""
     from pgexplore.report.reproduce import load_curves
 
+    summary = json.loads((directory / "summary.json").read_text())
     curves = load_curves(directory)
     with np.load(directory / "final.npz") as z:
         n_actions = int(z["theta"].shape[-1])
     v = summary["v_star"]
-    solve = [calls_to_solve(e, c, v) for e, c in zip(curves["error"], curves["calls"], strict=True)]
-    first = [first_reward(r, c) for r, c in zip(curves["ret"], curves["calls"], strict=True)]
+    runs = list(zip(curves["error"], curves["calls"], curves["ret"], strict=True))
+    regret = np.stack([measures.regret(e) for e, _, _ in runs])
     manifest = json.loads((directory / "manifest.json").read_text())
-    return {"solve": solve, "first": first, "solved": summary["solved"],
-            "final_error": summary["final_error"], "regret": summary["regret"], "v_star": v,
-            "seconds": manifest.get("seconds", float("nan")), "n_actions": n_actions}
+    return {"solve": [measures.calls_to_solve(e, c, v) for e, c, _ in runs],
+            "first_solve": [measures.calls_to_first_solve(e, c, v) for e, c, _ in runs],
+            "first": [measures.first_reward(r, c) for _, c, r in runs],
+            "solved": summary["solved"], "final_error": summary["final_error"],
+            "regret_curve": regret, "calls": np.stack([c for _, c, _ in runs]), "v_star": v,
+            "seconds": manifest.get("seconds", float("nan")), "n_actions": n_actions,
+            "provenance": provenance(manifest)}
+
+
+def regret_band(regret: np.ndarray, calls: np.ndarray, confidence: float = measures.CONFIDENCE) -> dict:
+    """The regret curve of a cell's runs at ``measures.log_points``: calls (the runs' mean
+    calls after that many episodes), the mean regret (1.30) over runs and its pointwise
+    Student-t interval (NaN bounds for one run). regret, calls: (R, K)."""
+    from scipy import stats
+
+    idx = measures.log_points(regret.shape[1]) - 1
+    at = regret[:, idx]
+    mean = at.mean(axis=0)
+    n = at.shape[0]
+    half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * at.std(axis=0, ddof=1) / np.sqrt(n)
+            if n > 1 else np.full(mean.shape, np.nan))
+    return {"calls": calls[:, idx].mean(axis=0).tolist(), "mean": mean.tolist(),
+            "lo": (mean - half).tolist(), "hi": (mean + half).tolist()}
 
 
 def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
@@ -164,41 +188,74 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
         keyed.setdefault((c.algorithm, c.row.spec), []).append(c)
     for (algorithm, spec), group in keyed.items():
         row = group[0].row
-        parts = [_cell_numbers(c, out / "cells" / c.name) for c in group]
+        parts = [_run_measures(c, out / "cells" / c.name) for c in group]
 
         def cat(key: str, parts: list[dict] = parts) -> np.ndarray:
             return np.concatenate([np.asarray(p[key], float) for p in parts])
 
-        solve, first = cat("solve"), cat("first")
+        solve, solved = cat("solve"), cat("solved")
+        regret = np.concatenate([p["regret_curve"] for p in parts])
+        total = regret[:, -1]
+        v_star = parts[0]["v_star"]
+        prov = parts[0]["provenance"]
+        mixed = sorted({k for p in parts[1:] for k in differing(prov, p["provenance"])})
         entry = {"algorithm": algorithm, "family": row.family, "mdp": spec, "budget": row.budget,
-                 "runs": int(solve.size), "solved_share": float(np.mean(cat("solved"))),
+                 "runs": int(solve.size), "solved_share": float(np.mean(solved)),
+                 "solved_share_ci95": measures.wilson_interval(int(solved.sum()), solved.size),
                  "median_calls_to_solve": float(np.median(solve)),
-                 "median_calls_to_first_reward": float(np.median(first)),
+                 "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
+                 "median_calls_to_first_solve": float(np.median(cat("first_solve"))),
+                 "median_calls_to_first_reward": float(np.median(cat("first"))),
                  "final_error_mean": float(np.mean(cat("final_error"))),
-                 "final_error_over_v_star": float(np.mean(cat("final_error")) / parts[0]["v_star"]),
-                 "regret_mean": float(np.nanmean(cat("regret"))),
-                 "regret_share": float(np.nanmean(cat("regret")) / (parts[0]["v_star"] * row.budget)),
+                 "final_error_over_v_star": float(np.mean(cat("final_error")) / v_star),
+                 "regret_mean": float(np.mean(total)),
+                 "regret_mean_ci95": measures.bootstrap_interval(total, np.mean),
+                 "regret_share": float(np.mean(total) / (v_star * row.budget)),
+                 "regret_curve": regret_band(regret, np.concatenate([p["calls"] for p in parts])),
                  "wall_s": float(sum(p["seconds"] for p in parts)),
                  "lower_bound": (lower_bound(row.depth, parts[0]["n_actions"])
                                  if row.depth else float("nan")),
                  "bsuite_deepsea_score": (float(np.mean(solve <= min(2 ** row.sea_size + 100, 10_000)))
-                                          if row.sea_size else float("nan"))}
+                                          if row.sea_size else float("nan")),
+                 "measured": "every episode",
+                 "provenance": prov if not mixed else {**prov, "mixed": mixed}}
         table.append(entry)
     return table
+
+
+def _refuse_old_grid(grid: list[Cell], out: Path, remeasure: bool, log) -> None:
+    """A cell directory written before the benchmark read every episode (its config's metric
+    grid is not every episode) is refused, or with ``remeasure`` removed to be run again."""
+    import shutil
+
+    old = []
+    for c in grid:
+        path = out / "cells" / c.name / "config.toml"
+        if path.exists() and build(load_toml(path)).metrics_every != 1:
+            old.append(c)
+    if old and not remeasure:
+        raise InvalidArgumentError(
+            f"{out} holds {len(old)} cells measured on the old metric grid (e.g. {old[0].name}): "
+            "--remeasure runs them again with the error at every episode")
+    for c in old:
+        log(f"re-measuring {c.name} (it was measured on the old metric grid)")
+        shutil.rmtree(out / "cells" / c.name)
 
 
 def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None = None,
                   runs: int | None = None, groups: int = 2, backend: str = "local",
                   jobs: int = 1, address: str | None = None, log=print,
-                  options: dict | None = None) -> list[dict]:
+                  options: dict | None = None, remeasure: bool = False) -> list[dict]:
     """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots
-    and benchmark.html; returns the table."""
+    and benchmark.html; returns the table. Cells of ``out`` measured on the old metric grid
+    are refused, or with ``remeasure`` run again."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
     rows, algorithms = select(QUICK_ROWS if quick else FULL_ROWS, only)
     runs = runs if runs is not None else (4 if quick else 20)
     grid = cells(rows, algorithms, runs, min(groups, runs), options=options)
     out = Path(out)
+    _refuse_old_grid(grid, out, remeasure, log)
     (out / "cells").mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     todo = [(c.config, str(out / "cells" / c.name)) for c in grid]
@@ -228,93 +285,14 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
 
 
 def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
-    """benchmark.json, benchmark.parquet, one calls-to-solve plot per family, benchmark.html."""
+    """benchmark.json, benchmark.parquet, the plots and benchmark.html."""
     import pyarrow as pa
 
     from pgexplore.experiments.store import write_parquet
-    from pgexplore.plots.figures import benchmark_plot
-    from pgexplore.report.html import write_benchmark_report
+    from pgexplore.report.benchmark_page import write_benchmark_page
 
     atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
     write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
-    images = []
-    for family in dict.fromkeys(r["family"] for r in table):
-        rows = [r for r in table if r["family"] == family]
-        images.extend(benchmark_plot(rows, family, out / f"calls_to_solve_{family}", _size))
-    write_benchmark_report(out / "benchmark.html", pivot(table), COLUMNS,
-                           [display_row(r) for r in sorted_rows(table)], settings, images)
+    write_benchmark_page(out, table, settings)
 
 
-COLUMNS = ("MDP", "algorithm", "budget", "runs", "solved", "median calls to solve",
-           "lower bound", "first reward", "final err / V*", "regret / (V* K)", "regret",
-           "DeepSea score", "wall (s)")
-
-
-def share(r: dict) -> str:
-    """The regret (5.12) over the budget's K calls as a share of V*(s0): the mean shortfall of
-    an episode, comparable across MDPs (RiverSwim's rewards make its plain regret 1e5-1e6).
-    Rows written before it was recorded derive it from the final error and its ratio to V*."""
-    value = r.get("regret_share")
-    if value is None and r["final_error_over_v_star"] > 0:
-        v_star = r["final_error_mean"] / r["final_error_over_v_star"]
-        value = r["regret_mean"] / (v_star * r["budget"])
-    return "-" if value is None or value != value else f"{value:.3f}"
-
-
-def display_row(r: dict) -> tuple[str, ...]:
-    """A table row as text, in COLUMNS order (the README's table and benchmark.html)."""
-    def num(x: float) -> str:
-        return "-" if x != x else "not solved" if x == float("inf") else f"{x:,.0f}"
-
-    score = r["bsuite_deepsea_score"]
-    return (r["mdp"], r["algorithm"], f"{r['budget']:,}", str(r["runs"]), f"{r['solved_share']:.0%}",
-            num(r["median_calls_to_solve"]), num(r["lower_bound"]),
-            num(r["median_calls_to_first_reward"]), f"{r['final_error_over_v_star']:.2f}",
-            share(r), f"{r['regret_mean']:.3g}", "-" if score != score else f"{score:.0%}",
-            f"{r['wall_s']:.1f}")
-
-
-def sorted_rows(table: list[dict]) -> list[dict]:
-    return sorted(table, key=lambda r: (r["family"], _size(r["mdp"]), r["algorithm"]))
-
-
-def _size(spec: str) -> int:
-    params = dict(kv.split("=") for kv in spec.partition(":")[2].split(",") if "=" in kv)
-    return next((int(params[k]) for k in ("depth", "horizon", "size", "n_states") if k in params), 6)
-
-
-def markdown_table(table: list[dict]) -> str:
-    """The README's table: one line per (algorithm, MDP)."""
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
-    lines += ["| " + " | ".join(display_row(r)) + " |" for r in sorted_rows(table)]
-    return "\n".join(lines) + "\n"
-
-
-def pivot(table: list[dict]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
-    """(header, rows): one row per MDP, one column per algorithm, each cell the runs solved and
-    the median calls to solve (the README's matrix and the top of benchmark.html)."""
-    algorithms = list(dict.fromkeys(r["algorithm"] for r in table))
-    by = {(r["mdp"], r["algorithm"]): r for r in table}
-    mdps = list(dict.fromkeys(r["mdp"] for r in sorted_rows(table)))
-    rows = []
-    for mdp in mdps:
-        first = next(by[(mdp, a)] for a in algorithms if (mdp, a) in by)
-        cells = []
-        for a in algorithms:
-            r = by.get((mdp, a))
-            if r is None:
-                cells.append("-")
-                continue
-            solve = r["median_calls_to_solve"]
-            cells.append(f"{r['solved_share']:.0%}" + (f" · {solve:,.0f}" if np.isfinite(solve) else ""))
-        bound = first["lower_bound"]
-        rows.append((mdp, f"{first['budget']:,}", "-" if bound != bound else f"{bound:,.0f}", *cells))
-    return ("MDP", "calls", "lower bound", *algorithms), rows
-
-
-def pivot_markdown(table: list[dict]) -> str:
-    """``pivot`` as a Markdown table."""
-    header, rows = pivot(table)
-    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"

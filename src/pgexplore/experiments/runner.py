@@ -2,7 +2,8 @@
 
 Layout of ``OUT``:
   config.toml      the resolved RunConfig
-  manifest.json    version, library versions, device, status, episodes done, timings
+  manifest.json    version, library versions, git commit, cores, device, status, episodes
+                   done, timings
   checkpoint.npz   the runs' state after the last finished chunk (every ``checkpoint_every``
                    episodes), written after that chunk's records
   checkpoint-curves/START.npz  the records of the chunk that starts at episode START
@@ -17,6 +18,7 @@ episode's randomness is fold_in(run key, episode) and chunks are cut at the same
 from __future__ import annotations
 
 import json
+import os
 import platform
 import sys
 import time
@@ -34,6 +36,7 @@ from pgexplore.algorithms.program import prepare
 from pgexplore.algorithms.protocol import RunState
 from pgexplore.algorithms.summary import finish_curves, summarize
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.provenance import source_commit
 from pgexplore.experiments.store import (
     DirectoryLock,
     atomic_write_bytes,
@@ -174,7 +177,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
     if (out / "checkpoint.npz").exists():
         states, curves, done = _load_checkpoint(out, states, config.checkpoint_every)
     manifest = {"pgexplore": __version__, "versions": library_versions(), "device": _device(),
-                "machine": platform.machine(), "argv": sys.argv, "status": "running",
+                "commit": source_commit(), "cores": os.cpu_count(), "machine": platform.machine(),
+                "argv": sys.argv, "status": "running",
                 "episodes_total": total, "episodes_done": done, "seed": config.seed,
                 "runs": config.runs, "started": time.time(),
                 **({"written_with": written_with} if written_with else {})}

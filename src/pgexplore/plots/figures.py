@@ -257,36 +257,3 @@ def save(fig: plt.Figure, stem: Path) -> list[Path]:
         out.append(p)
     plt.close(fig)
     return out
-
-
-def benchmark_plot(rows: list[dict], family: str, stem: Path, size) -> list[Path]:
-    """Median calls to solve against size for one MDP family, log scale, one line per
-    algorithm (a run not solved by the end counts as never; an algorithm whose median is
-    never is drawn at the top, hollow); the lower bound dashed where there is one. ``size``
-    maps a row's spec to its x value."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.4))
-    algorithms = list(dict.fromkeys(r["algorithm"] for r in rows))
-    budgets = [r["budget"] for r in rows]
-    top = max(budgets) * 2
-    for i, algorithm in enumerate(algorithms):
-        mine = sorted((r for r in rows if r["algorithm"] == algorithm), key=lambda r: size(r["mdp"]))
-        x = [size(r["mdp"]) for r in mine]
-        y = [r["median_calls_to_solve"] for r in mine]
-        solved = [v if np.isfinite(v) else np.nan for v in y]
-        color = METHOD_COLORS[i % len(METHOD_COLORS)]
-        marker = METHOD_MARKERS[i % len(METHOD_MARKERS)]
-        ax.plot(x, solved, color=color, ls=STYLES[i % len(STYLES)], marker=marker, label=algorithm)
-        never = [xi for xi, v in zip(x, y, strict=True) if not np.isfinite(v)]
-        ax.plot(never, [top * 1.25**i] * len(never), ls="none", marker=marker, mfc="none",
-                color=color)
-    bound = sorted((size(r["mdp"]), r["lower_bound"]) for r in rows if np.isfinite(r["lower_bound"]))
-    if bound:
-        bx, by = zip(*dict(bound).items(), strict=True)
-        ax.plot(bx, by, color="#000000", ls="--", lw=1, label="lower bound 1 + H(A-1)/2")
-    ax.set_yscale("log")
-    ax.set_xlabel({"crossroads": "depth H", "combination-lock": "horizon",
-                   "deepsea": "size N", "riverswim": "states"}.get(family, "size"))
-    ax.set_ylabel("median calls to solve")
-    ax.set_title(f"{family}: calls to solve from s0 (hollow at top: not solved)")
-    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7)
-    return save(fig, stem)

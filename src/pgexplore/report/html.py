@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import os
 from pathlib import Path
 
@@ -71,47 +70,5 @@ def write_report(path: Path, results: list, header: dict) -> Path:
             + f"<p class='verdict {cls}'><b>{html.escape(r.holds)}</b>: {html.escape(r.verdict)}</p>"
             f"<p>{links} &middot; built in {r.seconds:.1f} s</p></section>")
     parts.append("</body></html>")
-    atomic_write_bytes(path, "\n".join(parts).encode())
-    return path
-
-
-def _html_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in row) + "</tr>"
-                   for row in rows)
-    cols = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
-    return f"<table><tr>{cols}</tr>{body}</table>"
-
-
-def write_benchmark_report(path: Path, matrix: tuple[tuple[str, ...], list[tuple[str, ...]]],
-                           columns: tuple[str, ...], rows: list[tuple[str, ...]],
-                           settings: dict, images: list[Path]) -> Path:
-    """``pgexplore benchmark``'s offline page: the matrix (MDP rows, method columns: runs
-    solved · median calls to solve), one plot per MDP family, then the per-cell table (rows
-    as text) and the settings."""
-    pngs = [p for p in images if p.suffix == ".png"]
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-             f"<title>pgexplore benchmark</title><style>{STYLE}</style>"
-             f"<script>{PROBE}</script></head><body>",
-             "<header><h1>Exploration from s0: pgexplore's methods and the baselines</h1>",
-             "<p>Every method on the same sampler: one call is one reset of the real model, every "
-             "call counted. Calls to solve: the first call after which the final error stays "
-             "at most 0.1 V*(s0) until the end of the budget (median over runs; not solved: a "
-             "majority of runs not solved at the end). Lower bound (crossroads): 1 + H (A - 1)/2 "
-             "episodes. DeepSea score (bsuite): share of runs solved within min(2^N + 100, "
-             "10,000) calls. First reward: the first call with a positive return (not recorded "
-             "for Algorithm 5, whose episodes carry the reward they optimize).</p>",
-             "<p>Each cell: runs solved (final error <= 0.1 V*(s0)) · median calls to solve, "
-             "shown where most runs solve. Read a row left to right: the fewer calls, the "
-             "less a method needs the reset model; the lower bound is the fewest any method "
-             "can need.</p>", _html_table(*matrix), "</header>"]
-    for p in pngs:
-        parts.append(f"<section><h2>{html.escape(p.stem)}</h2>{_img(p)}</section>")
-    parts.append("<section><h2>Every cell</h2><p>regret / (V* K): the regret (5.12) summed "
-                 "over the budget's K calls as a share of V*(s0) times K, the mean shortfall "
-                 "of an episode: comparable across MDPs, where the plain regret is on each "
-                 "MDP's own reward scale (RiverSwim's 10,000 makes it 1e5-1e6).</p>"
-                 + _html_table(columns, rows) + "</section>")
-    parts.append("<section><h2>Settings</h2><pre>"
-                 + html.escape(json.dumps(settings, indent=1)) + "</pre></section></body></html>")
     atomic_write_bytes(path, "\n".join(parts).encode())
     return path

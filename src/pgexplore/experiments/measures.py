@@ -1,0 +1,103 @@
+"""The benchmark's measures of one run, read from the exact error of every episode, and the
+95% intervals of a cell's runs.
+
+A run's curves hold err(pi_k) (1.29) for every episode k (the benchmark's cells run with
+``metrics_every = 1``, so no episode is skipped) and the calls to the real model so far.
+Nothing here interpolates or reads a grid: each measure is exact for the policies the run's
+metrics evaluate (the executed policy; Algorithm 5 with reuse, ``explore``, ``maxent`` and
+``pcpg``: the task policy, docs/baselines.md).
+
+Intervals (``scipy.stats``):
+- a share of runs: Wilson's score interval (Wilson 1927), ``wilson_interval``;
+- a median or a mean over runs: the percentile bootstrap over runs (Efron and Tibshirani
+  1993, ch. 13; rliable's default interval, Agarwal et al. 2021), ``bootstrap_interval``,
+  10,000 resamples from a fixed seed. A run not solved has calls to solve inf; the
+  bootstrap reads it as a number above every finite one, so a bound that only such runs
+  reach is inf.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from pgexplore.algorithms.summary import SOLVED_SHARE
+
+CONFIDENCE = 0.95
+RESAMPLES = 10_000
+SEED = 0
+
+
+def _every_episode(error: np.ndarray) -> np.ndarray:
+    error = np.asarray(error, np.float64)
+    if error.ndim != 1 or error.size == 0 or not np.isfinite(error).all():
+        raise ValueError("the measures need err(pi_k) at every episode (a finite (K,) array; "
+                         "run with metrics_every = 1)")
+    return error
+
+
+def calls_to_solve(error: np.ndarray, calls: np.ndarray, v_star: float,
+                   share: float = SOLVED_SHARE) -> float:
+    """The first call after which err(pi_k) <= share V*(rho) in every later episode to the
+    end of the budget: calls[k] for the first k with every episode from k on solved (inf: the
+    last episode is not solved). ``error`` and ``calls``: (K,), every episode."""
+    bad = np.flatnonzero(_every_episode(error) > share * v_star)
+    if bad.size == 0:
+        return float(calls[0])
+    return float("inf") if bad[-1] == error.size - 1 else float(calls[bad[-1] + 1])
+
+
+def calls_to_first_solve(error: np.ndarray, calls: np.ndarray, v_star: float,
+                         share: float = SOLVED_SHARE) -> float:
+    """The first call whose episode's policy has err <= share V*(rho) (inf: none)."""
+    good = np.flatnonzero(_every_episode(error) <= share * v_star)
+    return float(calls[good[0]]) if good.size else float("inf")
+
+
+def first_reward(ret: np.ndarray, calls: np.ndarray) -> float:
+    """The first call whose episode return is positive (inf: none; NaN returns, the Visit-only
+    episodes of Algorithm 5, count as none)."""
+    hit = np.flatnonzero(np.nan_to_num(ret, nan=0.0) > 0)
+    return float(calls[hit[0]]) if hit.size else float("inf")
+
+
+def regret(error: np.ndarray) -> np.ndarray:
+    """The regret (1.30) after each episode: sum_{k < K} err(pi_k), (K,) float64 (the exact
+    V of each episode's policy, not the truncated (5.1) of ``algorithms.records``)."""
+    return np.cumsum(_every_episode(error))
+
+
+def log_points(episodes: int, points: int = 48) -> np.ndarray:
+    """About ``points`` episode counts 1..episodes, evenly spaced in log, the last included:
+    where a regret curve is drawn (each value exact there)."""
+    return np.unique(np.geomspace(1, episodes, points).round().astype(int))
+
+
+def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> list[float]:
+    """Wilson's score interval [lo, hi] for a share of ``successes`` of ``n`` (NaN for n = 0)."""
+    if n == 0:
+        return [float("nan"), float("nan")]
+    ci = stats.binomtest(int(successes), int(n)).proportion_ci(confidence, method="wilson")
+    return [float(ci.low), float(ci.high)]
+
+
+def bootstrap_interval(x: np.ndarray, statistic=np.median, confidence: float = CONFIDENCE,
+                       resamples: int = RESAMPLES, seed: int = SEED,
+                       method: str = "percentile") -> list[float]:
+    """The bootstrap interval [lo, hi] over runs of ``statistic`` (``scipy.stats.bootstrap``,
+    ``method`` percentile by default; BCa is the other choice). Values inf (a run not solved)
+    are resampled as a number above every finite one; a bound above the largest finite value
+    is inf. Fewer than two runs: [NaN, NaN]; all runs equal: [x, x]."""
+    x = np.asarray(x, np.float64)
+    if x.size < 2:
+        return [float("nan"), float("nan")]
+    finite = x[np.isfinite(x)]
+    top = float(finite.max()) if finite.size else 0.0
+    if finite.size == 0 or np.all(x == x[0]):
+        value = float(statistic(x))
+        return [value, value]
+    above = 1e9 * (abs(top) + 1.0)
+    res = stats.bootstrap((np.where(np.isfinite(x), x, above),), statistic, n_resamples=resamples,
+                          confidence_level=confidence, method=method, rng=seed)
+    bounds = (float(res.confidence_interval.low), float(res.confidence_interval.high))
+    return [b if b <= top else float("inf") for b in bounds]
