@@ -6,8 +6,10 @@ to solve on the exploration targets, 10 runs, seed 7, from s0.
 (the UCBVI rows of docs/baselines.md: '{"ucbvi_bonus_scale": c}'; they were measured with the
 same constant under the key bonus_scale, before ucbvi got its own key)
 
-Calls to solve: ``pgexplore.experiments.benchmark.calls_to_solve`` (the first call after which
-err <= 0.1 V*(s0) holds on the metric grid until the end; inf: not by the end).
+Calls to solve: ``pgexplore.experiments.measures.calls_to_solve`` (the first call after which
+err <= 0.1 V*(s0) in every later episode until the end; inf: not by the end), read at every
+episode (``metrics_every = 1``). The rows of docs/baselines.md were measured on the metric grid
+before 2026-12-21 (benchmarks/exploration/LOG.md).
 """
 
 import json
@@ -21,7 +23,7 @@ from pgexplore.runtime import configure
 configure()
 
 from pgexplore.algorithms import RunConfig, run, summarize  # noqa: E402
-from pgexplore.experiments.benchmark import calls_to_solve  # noqa: E402
+from pgexplore.experiments.measures import calls_to_solve  # noqa: E402
 
 ROWS = [("crossroads:depth=10,layout_seed=1", 4000), ("crossroads:depth=20,layout_seed=1", 20000),
         ("crossroads:depth=50,layout_seed=1", 100000),
@@ -33,7 +35,7 @@ def main(algorithm: str, extra: dict) -> None:
     for spec, episodes in ROWS:
         t = time.time()
         cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=episodes, seed=7,
-                        checkpoint_every=min(episodes, 20000), **extra)
+                        checkpoint_every=min(episodes, 20000), metrics_every=1, **extra)
         program, states, curves = run(cfg)
         v = float(program.rho @ program.v_star)
         solve = [calls_to_solve(e, c, v) for e, c in zip(curves["error"], curves["calls"], strict=True)]

@@ -9,17 +9,9 @@ from tests.browser import loaded_images
 
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.experiments.benchmark import (
-    FULL_ROWS,
-    QUICK_ROWS,
-    calls_to_solve,
-    cells,
-    first_reward,
-    lower_bound,
-    markdown_table,
-    pivot_markdown,
-    select,
-)
+from pgexplore.experiments import measures
+from pgexplore.experiments.benchmark import FULL_ROWS, QUICK_ROWS, cells, lower_bound, select
+from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
 
 
 def test_lower_bound_is_the_brute_force_expectation_at_depth_3_with_3_actions():
@@ -32,18 +24,6 @@ def test_lower_bound_is_the_brute_force_expectation_at_depth_3_with_3_actions():
                     for layout in itertools.product(range(A), repeat=H)]
         assert np.mean(episodes) == pytest.approx(lower_bound(H, A))
     assert lower_bound(3, 3) == 4.0
-
-
-def test_calls_to_solve_and_first_reward_on_hand_made_curves():
-    nan, inf = np.nan, np.inf
-    calls = np.arange(1, 9)
-    # grid every 2 episodes; V* = 1: solved (<= 0.1) from grid index 4 on, after a relapse
-    err = np.array([0.5, nan, 0.05, nan, 0.3, nan, 0.0, 0.05])
-    assert calls_to_solve(err, calls, 1.0) == 7.0
-    assert calls_to_solve(np.array([0.05, nan, 0.0]), calls[:3], 1.0) == 1.0
-    assert calls_to_solve(np.array([0.0, nan, 0.5]), calls[:3], 1.0) == inf
-    assert first_reward(np.array([0.0, nan, 0.0, 0.2, 1.0]), calls[:5]) == 4.0
-    assert first_reward(np.zeros(3), calls[:3]) == inf
 
 
 def test_the_grid_shares_layouts_and_seeds_across_algorithms():
@@ -74,21 +54,60 @@ def test_set_gives_each_cell_its_methods_option():
         cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"ucbvi_bonuz": 1})
 
 
+def _recomputed_median_calls(cell_dir):
+    """A cell's median calls to solve from its own config.toml, re-run in memory, read with a
+    plain loop over every episode's exact error (an independent exact evaluation: the
+    float64 V^pi of each episode's policy is not what the loop records)."""
+    from pgexplore.algorithms import run
+    from pgexplore.algorithms.config import build, load_toml
+
+    config = build(load_toml(cell_dir / "config.toml"))
+    assert config.metrics_every == 1
+    program, _, curves = run(config)
+    v = float(program.rho @ program.v_star)
+    solve = []
+    for err, calls in zip(curves["error"], curves["calls"], strict=True):
+        assert np.isfinite(err).all()
+        last_bad = max((k for k, e in enumerate(err) if e > 0.1 * v), default=-1)
+        solve.append(np.inf if last_bad == len(err) - 1 else float(calls[last_bad + 1]))
+    return solve
+
+
 def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys):
     out = tmp_path / "b"
     argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "riverswim",
-            "--only", "ucb-q", "--only", "random", "--runs", "2", "--out", str(out), "--json"]
+            "--only", "ucb-q", "--only", "random", "--runs", "4", "--out", str(out), "--json"]
     assert main(argv) == 0
     table = json.loads(capsys.readouterr().out)
     by = {(r["algorithm"], r["mdp"]): r for r in table}
     assert set(by) == {(a, m) for a in ("ucb-q", "random") for m in ("crossroads:depth=5", "riverswim")}
     cr = by[("ucb-q", "crossroads:depth=5")]
-    assert cr["runs"] == 2 and cr["lower_bound"] == lower_bound(5, 4)
+    assert cr["runs"] == 4 and cr["lower_bound"] == lower_bound(5, 4)
     assert cr["solved_share"] == 1.0 and cr["median_calls_to_solve"] < 2000
     assert by[("random", "crossroads:depth=5")]["solved_share"] == 0.0
+    # the median calls to solve is the one recomputed from the cells' own configs
+    solve = [*_recomputed_median_calls(out / "cells" / "ucb-q__crossroads_depth-5__g0"),
+             *_recomputed_median_calls(out / "cells" / "ucb-q__crossroads_depth-5__g1")]
+    assert cr["median_calls_to_solve"] == float(np.median(solve))
+    for r in table:
+        # each interval holds its point estimate; Wilson against its own function
+        lo, hi = r["solved_share_ci95"]
+        assert lo <= r["solved_share"] <= hi
+        assert [lo, hi] == measures.wilson_interval(round(r["solved_share"] * r["runs"]), r["runs"])
+        lo, hi = r["median_calls_to_solve_ci95"]
+        assert lo <= r["median_calls_to_solve"] <= hi
+        lo, hi = r["regret_mean_ci95"]
+        assert lo <= r["regret_mean"] <= hi
+        assert r["median_calls_to_first_solve"] <= r["median_calls_to_solve"]
+        assert r["measured"] == "every episode"
+        assert set(r["provenance"]) == {"pgexplore", "commit", "jax", "jaxlib", "numpy", "date", "cores"}
+        curve = r["regret_curve"]
+        assert curve["calls"][-1] == r["budget"] and curve["mean"][-1] == pytest.approx(r["regret_mean"])
+        assert all(lo <= m <= hi for lo, m, hi in zip(curve["lo"], curve["mean"], curve["hi"], strict=True))
     for name in ("benchmark.json", "benchmark.parquet", "benchmark.html",
                  "calls_to_solve_crossroads.png", "calls_to_solve_crossroads.svg",
-                 "calls_to_solve_riverswim.png"):
+                 "calls_to_solve_riverswim.png", "regret_crossroads.png", "regret_crossroads.svg",
+                 "regret_riverswim.png"):
         assert (out / name).stat().st_size > 0, name
     # a second invocation finds every cell finished and gives the same table
     assert main(argv) == 0
@@ -98,12 +117,15 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     pivot = pivot_markdown(table).splitlines()
     assert pivot[0] == "| MDP | calls | lower bound | random | ucb-q |"
     line = next(x for x in pivot if x.startswith("| crossroads:depth=5 |"))
-    assert line.startswith("| crossroads:depth=5 | 2,000 | 8 | 0% | 100% · ")
+    assert line.startswith("| crossroads:depth=5 | 2,000 | 8 | 0% | **100% · ")  # tied for best
     assert len(markdown_table(table).splitlines()) == 2 + len(table)
-    # the page opens with the matrix (MDP rows, method columns), the per-cell table below it
+    # the page: a quick title, the matrix first, word headings, the per-cell table below
     page = (out / "benchmark.html").read_text()
-    first = page.index("<table>")
-    assert page.index("<th>lower bound</th><th>random</th><th>ucb-q</th>") < page.index("<table>", first + 1)
+    assert "<title>pgexplore benchmark (quick grid)</title>" in page
+    first = page.index("<table class='matrix'>")
+    assert page.index("<th>lower bound</th><th>random</th><th>ucb-q</th>") < page.index("<table", first + 1)
+    assert "<h2>Crossroads: calls to solve</h2>" in page and "<h2>RiverSwim: regret</h2>" in page
+    assert "Every cell has this provenance." in page
     # the regret on a common scale: over V*(s0) (an independent exact solve) and the K calls
     from pgexplore import exact, load_mdp
 
@@ -112,10 +134,55 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
         v_star = float(m.start @ exact.solve(m).V)
         assert r["regret_share"] == pytest.approx(r["regret_mean"] / (v_star * r["budget"]), rel=1e-6)
         assert 0.0 <= r["regret_share"] <= 1.0
-    sizes = loaded_images(out / "benchmark.html", tmp_path)
-    assert len(sizes) == 2
+    sizes, layout = loaded_images(out / "benchmark.html", tmp_path, probe="data-layout")
+    assert len(sizes) == 4
     for name, width, height, complete in sizes:
         assert complete and width > 0 and height > 0, name
+    assert layout["matrix"] <= layout["page"] and layout["lines"] <= 2, layout
+
+
+def test_a_benchmark_measured_on_the_old_grid_is_refused_then_remeasured(tmp_path, capsys):
+    from pgexplore.algorithms.config import build, load_toml, to_toml
+
+    out = tmp_path / "b"
+    argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "random", "--runs", "2",
+            "--out", str(out), "--json"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    # a cell as the benchmark wrote it before it read every episode: the default grid
+    path = out / "cells" / "random__crossroads_depth-5__g0" / "config.toml"
+    path.write_text(to_toml(build(load_toml(path)).replace(metrics_every=None)))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "old metric grid" in err and "--remeasure" in err and len(err.strip().splitlines()) == 1
+    assert main([*argv, "--remeasure"]) == 0
+    assert build(load_toml(path)).metrics_every == 1
+    with pytest.raises(InvalidArgumentError, match="--set metrics_every is fixed"):
+        cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"metrics_every": 5})
+
+
+def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeypatch):
+    import importlib.util
+    from pathlib import Path
+
+    from pgexplore.experiments.benchmark import write_outputs
+
+    spec = importlib.util.spec_from_file_location(
+        "latest", Path(__file__).parents[1] / "benchmarks" / "exploration" / "latest.py")
+    latest = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(latest)
+    here = json.loads((latest.HERE / latest.SOURCES[0][0]).read_text())
+    old = dict(here["table"][0])
+    old["provenance"] = {**old["provenance"], "pgexplore": "0.1.0"}
+    (tmp_path / "old.json").write_text(json.dumps({"table": [old]}))
+    monkeypatch.setattr(latest, "HERE", tmp_path)
+    (tmp_path / "new.json").write_text(json.dumps({"table": here["table"][1:3]}))
+    with pytest.raises(SystemExit, match=r"different pgexplore versions \(0\.1\.0, "):
+        latest.merge((("old.json", None), ("new.json", None)), allow_mixed=False)
+    table = latest.merge((("old.json", None), ("new.json", None)), allow_mixed=True)
+    write_outputs(tmp_path, table, {"runs": 20})
+    page = (tmp_path / "benchmark.html").read_text()
+    assert "measured otherwise" in page and "pgexplore 0.1.0" in page and page.count("&dagger;") >= 2
 
 
 def test_ray_backend_gives_the_local_table(tmp_path, capsys):

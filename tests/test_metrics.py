@@ -46,6 +46,13 @@ def test_sparse_values_match_the_float64_solver_cold_and_warm(spec):
         np.testing.assert_allclose(np.asarray(vh), want_h, atol=1e-5)
         # MacQueen's stop bounds the error in every state, not only in rho's mean
         np.testing.assert_allclose(np.asarray(V), want_V, atol=tol)
+        # without the truncated value: every run from V0, the same accuracy
+        v, vh, V = sparse_values(env.succ, prob, env.r, env.gamma, jnp.asarray(pi, jnp.float32),
+                                 jnp.asarray(rho, jnp.float32), jnp.int32(H),
+                                 jnp.asarray(V0, jnp.float32), metric_sweeps(g), truncated=False)
+        np.testing.assert_allclose(np.asarray(v), want_v, atol=tol)
+        np.testing.assert_allclose(np.asarray(V), want_V, atol=tol)
+        np.testing.assert_array_equal(np.asarray(vh), np.asarray(v))
 
 
 def test_dense_and_sparse_values_agree():
@@ -59,6 +66,10 @@ def test_dense_and_sparse_values_agree():
                               env.gamma, pi, rho, jnp.int32(9), jnp.zeros((4, S)), metric_sweeps(g))
     np.testing.assert_allclose(np.asarray(sv), np.asarray(dv), atol=2e-5)
     np.testing.assert_allclose(np.asarray(sh), np.asarray(dh), atol=2e-6)
+    fv, fh = dense_values(jnp.asarray(m.P, jnp.float32), env.r, env.gamma, pi, rho, jnp.int32(9), 16,
+                          truncated=False)
+    np.testing.assert_array_equal(np.asarray(fv), np.asarray(dv))
+    np.testing.assert_array_equal(np.asarray(fh), np.asarray(dv))
 
 
 @pytest.mark.parametrize(("spec", "mode"), [("crossroads:depth=5", "dense"),
@@ -83,6 +94,26 @@ def test_metrics_on_a_grid_equal_the_every_episode_metrics_at_the_grid_points(sp
         np.testing.assert_array_equal(c1["value"][:, grid], c7["value"][:, grid])
     else:
         np.testing.assert_allclose(c1["value"][:, grid], c7["value"][:, grid], atol=3e-5)
+
+
+@pytest.mark.parametrize(("spec", "mode"), [("crossroads:depth=5", "dense"),
+                                            ("deepsea:size=6", "sparse")])
+def test_full_regret_sums_the_error_and_leaves_the_values(spec, mode):
+    """``regret = "full"``: the regret is (1.30), the running sum of the recorded error (a
+    float64 cumsum of it, computed here), the runs and their values the truncated mode's
+    (the same bits dense; sparse within its tolerance, its sweeps starting from V0 alone)."""
+    base = RunConfig(mdp=spec, sampling="uniform", runs=3, episodes=200, checkpoint_every=100,
+                     step_size=100.0, metrics_every=1)
+    pt, st, ct = run(base)
+    pf, sf, cf = run(base.replace(regret="full"))
+    assert pf.static.metrics == mode and not pf.static.truncated and pt.static.truncated
+    np.testing.assert_array_equal(np.asarray(st.own.theta), np.asarray(sf.own.theta))
+    if mode == "dense":
+        np.testing.assert_array_equal(ct["value"], cf["value"])
+    else:
+        np.testing.assert_allclose(ct["value"], cf["value"], atol=3e-5)
+    np.testing.assert_allclose(cf["regret"], np.cumsum(cf["error"].astype(np.float64), axis=1),
+                               rtol=1e-12)
 
 
 @pytest.mark.parametrize(("spec", "kw"), [

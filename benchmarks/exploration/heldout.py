@@ -3,7 +3,8 @@
 The benchmark's cells use layout_seed 1 and 2 and seeds 0 and 1, and the defaults of the
 methods were measured there. This script runs one row per family on layout_seed 7 and 8 and
 seeds 100 and 101 (2 groups of 10 runs, the benchmark's budgets, from s0), for the methods
-named, and prints the matrix (the cells are resumable under OUT/cells).
+named, and prints the matrix (the cells are resumable under OUT/cells), every measure read
+at every episode as in the benchmark.
 
     python benchmarks/exploration/heldout.py OUT [ALGORITHM ...]   # default: optimistic-npg ucbvi
 """
@@ -11,8 +12,8 @@ named, and prints the matrix (the cells are resumable under OUT/cells).
 import sys
 from pathlib import Path
 
-from pgexplore.algorithms import RunConfig
-from pgexplore.experiments.benchmark import FULL_ROWS, Cell, aggregate, pivot_markdown, write_outputs
+from pgexplore.experiments.benchmark import FULL_ROWS, Cell, aggregate, cell_config, write_outputs
+from pgexplore.experiments.benchmark_table import pivot_markdown
 from pgexplore.experiments.sweep import run_cell
 
 SPECS = ("crossroads:depth=20", "combination-lock:horizon=16", "deepsea:size=30",
@@ -27,11 +28,7 @@ def main(out: str, algorithms: list[str]) -> None:
     for algorithm in algorithms:
         for row in rows:
             for g, (layout, seed) in enumerate(zip(LAYOUTS, SEEDS, strict=True)):
-                spec = f"{row.spec},layout_seed={layout}" if row.layouts else row.spec
-                cfg = RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=RUNS,
-                                episodes=row.budget, seed=seed,
-                                checkpoint_every=min(row.budget, 20_000))
-                grid.append(Cell(algorithm, row, g, cfg))
+                grid.append(Cell(algorithm, row, g, cell_config(row, algorithm, RUNS, layout, seed)))
     for c in grid:
         print(f"cell {c.name}", file=sys.stderr)
         run_cell(c.config, str(out / "cells" / c.name))

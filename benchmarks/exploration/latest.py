@@ -1,38 +1,54 @@
 """The benchmark as it stands: each method's latest full set of cells, merged into one table.
 
 Every method's cells come from the last full run that changed them (README.md beside this file
-lists the runs): the 2026-12-15 grid for every method, then `explore`'s cells of 2026-12-19
-(its running baseline's window), `pcpg`'s of the same day, and `optimistic-npg`'s and
-`ucbvi`'s of 2026-12-20 (the new method, and UCBVI re-measured beside it). Writes latest/benchmark.json,
-.parquet, the calls-to-solve plots and benchmark.html, as `pgexplore benchmark` would, and
-prints the README's matrix. Nothing is re-run: `pgexplore benchmark --out DIR` re-measures.
+lists the runs; SOURCES below names them). Writes latest/benchmark.json, .parquet, the figures
+and benchmark.html, as `pgexplore benchmark` would, and prints the README's matrix. Nothing is
+re-run: `pgexplore benchmark --out DIR` re-measures.
 
-    python benchmarks/exploration/latest.py
+Cells measured by different pgexplore versions (a cell without provenance, measured before it
+was recorded, counts as an unknown version) are refused unless --allow-mixed is given; the page
+then marks them.
+
+    python benchmarks/exploration/latest.py [--allow-mixed]
 """
 
 import json
+import sys
 from pathlib import Path
 
-from pgexplore.experiments.benchmark import pivot_markdown, write_outputs
+from pgexplore.experiments.benchmark import write_outputs
+from pgexplore.experiments.benchmark_table import pivot_markdown
 
 HERE = Path(__file__).parent
-SOURCES = (("2026-12-15-full-pg-bonus.json", None),
-           ("2026-12-19-baseline-window-5.json", {"explore"}),
-           ("2026-12-19-others-baseline-window-5.json", {"pcpg"}),
-           ("2026-12-20-optimistic-npg.json", {"optimistic-npg", "ucbvi"}))
+# (file, the methods taken from it; None: every method)
+SOURCES = (("2026-12-21-full-every-episode.json", None),)
 
 
-def main() -> None:
+def merge(sources, allow_mixed: bool) -> list[dict]:
+    """The cells of ``sources``, later files winning; refuses mixed pgexplore versions unless
+    ``allow_mixed`` (SystemExit naming them)."""
     cells: dict[tuple[str, str], dict] = {}
     order: list[str] = []
-    for name, methods in SOURCES:
+    for name, methods in sources:
         data = json.loads((HERE / name).read_text())
         for row in data["table"]:
             if methods is None or row["algorithm"] in methods:
                 cells[(row["algorithm"], row["mdp"])] = row
                 if row["algorithm"] not in order:
                     order.append(row["algorithm"])
-    table = sorted(cells.values(), key=lambda r: order.index(r["algorithm"]))
+    versions = {(r.get("provenance") or {}).get("pgexplore") for r in cells.values()}
+    if len(versions) > 1 and not allow_mixed:
+        named = ", ".join(sorted(str(v) if v else "unknown" for v in versions))
+        raise SystemExit(f"the cells were measured by different pgexplore versions ({named}): "
+                         "--allow-mixed merges them and the page marks them")
+    return sorted(cells.values(), key=lambda r: order.index(r["algorithm"]))
+
+
+def main(argv: list[str]) -> None:
+    unknown = [a for a in argv if a != "--allow-mixed"]
+    if unknown:
+        raise SystemExit(f"unknown argument {unknown[0]!r} (the only option is --allow-mixed)")
+    table = merge(SOURCES, "--allow-mixed" in argv)
     settings = {"merged_from": [name for name, _ in SOURCES], "runs": 20, "sampling": "start",
                 "groups": 2}
     out = HERE / "latest"
@@ -42,4 +58,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -54,6 +54,8 @@ class RunConfig:
     metrics: bool = option(True, "exact V^pi_k(rho), err and regret on a grid of episodes")
     metrics_every: int | None = option(None, "metric grid: every K-th episode and the last (default: "
                                              "at most ~500 points and about 20% of the run's time)")
+    regret: str = option("truncated", "regret terms: truncated, V* - V_H (5.2) | full, V* - V "
+                                      "(1.30), no H-step evaluation")
     checkpoint_every: int = option(1000, "episodes between checkpoints (and jit chunk size)")
     record_every: int = option(1, "keep every k-th episode in curves")
     options: object = None
@@ -72,6 +74,7 @@ class RunConfig:
     def _check(self) -> None:
         one_of("sampling", self.sampling, SAMPLINGS)
         one_of("rho", self.rho, ("start", "uniform"))
+        one_of("regret", self.regret, ("truncated", "full"))
         if not isinstance(self.mdp, str) or not self.mdp:
             raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
         for key in ("runs", "episodes", "checkpoint_every", "record_every"):

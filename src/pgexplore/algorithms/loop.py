@@ -30,15 +30,16 @@ def select(pred: jax.Array, a, b):
 
 def episode_metrics(static: Static, params: Params, pi: jax.Array, horizon: jax.Array,
                     V0: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """(V^{pi_k}(rho), V*(rho) - truncated V (5.1), the sparse warm start for next time): the
-    error's and the regret's terms, for pi (R, S, A); V0 (R, S) is this time's warm start."""
+    """(V^{pi_k}(rho), the regret term, the sparse warm start for next time), for pi (R, S, A);
+    V0 (R, S) is this time's warm start. The regret term is V*(rho) - the truncated V (5.1)
+    (``static.truncated``), else V*(rho) - V^{pi_k}(rho), the error (1.30)."""
     env = params.env
     if static.metrics == "sparse":
         value, trunc, V = sparse_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho,
-                                        horizon, V0, static.metric_sweeps)
+                                        horizon, V0, static.metric_sweeps, static.truncated)
         return value, params.v_star - trunc, V
     value, trunc = dense_values(params.P, env.r, env.gamma, pi, params.rho, horizon,
-                                static.max_horizon)
+                                static.max_horizon, static.truncated)
     return value, params.v_star - trunc, V0
 
 

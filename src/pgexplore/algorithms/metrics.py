@@ -67,8 +67,10 @@ def solve_dominant(A: jax.Array, b: jax.Array) -> jax.Array:
 
 
 def dense_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Array, rho: jax.Array,
-                 horizon: jax.Array, max_horizon: int) -> tuple[jax.Array, jax.Array]:
-    """(V^pi(rho) (1.11), truncated V (5.1) with H = horizon), float32.
+                 horizon: jax.Array, max_horizon: int, truncated: bool = True
+                 ) -> tuple[jax.Array, jax.Array]:
+    """(V^pi(rho) (1.11), truncated V (5.1) with H = horizon), float32; with ``truncated``
+    false the second is V^pi(rho) again and the matrix power is not computed.
 
     P: (S, A, S) kernel; pi: (..., S, A), a batch of policies at once (a vmap of the loops
     below was traced twice: 30 ms of Algorithm 5's tracing). V = (I - gamma P_pi)^{-1}
@@ -84,6 +86,9 @@ def dense_values(P: jax.Array, reward: jax.Array, gamma: jax.Array, pi: jax.Arra
     M = gamma * (pi[..., :, :, None] * P).sum(axis=-2)
     r_pi = row_sum(pi * reward)[..., 0]
     V = solve_dominant(jnp.eye(S, dtype=M.dtype) - M, (1.0 - gamma) * r_pi)
+    if not truncated:
+        value = (rho * V).sum(axis=-1)
+        return value, value
 
     # A loop over the bits rather than written out: one squaring to compile instead of
     # log2(H) (measured 0.15 s less compile, about 6% more run time with the metrics on).
@@ -112,10 +117,12 @@ def _sweep(pi: jax.Array, succ: jax.Array, prob: jax.Array, base: jax.Array, gam
 
 def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: jax.Array,
                   pi: jax.Array, rho: jax.Array, horizon: jax.Array, V0: jax.Array,
-                  max_sweeps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+                  max_sweeps: int, truncated: bool = True) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(V^pi(rho), truncated V_H(rho), V^pi) for policies pi (R, S, A), by sweeps over the
     successor lists succ / prob (S, A, K); V0 (R, S) is the warm start (zeros: none), and
-    ``max_sweeps`` caps the loop (enough from any start: gamma^max_sweeps < 1e-7).
+    ``max_sweeps`` caps the loop (enough from any start: gamma^max_sweeps < 1e-7). With
+    ``truncated`` false V_H is not computed (the second entry is V^pi(rho) again) and every
+    run starts from V0.
 
     The loop stops on MacQueen's bounds (Puterman 1994, Thm 6.6.6, for the evaluation
     operator T): with d = T V - V and c = gamma / (1 - gamma), T V + c min d <= V^pi <= T V
@@ -137,9 +144,12 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
         lo, hi = jnp.min(d, axis=-1), jnp.max(d, axis=-1)
         return new + (c * 0.5 * (lo + hi))[..., None], c * 0.5 * (hi - lo), new
 
-    V_H = jax.lax.fori_loop(0, horizon, lambda _, V: sweep(V), jnp.zeros_like(base))
-    spans = bounds(jnp.stack([V0, V_H]))[1]  # one sweep of both starts (one body to compile)
-    from_warm = spans[0] < spans[1]
+    if truncated:
+        V_H = jax.lax.fori_loop(0, horizon, lambda _, V: sweep(V), jnp.zeros_like(base))
+        spans = bounds(jnp.stack([V0, V_H]))[1]  # one sweep of both starts (one body to compile)
+        start = jnp.where((spans[0] < spans[1])[:, None], V0, V_H)
+    else:
+        start = V0
 
     def body(carry):
         V, done, it = carry
@@ -150,6 +160,6 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
         return V, done | (half_span <= tol) | (it + 1 >= max_sweeps), it + 1
 
     V, _, _ = jax.lax.while_loop(lambda c: ~jnp.all(c[1]), body,
-                                 (jnp.where(from_warm[:, None], V0, V_H), jnp.zeros(R, bool),
-                                  jnp.int32(0)))
-    return pairwise_sum(rho * V), pairwise_sum(rho * V_H), V
+                                 (start, jnp.zeros(R, bool), jnp.int32(0)))
+    value = pairwise_sum(rho * V)
+    return value, (pairwise_sum(rho * V_H) if truncated else value), V

@@ -30,7 +30,8 @@ METRIC_SHARE = 0.25
 # benchmarks/RESULTS.md, "Scaling"): an episode costs its H steps, this overhead, and
 # TABLE_COST per entry of the (S, A) table (the policy table and the update touch every
 # entry); a dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K
-# per sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap).
+# per sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap). With
+# ``regret = "full"`` there is no H-step part: DENSE_COST S^3 2 and the warm-started sweeps.
 EPISODE_OVERHEAD = 48
 TABLE_COST = 0.08
 DENSE_COST = 0.005
@@ -93,10 +94,11 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
         return MetricPlan("off", schedule.episodes, 1)
     H = schedule.max_horizon
     sweeps = metric_sweeps(gamma)
+    truncated = config.regret == "truncated"
     if S <= DENSE_METRICS_MAX_STATES and dense_ok:
-        mode, cost = "dense", DENSE_COST * S**3 * (math.log2(max(H, 1)) + 2)
+        mode, cost = "dense", DENSE_COST * S**3 * ((math.log2(max(H, 1)) if truncated else 0) + 2)
     else:
-        mode, cost = "sparse", SWEEP_COST * S * A * K * (H + sweeps / 4)
+        mode, cost = "sparse", SWEEP_COST * S * A * K * ((H if truncated else 0) + sweeps / 4)
     every = config.metrics_every
     if every is None:
         episode = H + EPISODE_OVERHEAD + TABLE_COST * S * A
@@ -143,7 +145,7 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float, V,
                     n_actions=ctx.n_actions, max_horizon=schedule.max_horizon,
                     sampling="generative" if config.sampling == "generative" else "reset",
                     metrics=plan.mode, metric_grid=bool(not schedule.metric.all()),
-                    metric_sweeps=plan.sweeps)
+                    metric_sweeps=plan.sweeps, truncated=config.regret == "truncated")
     params = Params(
         env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
         prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode == "sparse"

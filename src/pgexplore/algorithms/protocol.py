@@ -74,7 +74,8 @@ class Static:
     sizes and metric plan every method shares. sampling: "reset" (mu-reset, mu = start or
     uniform) or "generative" (reset to state n mod S, round robin). metrics: off | dense |
     sparse (``algorithms.metrics``); metric_grid: some row skips the metrics (a real branch
-    on the row's flag); metric_sweeps: the sparse way's cap on warm-started sweeps."""
+    on the row's flag); metric_sweeps: the sparse way's cap on warm-started sweeps;
+    truncated: the regret term is V* - V_H (5.2), else V* - V (1.30) (no H-step evaluation)."""
 
     method: Method
     own: Any
@@ -85,6 +86,7 @@ class Static:
     metrics: str = "dense"
     metric_grid: bool = False
     metric_sweeps: int = 1
+    truncated: bool = True
 
 
 class Params(NamedTuple):

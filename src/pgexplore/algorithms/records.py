@@ -11,10 +11,11 @@ import numpy as np
 class EpisodeRecord(NamedTuple):
     """Per-episode outputs: return (normalized, under the MDP's reward, also on the inner
     problems of Algorithm 5, whose reward differs; NaN on its Visit-only estimate episodes),
-    length, calls and steps so far, V^{pi_k}(rho),
-    err_rho(pi_k) (1.29), the regret term V*(rho) - V_{H^k}^{pi_k}(rho) of (5.12) (these three
-    NaN off the metric grid), and whether theta is still finite after the update (a NaN
-    stops the run on the host). The regret is summed on the host (``regret_curve``)."""
+    length, calls and steps so far, V^{pi_k}(rho), err_rho(pi_k) (1.29), the regret term
+    V*(rho) - V_{H^k}^{pi_k}(rho) of (5.12), or the error itself with ``regret = "full"``
+    (1.30) (these three NaN off the metric grid), and whether theta is still finite after the
+    update (a NaN stops the run on the host). The regret is summed on the host
+    (``regret_curve``)."""
 
     ret: jax.Array
     length: jax.Array

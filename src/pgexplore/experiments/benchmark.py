@@ -95,8 +95,10 @@ class Cell:
         return f"{self.algorithm}__{self.row.spec.replace(':', '_').replace('=', '-')}__g{self.group}"
 
 
-# The run keys a benchmark cell fixes: the exact error of every episode, kept in the curves.
-EXACT = {"metrics": True, "metrics_every": 1, "record_every": 1}
+# The run keys a benchmark cell fixes: the exact error of every episode, kept in the curves,
+# and the regret terms of (1.30) (the truncated V_H of (5.2) is not computed: the benchmark
+# does not read it, and at every episode it was most of the metrics' cost).
+EXACT = {"metrics": True, "metrics_every": 1, "record_every": 1, "regret": "full"}
 
 
 def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
