@@ -117,7 +117,7 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     pivot = pivot_markdown(table).splitlines()
     assert pivot[0] == "| MDP | calls | lower bound | random | ucb-q |"
     line = next(x for x in pivot if x.startswith("| crossroads:depth=5 |"))
-    assert line.startswith("| crossroads:depth=5 | 2,000 | 8 | 0% | **100% · ")  # tied for best
+    assert line.startswith("| crossroads:depth=5 | 2,000 | 8.5 | 0% | **100% · ")  # tied for best
     assert len(markdown_table(table).splitlines()) == 2 + len(table)
     # the page: a quick title, the matrix first, word headings, the per-cell table below
     page = (out / "benchmark.html").read_text()

@@ -17,16 +17,29 @@ COLUMNS = ("MDP", "algorithm", "budget", "runs", "solved [95% CI]", "median call
 
 
 def num(x: float) -> str:
-    """A count as text: '-' for NaN, 'inf' for a measure never reached."""
-    return "-" if x != x else "inf" if x == math.inf else f"{x:,.0f}"
+    """A count as text: '-' for NaN, 'inf' for a measure never reached, a half (the median
+    of an even number of runs) with its .5."""
+    if x != x:
+        return "-"
+    if x == math.inf:
+        return "inf"
+    return f"{x:,.0f}" if x == int(x) else f"{x:,.1f}"
 
 
-def interval(ci, fmt=num) -> str:
+def outward(ci) -> list[float]:
+    """A calls interval rounded outward to whole calls (its bounds are medians of resamples)."""
+    return [math.floor(ci[0]) if math.isfinite(ci[0]) else ci[0],
+            math.ceil(ci[1]) if math.isfinite(ci[1]) else ci[1]]
+
+
+def interval(ci, fmt=None) -> str:
     """[lo, hi] as 'lo-hi' ('-' when unknown: fewer than two runs, or a cell measured before
-    intervals were)."""
+    intervals were); ``fmt`` None: calls, rounded outward."""
     if not ci or any(v != v for v in ci):
         return "-"
-    return f"{fmt(ci[0])}–{fmt(ci[1])}"
+    lo, hi = outward(ci) if fmt is None else ci
+    fmt = fmt or num
+    return f"{fmt(lo)}–{fmt(hi)}"
 
 
 def share(r: dict) -> str:

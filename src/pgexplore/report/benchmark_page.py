@@ -59,9 +59,10 @@ MEASURES = (
     "score (bsuite): share of runs solved within min(2^N + 100, 10,000) calls.</p>"
     "<p>Each matrix cell: runs solved &middot; median calls to solve, and below it the "
     "median's 95% interval. <b>Bold</b>: tied for best in its row (the fewest median calls, "
-    "and every method whose interval overlaps that one's). The explorers with reuse "
-    "(explore, maxent, pcpg) are measured on the task policy they learn, not on their "
-    "exploring episodes (docs/baselines.md).</p>")
+    "and every method whose interval overlaps that one's). explore and maxent, which "
+    "reuse their exploration, are measured on the task policy they learn while they explore, "
+    "not on their exploring episodes' policies; every other method, pcpg included, on the "
+    "policy each episode executes (docs/baselines.md, \"Which policy\").</p>")
 
 
 def _reference(table: list[dict]) -> dict:
