@@ -227,14 +227,17 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
 
 def _refuse_old_grid(grid: list[Cell], out: Path, remeasure: bool, log) -> None:
     """A cell directory written before the benchmark read every episode (its config's metric
-    grid is not every episode) is refused, or with ``remeasure`` removed to be run again."""
+    grid is not every episode, or its regret the truncated one) is refused, or with
+    ``remeasure`` removed to be run again."""
     import shutil
 
     old = []
     for c in grid:
         path = out / "cells" / c.name / "config.toml"
-        if path.exists() and build(load_toml(path)).metrics_every != 1:
-            old.append(c)
+        if path.exists():
+            held = build(load_toml(path))
+            if (held.metrics_every, held.regret) != (EXACT["metrics_every"], EXACT["regret"]):
+                old.append(c)
     if old and not remeasure:
         raise InvalidArgumentError(
             f"{out} holds {len(old)} cells measured on the old metric grid (e.g. {old[0].name}): "
