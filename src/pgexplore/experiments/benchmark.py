@@ -166,22 +166,6 @@ def _run_measures(cell: Cell, directory: Path) -> dict:
             "provenance": provenance(manifest)}
 
 
-def regret_band(regret: np.ndarray, calls: np.ndarray, confidence: float = measures.CONFIDENCE) -> dict:
-    """The regret curve of a cell's runs at ``measures.log_points``: calls (the runs' mean
-    calls after that many episodes), the mean regret (1.30) over runs and its pointwise
-    Student-t interval (NaN bounds for one run). regret, calls: (R, K)."""
-    from scipy import stats
-
-    idx = measures.log_points(regret.shape[1]) - 1
-    at = regret[:, idx]
-    mean = at.mean(axis=0)
-    n = at.shape[0]
-    half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * at.std(axis=0, ddof=1) / np.sqrt(n)
-            if n > 1 else np.full(mean.shape, np.nan))
-    return {"calls": calls[:, idx].mean(axis=0).tolist(), "mean": mean.tolist(),
-            "lo": (mean - half).tolist(), "hi": (mean + half).tolist()}
-
-
 def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
     """One table row per (algorithm, MDP) from the finished cells' directories."""
     table = []
@@ -213,7 +197,7 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
                  "regret_mean": float(np.mean(total)),
                  "regret_mean_ci95": measures.bootstrap_interval(total, np.mean),
                  "regret_share": float(np.mean(total) / (v_star * row.budget)),
-                 "regret_curve": regret_band(regret, np.concatenate([p["calls"] for p in parts])),
+                 "regret_curve": measures.regret_band(regret, np.concatenate([p["calls"] for p in parts])),
                  "wall_s": float(sum(p["seconds"] for p in parts)),
                  "lower_bound": (lower_bound(row.depth, parts[0]["n_actions"])
                                  if row.depth else float("nan")),

@@ -86,8 +86,8 @@ def tied_for_best(cells: list[dict]) -> set[str]:
     if not solved:
         return set()
     lo_b, hi_b = _median_ci(min(solved, key=lambda r: r["median_calls_to_solve"]))
-    return {r["algorithm"] for r in solved
-            if max(_median_ci(r)[0], lo_b) <= min(_median_ci(r)[1], hi_b)}
+    intervals = {r["algorithm"]: _median_ci(r) for r in solved}
+    return {a for a, (lo, hi) in intervals.items() if max(lo, lo_b) <= min(hi, hi_b)}
 
 
 def markdown_table(table: list[dict]) -> str:

@@ -9,6 +9,7 @@ metrics evaluate (the executed policy; Algorithm 5 with reuse, ``explore``, ``ma
 
 Intervals (``scipy.stats``):
 - a share of runs: Wilson's score interval (Wilson 1927), ``wilson_interval``;
+- a regret curve: the pointwise Student-t interval of the mean over runs, ``regret_band``;
 - a median or a mean over runs: the percentile bootstrap over runs (Efron and Tibshirani
   1993, ch. 13; rliable's default interval, Agarwal et al. 2021), ``bootstrap_interval``,
   10,000 resamples from a fixed seed. A run not solved has calls to solve inf; the
@@ -71,6 +72,20 @@ def log_points(episodes: int, points: int = 48) -> np.ndarray:
     """About ``points`` episode counts 1..episodes, evenly spaced in log, the last included:
     where a regret curve is drawn (each value exact there)."""
     return np.unique(np.geomspace(1, episodes, points).round().astype(int))
+
+
+def regret_band(regret: np.ndarray, calls: np.ndarray, confidence: float = CONFIDENCE) -> dict:
+    """The regret curve of a cell's runs at ``log_points``: calls (the runs' mean
+    calls after that many episodes), the mean regret (1.30) over runs and its pointwise
+    Student-t interval (NaN bounds for one run). regret, calls: (R, K)."""
+    idx = log_points(regret.shape[1]) - 1
+    at = regret[:, idx]
+    mean = at.mean(axis=0)
+    n = at.shape[0]
+    half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * at.std(axis=0, ddof=1) / np.sqrt(n)
+            if n > 1 else np.full(mean.shape, np.nan))
+    return {"calls": calls[:, idx].mean(axis=0).tolist(), "mean": mean.tolist(),
+            "lo": (mean - half).tolist(), "hi": (mean + half).tolist()}
 
 
 def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> list[float]:
