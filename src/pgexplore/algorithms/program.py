@@ -183,7 +183,8 @@ def _prepare_sparse(config: RunConfig, mdp: SparseMDP) -> Program:
     seen = d_star > 0
     mismatch = (float("inf") if (seen & (mu == 0)).any()
                 else float(np.max(d_star[seen] / mu[seen])) if seen.any() else 0.0)
-    env = sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g)
+    env = sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g,
+                            reward_noise=mdp.reward_noise)
     ctx = Context(mdp, env, g, mdp.n_states, mdp.n_actions, mismatch, True)
     return _assemble(config, ctx, None, jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ V, V,
                      exact=True)

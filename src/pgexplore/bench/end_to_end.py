@@ -98,7 +98,8 @@ def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
             continue
         mdp = load_mdp(spec)
         g = mdp.gamma
-        env = (sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g)
+        env = (sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g,
+                                 reward_noise=mdp.reward_noise)
                if isinstance(mdp, SparseMDP) else env_tables(mdp, g))
         start = int(np.argmax(np.asarray(mdp.start)))
         plain = plain_python(*_lists(env, g), episodes=2000, horizon=practical_horizon(g),

@@ -10,6 +10,7 @@ from pgexplore.envs.random_mdp import random_mdp
 from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
 from pgexplore.envs.registry import REGISTRY, from_spec, make, params_of, parse_spec
 from pgexplore.envs.riverswim import riverswim
+from pgexplore.envs.stochastic_chain import stochastic_chain
 from pgexplore.envs.toy_text import cliffwalking, from_toy_text, frozenlake, taxi
 
 __all__ = [
@@ -31,5 +32,6 @@ __all__ = [
     "recycling_robot",
     "recycling_robot_levels",
     "riverswim",
+    "stochastic_chain",
     "taxi",
 ]

@@ -14,6 +14,7 @@ def deepsea(
     deterministic: bool = True,
     move_cost: float = 0.01,
     gamma: float | None = None,
+    reward_noise: float | None = None,
 ) -> FiniteMDP:
     """bsuite's DeepSea of ``size`` N: N x N cells (row, column), start (0, 0), and a terminal.
 
@@ -23,9 +24,11 @@ def deepsea(
     the mapping is "right"). Moving right costs ``move_cost``/N; right in the last column pays
     +1. After N steps (row N) the episode ends in the terminal state, so the only optimal
     path is right N times (undiscounted return 1 - move_cost). ``deterministic=False`` is
-    bsuite's stochastic variant in expectation: right moves with probability 1 - 1/N, else the
-    column stays; its N(0, 1) reward noise has mean zero and is left out (rewards here are
-    expected rewards). States are all N^2 cells, as in bsuite's observation; cells with
+    bsuite's ``deep_sea_stochastic``: right moves with probability 1 - 1/N, else the column
+    stays, and both actions in the last row's two corner cells (columns 0 and N - 1) carry
+    N(0, 1) reward noise (``FiniteMDP.reward_noise``; r stays the mean). ``reward_noise=SIGMA``
+    replaces that noise by SIGMA on every pair (0: none). States are all N^2 cells, as in
+    bsuite's observation; cells with
     column > row cannot be reached from the start. gamma defaults to N/(N + 1), the
     crossroads choice for a path of N steps. State index: row * N + column; N^2 is terminal.
     """
@@ -57,6 +60,13 @@ def deepsea(
     start[0] = 1.0
     names = [f"r{i // N}c{i % N}" for i in range(N * N)] + ["end"]
     good = mapping.astype(int)
+    if reward_noise is not None:
+        noise = require_float("reward_noise", reward_noise, 0.0)
+    elif deterministic:
+        noise = None
+    else:  # bsuite: N(0, 1) added in the last row's corner cells, whatever the action
+        noise = np.zeros((S, 2))
+        noise[[(N - 1) * N, N * N - 1]] = 1.0
     return FiniteMDP(P, r, start=start, gamma=g, terminal=[end], state_names=names,
-                     action_names=["a0", "a1"], name="deepsea",
+                     action_names=["a0", "a1"], name="deepsea", reward_noise=noise,
                      meta={"good_actions": good.reshape(-1).tolist(), "size": N})

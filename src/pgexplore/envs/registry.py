@@ -2,7 +2,9 @@
 
 Parameter types come from each factory's annotations: int, float, bool (true/false/1/0/yes/no),
 str, ``int | None`` (``none``), and tuples written with ``/`` between items
-(``multipath:lengths=2/4/8``).
+(``multipath:lengths=2/4/8``). Every MDP also takes ``reward_noise=SIGMA``: Gaussian reward
+noise of standard deviation SIGMA on every pair (``FiniteMDP.reward_noise``; the exact side
+keeps the mean rewards); a factory that declares the parameter itself (``deepsea``) reads it.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pgexplore.envs.nonconcave import nonconcave
 from pgexplore.envs.random_mdp import random_mdp, random_sparse
 from pgexplore.envs.recycling import recycling_robot, recycling_robot_levels
 from pgexplore.envs.riverswim import riverswim
+from pgexplore.envs.stochastic_chain import stochastic_chain
 from pgexplore.envs.toy_text import cliffwalking, frozenlake, taxi
 from pgexplore.errors import InvalidArgumentError, SpecError
 from pgexplore.mdp.finite import FiniteMDP
@@ -37,6 +40,7 @@ REGISTRY: dict[str, Callable[..., FiniteMDP | SparseMDP]] = {
     "combination-lock": combination_lock,
     "deepsea": deepsea,
     "riverswim": riverswim,
+    "stochastic-chain": stochastic_chain,
     "random": random_mdp,
     "random-sparse": random_sparse,
     "frozenlake": frozenlake,
@@ -58,12 +62,21 @@ class Param:
         return _type_name(self.annotation)
 
 
+REWARD_NOISE = Param("reward_noise", float | None, None)
+
+
 def params_of(name: str) -> list[Param]:
-    """The parameters of a built-in MDP, in signature order."""
+    """The parameters of a built-in MDP, in signature order, then ``reward_noise`` where the
+    factory does not declare it."""
     factory = _factory(name)
     hints = typing.get_type_hints(factory)
-    return [Param(p.name, hints[p.name], p.default)
-            for p in inspect.signature(factory).parameters.values()]
+    own = [Param(p.name, hints[p.name], p.default)
+           for p in inspect.signature(factory).parameters.values()]
+    return own if any(p.name == REWARD_NOISE.name for p in own) else [*own, REWARD_NOISE]
+
+
+def _declares_noise(factory: Callable) -> bool:
+    return REWARD_NOISE.name in inspect.signature(factory).parameters
 
 
 def summary_of(name: str) -> str:
@@ -171,10 +184,16 @@ def check_spec(spec: str) -> None:
 def make(name: str, **params: object) -> FiniteMDP:
     """Build a built-in MDP by name; bad parameter values raise naming the parameter."""
     factory = _known(name, params)
+    params = dict(params)
+    noise = None if _declares_noise(factory) else params.pop(REWARD_NOISE.name, None)
+    if noise is not None and not noise >= 0:
+        raise SpecError(f"{name}: parameter reward_noise = {noise!r} must be >= 0 (a standard "
+                        "deviation)")
     try:
-        return factory(**params)
+        mdp = factory(**params)
     except InvalidArgumentError as exc:
         raise SpecError(f"{name}: {exc}") from None
+    return mdp if noise is None else mdp.replace(reward_noise=noise)
 
 
 def from_spec(spec: str) -> FiniteMDP:

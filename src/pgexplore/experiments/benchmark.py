@@ -42,7 +42,7 @@ from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
 
 ALGORITHMS = ("pg-bonus", "explore", "maxent", "pcpg", "pg", "random", "qlearning", "ucb-q", "ucbvi",
-              "optimistic-npg")
+              "optimistic-npg", "psrl", "rlsvi")
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,12 @@ FULL_ROWS = (
       for h, b in ((6, 10_000), (11, 20_000), (16, 40_000), (20, 60_000))),
     *(Row("deepsea", f"deepsea:size={n}", 10_000, sea_size=n) for n in (10, 20, 30, 50)),
     *(Row("riverswim", f"riverswim:n_states={n}", 4000 * n // 6, layouts=False) for n in (6, 12)),
+    # Stochastic rows (reward noise and slipping moves): bsuite's deep_sea_stochastic and
+    # TabulaRL's stochastic chain.
+    *(Row("deepsea-stochastic", f"deepsea:size={n},deterministic=false", 10_000, sea_size=n)
+      for n in (10, 20, 30)),
+    *(Row("stochastic-chain", f"stochastic-chain:n_states={n}", b, layouts=False)
+      for n, b in ((10, 2000), (20, 4000), (40, 8000))),
 )
 QUICK_ROWS = (
     Row("crossroads", "crossroads:depth=5", 2000, depth=5),

@@ -59,6 +59,8 @@ class FiniteMDPEnv(gymnasium.Env):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         s, a = self.state, int(action)
         reward = float(self.mdp.r[s, a])
+        if self.mdp.reward_noise is not None and self.mdp.reward_noise[s, a] > 0:
+            reward += float(self.mdp.reward_noise[s, a] * self.np_random.standard_normal())
         self.state = self._draw(self._cdf[s, a])
         self.last_action = a
         terminated = bool(self.mdp.terminal[self.state])

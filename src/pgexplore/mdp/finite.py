@@ -74,6 +74,37 @@ def check_distribution(x: object, n: int, name: str) -> np.ndarray:
     return arr / total
 
 
+def check_reward_noise(noise: object, n_states: int, n_actions: int,
+                       terminal: np.ndarray) -> np.ndarray | None:
+    """The Gaussian reward noise sigma(s, a) >= 0 of an MDP: a number for every pair or an
+    (S, A) array; returned (S, A) float64 read-only with zeros at terminal states, or None
+    when it is absent or zero everywhere (the sampler then draws no noise). Errors name the
+    offending (state, action)."""
+    if noise is None:
+        return None
+    if isinstance(noise, bool):
+        raise InvalidMDPError(f"reward_noise must be a number or an (S, A) array, got {noise!r}")
+    arr = _as_float_array(noise, "reward_noise").astype(np.float64)
+    if arr.ndim == 0:
+        arr = np.full((n_states, n_actions), float(arr))
+    if arr.shape != (n_states, n_actions):
+        raise InvalidMDPError(f"reward_noise has shape {arr.shape}, expected ({n_states}, {n_actions})")
+    bad = np.argwhere(~(arr >= 0))  # negative or NaN
+    if bad.size:
+        s, a = bad[0]
+        raise InvalidMDPError(f"reward_noise[{s}, {a}] = {arr[s, a]} must be a number >= 0 "
+                              f"(the standard deviation of r({s}, {a}))")
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        s, a = bad[0]
+        raise InvalidMDPError(f"reward_noise[{s}, {a}] = {arr[s, a]} is not finite")
+    arr = np.where(np.asarray(terminal, bool)[:, None], 0.0, arr)
+    if not arr.any():
+        return None
+    arr.setflags(write=False)
+    return arr
+
+
 def _as_float_array(x: object, name: str) -> np.ndarray:
     try:
         arr = np.asarray(x)
@@ -114,6 +145,9 @@ class FiniteMDP:
         gamma: default discount factor in [0, 1), or None when the MDP does not fix one.
         terminal: (S,) bool mask of the original terminal states (absorbing, zero reward).
         state_names, action_names: unique names, ``s0..`` and ``a0..`` by default.
+        reward_noise: (S, A) standard deviations sigma(s, a) of Gaussian reward noise, or
+            None: the sampler draws r(s, a) + sigma(s, a) eps, eps ~ N(0, 1); ``r`` stays the
+            mean, which every exact quantity uses. Give a number for every pair or an array.
 
     Build it with ``FiniteMDP(P, r, start=..., ...)``: the arrays are validated, upcast to
     float64, rows renormalized to sum exactly to 1, terminal rows replaced by self-loops with
@@ -129,6 +163,7 @@ class FiniteMDP:
     action_names: Sequence[str] | None = None
     name: str = "mdp"
     meta: dict = field(default_factory=dict)
+    reward_noise: object = None
 
     def __post_init__(self) -> None:
         P = _as_float_array(self.P, "P")
@@ -189,8 +224,10 @@ class FiniteMDP:
         gamma = None if self.gamma is None else self._gamma(self.gamma)
         states = _check_names(self.state_names, S, "state", "states")
         actions = _check_names(self.action_names, A, "action", "actions")
+        noise = check_reward_noise(self.reward_noise, S, A, term)
         for arr in (P, r, start, term):
             arr.setflags(write=False)
+        object.__setattr__(self, "reward_noise", noise)
         object.__setattr__(self, "P", P)
         object.__setattr__(self, "r", r)
         object.__setattr__(self, "start", start)
@@ -265,7 +302,7 @@ class FiniteMDP:
         fields = dict(
             P=self.P, r=self.r, start=self.start, gamma=self.gamma, terminal=self.terminal,
             state_names=self.state_names, action_names=self.action_names, name=self.name,
-            meta=dict(self.meta),
+            meta=dict(self.meta), reward_noise=self.reward_noise,
         )
         fields.update(changes)
         return FiniteMDP(**fields)  # type: ignore[arg-type]
@@ -274,7 +311,9 @@ class FiniteMDP:
         return (
             f"FiniteMDP(name={self.name!r}, n_states={self.n_states}, "
             f"n_actions={self.n_actions}, gamma={self.gamma}, "
-            f"terminal={list(self.terminal_states)})"
+            f"terminal={list(self.terminal_states)}"
+            + (")" if self.reward_noise is None else
+               f", reward_noise up to {float(self.reward_noise.max()):g})")
         )
 
 
@@ -309,6 +348,7 @@ def normalize_rewards(mdp: FiniteMDP) -> tuple[FiniteMDP, float, float]:
         P=mdp.P, r=r, start=mdp.start, gamma=mdp.gamma, terminal=(),
         state_names=mdp.state_names, action_names=mdp.action_names,
         name=mdp.name, meta={**mdp.meta, "reward_affine": (lo, hi)},
+        reward_noise=None if mdp.reward_noise is None or scale == 0 else mdp.reward_noise / scale,
     )
     object.__setattr__(out, "terminal", mdp.terminal)
     return out, lo, hi
@@ -341,6 +381,7 @@ def restrict_to_reachable(mdp: FiniteMDP) -> tuple[FiniteMDP, np.ndarray]:
         terminal=mdp.terminal[index],
         state_names=[mdp.state_names[i] for i in index], action_names=mdp.action_names,
         name=mdp.name, meta={**mdp.meta, "original_states": index.tolist()},
+        reward_noise=None if mdp.reward_noise is None else mdp.reward_noise[index],
     )
     return out, index
 
@@ -352,6 +393,8 @@ def isclose_mdp(a: FiniteMDP, b: FiniteMDP, atol: float = 0.0) -> bool:
         and np.allclose(a.P, b.P, rtol=0, atol=atol)
         and np.allclose(a.r, b.r, rtol=0, atol=atol)
         and np.allclose(a.start, b.start, rtol=0, atol=atol)
+        and (a.reward_noise is None) == (b.reward_noise is None)
+        and (a.reward_noise is None or np.allclose(a.reward_noise, b.reward_noise, rtol=0, atol=atol))
         and bool(np.array_equal(a.terminal, b.terminal))
         and (a.gamma == b.gamma or (a.gamma is not None and b.gamma is not None
                                     and math.isclose(a.gamma, b.gamma)))

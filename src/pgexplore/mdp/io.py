@@ -5,6 +5,9 @@ JSON object keys (all arrays as nested lists):
   transitions list of [s, a, s', p] (repeated entries add up), with n_states and n_actions;
   r           dense S x A rewards, or
   rewards     list of [s, a, r] (missing pairs are 0; repeated entries add up);
+  reward_noise optional Gaussian reward noise: a standard deviation for every pair, a dense
+              S x A array, or a list of [s, a, sigma] (missing pairs are 0, a pair at most
+              once); r stays the mean reward;
   start       optional distribution over states (default: all mass on state 0);
   terminal    optional list of terminal states;  gamma  optional discount in [0, 1);
   states, actions  optional lists of unique names;  n_states, n_actions  sizes.
@@ -27,8 +30,8 @@ from pgexplore.errors import InvalidMDPError, MDPFileError
 from pgexplore.mdp.finite import MAX_DENSE_BYTES, FiniteMDP, check_dense_size
 from pgexplore.mdp.sparse import SPARSE_FROM_BYTES, SparseMDP, sparse_mdp
 
-KEYS = ("P", "transitions", "r", "rewards", "start", "terminal", "gamma", "states", "actions",
-        "n_states", "n_actions", "name")
+KEYS = ("P", "transitions", "r", "rewards", "reward_noise", "start", "terminal", "gamma", "states",
+        "actions", "n_states", "n_actions", "name")
 
 
 def _reject_constant(token: str) -> float:
@@ -136,7 +139,34 @@ def mdp_from_dict(data: dict, source: str = "<dict>") -> FiniteMDP:
             names[key] = value
     name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
     return FiniteMDP(P=P, r=r, start=start, gamma=gamma, terminal=terminal,
-                     state_names=names.get("states"), action_names=names.get("actions"), name=name)
+                     state_names=names.get("states"), action_names=names.get("actions"), name=name,
+                     reward_noise=_reward_noise(data, n_states, n_actions))
+
+
+def _reward_noise(data: dict, S: int, A: int) -> np.ndarray | float | None:
+    """The ``reward_noise`` key: None, a number, a dense (S, A) array, or [s, a, sigma] rows
+    (each pair at most once); values are checked by ``check_reward_noise``, which names the
+    pair."""
+    if "reward_noise" not in data:
+        return None
+    value = _numbers("reward_noise", data["reward_noise"])
+    if value.ndim == 0 or value.shape == (S, A):
+        return value
+    if value.ndim != 2 or value.shape[1] != 3:
+        raise MDPFileError(f"reward_noise must be a number, an {S} x {A} array or a list of "
+                           f"[s, a, sigma], got shape {value.shape}")
+    noise = np.zeros((S, A))
+    seen = set()
+    for k, (s, a, sigma) in enumerate(value):
+        idx = _index_triplet("reward_noise", k, (s, a), (S, A))
+        if idx in seen:
+            raise MDPFileError(f"reward_noise[{k}]: state {idx[0]}, action {idx[1]} is given twice")
+        seen.add(idx)
+        if not sigma >= 0:
+            raise InvalidMDPError(f"reward_noise[{k}]: sigma = {sigma} for state {idx[0]}, action "
+                                  f"{idx[1]} must be >= 0")
+        noise[idx] = sigma
+    return noise
 
 
 def _index_rows(key: str, rows: np.ndarray, width: int, bounds: tuple) -> np.ndarray:
@@ -195,7 +225,7 @@ def _sparse_from_dict(data: dict, S: int, A: int, source: str) -> SparseMDP:
     gamma = data.get("gamma")
     name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
     return sparse_mdp(succ_l.reshape(S, A, K), prob_l.reshape(S, A, K), r, start, terminal, gamma,
-                      name)
+                      name, reward_noise=_reward_noise(data, S, A))
 
 
 def _index_triplet(key: str, k: int, values: tuple, bounds: tuple) -> tuple[int, ...]:
@@ -250,6 +280,9 @@ def mdp_to_dict(mdp: FiniteMDP) -> dict:
            "actions": list(mdp.action_names)}
     if mdp.gamma is not None:
         out["gamma"] = mdp.gamma
+    if mdp.reward_noise is not None:
+        out["reward_noise"] = [[int(s), int(a), float(mdp.reward_noise[s, a])]
+                               for s, a in np.argwhere(mdp.reward_noise > 0)]
     return out
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
-from pgexplore.mdp.finite import check_distribution, check_gamma, row_sum_tolerance
+from pgexplore.mdp.finite import check_distribution, check_gamma, check_reward_noise, row_sum_tolerance
 
 # A transitions file is loaded as a SparseMDP when its dense kernel would take more than this.
 SPARSE_FROM_BYTES = 256 * 2**20
@@ -28,6 +28,7 @@ class SparseMDP:
     (with probability 0).  prob: (S, A, K) float64 their probabilities, each row summing to 1.
     r: (S, A) rewards.  start: (S,) start distribution.  terminal: (S,) bool; terminal states
     are made absorbing with zero reward, as in ``FiniteMDP``.  gamma: default discount or None.
+    reward_noise: (S, A) Gaussian reward noise sigma(s, a) or None, as in ``FiniteMDP``.
     Build it with ``sparse_mdp(...)``, which validates and normalizes.
     """
 
@@ -39,6 +40,7 @@ class SparseMDP:
     gamma: float | None = None
     name: str = "sparse"
     meta: dict = field(default_factory=dict)
+    reward_noise: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:
@@ -55,6 +57,9 @@ class SparseMDP:
         return check_gamma(g)
 
     def replace(self, **changes: object) -> SparseMDP:
+        if "reward_noise" in changes:
+            changes["reward_noise"] = check_reward_noise(changes["reward_noise"], self.n_states,
+                                                         self.n_actions, self.terminal)
         return replace(self, **changes)
 
     def state_index(self, state: int | str) -> int:
@@ -71,7 +76,7 @@ class SparseMDP:
 
 def sparse_mdp(succ: object, prob: object, r: object, start: object = None,
                terminal: object = (), gamma: float | None = None, name: str = "sparse",
-               meta: dict | None = None) -> SparseMDP:
+               meta: dict | None = None, reward_noise: object = None) -> SparseMDP:
     """Validate successor lists into a ``SparseMDP``; errors name the offending (s, a)."""
     succ = np.asarray(succ)
     prob = np.asarray(prob, dtype=np.float64)
@@ -111,16 +116,17 @@ def sparse_mdp(succ: object, prob: object, r: object, start: object = None,
     succ = np.take_along_axis(succ, order, axis=-1).astype(np.int32)
     prob = np.take_along_axis(prob, order, axis=-1)
     g = None if gamma is None else check_gamma(gamma)
+    noise = check_reward_noise(reward_noise, S, A, mask)
     for a in (succ, prob, r, start, mask):
         a.setflags(write=False)
-    return SparseMDP(succ, prob, r, start, mask, g, name, dict(meta or {}))
+    return SparseMDP(succ, prob, r, start, mask, g, name, dict(meta or {}), noise)
 
 
 def sparse_from_dense(mdp) -> SparseMDP:
     """The successor lists of a ``FiniteMDP`` (the exact side's solvers at scale, tests)."""
     succ, prob = successor_lists(mdp.P)
     return sparse_mdp(succ, prob, mdp.r, mdp.start, np.flatnonzero(mdp.terminal), mdp.gamma,
-                      mdp.name)
+                      mdp.name, reward_noise=mdp.reward_noise)
 
 
 def successor_lists(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,9 +15,10 @@ from pgexplore.experiments.benchmark_table import size_of
 from pgexplore.plots.figures import METHOD_COLORS, METHOD_MARKERS, STYLES, plt, save
 
 FAMILY_NAMES = {"crossroads": "Crossroads", "combination-lock": "Combination lock",
-                "deepsea": "DeepSea", "riverswim": "RiverSwim"}
+                "deepsea": "DeepSea", "riverswim": "RiverSwim",
+                "deepsea-stochastic": "DeepSea stochastic", "stochastic-chain": "Stochastic chain"}
 SIZE_NAMES = {"crossroads": "depth H", "combination-lock": "horizon", "deepsea": "size N",
-              "riverswim": "states"}
+              "riverswim": "states", "deepsea-stochastic": "size N", "stochastic-chain": "states"}
 
 
 def family_name(family: str) -> str:

@@ -13,14 +13,15 @@ import jax
 import jax.numpy as jnp
 
 from pgexplore.policies import pick, sample_from_cdf
-from pgexplore.sampling.tables import EnvTables, is_deterministic, next_state
+from pgexplore.sampling.tables import EnvTables, has_reward_noise, is_deterministic, next_state
 from pgexplore.sampling.threefry import uniform
 
 
 class Trajectory(NamedTuple):
     """One trajectory of fixed array length H; entries after the end are masked out.
 
-    states, actions: (H,) int32, s_t and a_t;  rewards: (H,) r(s_t, a_t);  valid: (H,) bool,
+    states, actions: (H,) int32, s_t and a_t;  rewards: (H,) the rewards drawn, r(s_t, a_t)
+    plus sigma(s_t, a_t) eps_t where the MDP has reward noise;  valid: (H,) bool,
     whether step t happened;  last_state: s_len, the state after the last step (for
     bootstrapping when truncated);  length: number of steps taken;  terminated: reached a
     terminal state;  truncated: stopped by the horizon H without terminating.
@@ -38,13 +39,15 @@ class Trajectory(NamedTuple):
 
 def rollout_from_uniforms(
     env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, u_action: jax.Array,
-    u_next: jax.Array | None,
+    u_next: jax.Array | None, eps: jax.Array | None = None,
 ) -> Trajectory:
     """Roll out from ``s0`` using the given uniforms (each of shape (H,)).
 
     Step t: a_t = inverse-CDF(pi(.|s_t), u_action[t]), s_{t+1} = inverse-CDF(P(.|s_t, a_t),
-    u_next[t]). The trajectory stops, before acting, at a terminal state. ``u_next`` may be
-    None when the MDP is deterministic (``is_deterministic``): no draw picks s_{t+1} then.
+    u_next[t]), r_t = r(s_t, a_t) + sigma(s_t, a_t) eps[t] (``eps`` (H,) standard normals,
+    needed exactly when the MDP has reward noise). The trajectory stops, before acting, at a
+    terminal state. ``u_next`` may be None when the MDP is deterministic
+    (``is_deterministic``): no draw picks s_{t+1} then.
     """
 
     # Terminal states are absorbing in the tables (``sparse_env_tables``), so the loop only
@@ -88,10 +91,22 @@ def rollout_from_uniforms(
         last, sa = jax.lax.scan(step, s0, (u_action, u_next))
         valid = ~env.terminal[sa // A]
         rewards = jnp.where(valid, env.r.reshape(-1)[sa], 0.0)
+    if has_reward_noise(env):
+        rewards = rewards + jnp.where(valid, env.r_noise.reshape(-1)[sa] * eps, 0.0)
     states = sa // A
     actions = sa - states * A
     terminated = env.terminal[last]
     return Trajectory(states, actions, rewards, valid, last, _count(valid), terminated, ~terminated)
+
+
+def drawn_rewards(env: EnvTables, traj: Trajectory, eps: jax.Array | None) -> jax.Array:
+    """The MDP's own rewards along ``traj`` as they were drawn, (H,): r(s_t, a_t) + sigma(s_t,
+    a_t) eps_t where the MDP has reward noise, 0 after the end (whatever reward ``traj`` was
+    rolled out under: an inner reward or a bonus leaves these unchanged)."""
+    r = env.r[traj.states, traj.actions]
+    if has_reward_noise(env):
+        r = r + env.r_noise[traj.states, traj.actions] * eps
+    return jnp.where(traj.valid, r, 0.0)
 
 
 def _count(mask: jax.Array) -> jax.Array:
@@ -134,8 +149,12 @@ def rollout(key: jax.Array, env: EnvTables, pi_cdf: jax.Array, s0: jax.Array, ho
         key: PRNG key (consumed).  env: the MDP's tables.  pi_cdf: (S, A) ``policy_cdf(pi)``.
         s0: start state.  horizon: static maximum length H.
     """
+    eps = None
+    if has_reward_noise(env):  # its own key: a noise-free MDP keeps its bits
+        key, k_eps = jax.random.split(key)
+        eps = jax.random.normal(k_eps, (horizon,), pi_cdf.dtype)
     u_a, u_s = rollout_uniforms(key, env, horizon)
-    return rollout_from_uniforms(env, pi_cdf, s0, u_a, u_s)
+    return rollout_from_uniforms(env, pi_cdf, s0, u_a, u_s, eps)
 
 
 def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.Array, jax.Array | None]:

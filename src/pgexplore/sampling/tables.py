@@ -28,6 +28,8 @@ class EnvTables(NamedTuple):
         last positive entry on (padding included), so a draw never picks a zero-mass entry.
     r: (S, A) rewards.  terminal: (S,) bool, the original terminal states (episodes end there).
     start_cdf: (S,) cumulative start distribution.  gamma: scalar discount.
+    r_noise: (S, A) standard deviations sigma(s, a) of Gaussian reward noise, or None (no
+        noise: the MDP's rewards are r itself, and no normal draw is made).
     """
 
     succ: jax.Array
@@ -36,6 +38,7 @@ class EnvTables(NamedTuple):
     terminal: jax.Array
     start_cdf: jax.Array
     gamma: jax.Array
+    r_noise: jax.Array | None = None
 
 
 def exact_cdf(p: np.ndarray) -> np.ndarray:
@@ -49,11 +52,11 @@ def exact_cdf(p: np.ndarray) -> np.ndarray:
 
 def sparse_env_tables(
     succ: np.ndarray, prob: np.ndarray, r: np.ndarray, terminal: np.ndarray, start: np.ndarray,
-    gamma: float, dtype: object = jnp.float32,
+    gamma: float, dtype: object = jnp.float32, reward_noise: np.ndarray | None = None,
 ) -> EnvTables:
     """Tables straight from successor lists: succ (S, A, K) int, prob (S, A, K) >= 0 summing
-    to 1 per (s, a); terminal states are made absorbing. For MDPs too large for a dense
-    kernel (no exact solver runs on them)."""
+    to 1 per (s, a); terminal states are made absorbing; reward_noise (S, A) sigma or None.
+    For MDPs too large for a dense kernel (no exact solver runs on them)."""
     succ = np.asarray(succ)
     prob = np.asarray(prob, dtype=np.float64)
     if succ.ndim != 3 or not np.issubdtype(succ.dtype, np.integer):
@@ -88,6 +91,8 @@ def sparse_env_tables(
         r=jnp.asarray(np.asarray(r, np_dtype)), terminal=jnp.asarray(terminal),
         start_cdf=jnp.asarray(exact_cdf(start).astype(np_dtype)),
         gamma=jnp.asarray(np.asarray(gamma, np_dtype)),
+        r_noise=None if reward_noise is None else jnp.asarray(
+            np.where(terminal[:, None], 0.0, np.asarray(reward_noise)).astype(np_dtype)),
     )
 
 
@@ -95,7 +100,7 @@ def env_tables(mdp: FiniteMDP, gamma: float | None = None, dtype: object = jnp.f
     """Build the sampler's tables of ``mdp`` (float32 by default; float64 needs jax x64)."""
     succ, prob = successor_lists(mdp.P)
     return sparse_env_tables(succ, prob, mdp.r, mdp.terminal, mdp.start, mdp.resolve_gamma(gamma),
-                             dtype)
+                             dtype, mdp.reward_noise)
 
 
 def is_deterministic(env: EnvTables) -> bool:
@@ -109,6 +114,11 @@ def next_state(env: EnvTables, s: jax.Array, a: jax.Array, u: jax.Array | None) 
     if is_deterministic(env):
         return env.succ[s, a, 0]
     return env.succ[s, a, sample_from_cdf(env.succ_cdf[s, a], u)]
+
+
+def has_reward_noise(env: EnvTables) -> bool:
+    """Whether the MDP's rewards are noisy (static: the table is present or None)."""
+    return env.r_noise is not None
 
 
 def dense_kernel(env: EnvTables) -> jax.Array:

@@ -25,6 +25,8 @@ REGISTRY: dict[str, str | Method] = {
     "ucb-q": f"{_HERE}.ucb_q:METHOD",
     "ucbvi": f"{_HERE}.ucbvi:METHOD",
     "optimistic-npg": f"{_HERE}.optimistic_npg:METHOD",
+    "psrl": f"{_HERE}.psrl:METHOD",
+    "rlsvi": f"{_HERE}.rlsvi:METHOD",
 }
 
 

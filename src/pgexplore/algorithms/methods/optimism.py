@@ -15,15 +15,20 @@ their episodic H becomes V_max):
   implementations do (it is of lower order in n).
 
 Counts sit in the successor slots of the tables (slot k: successor env.succ[s, a, k]), the same
-n(s, a, s') in O(S A K) memory instead of O(S^2 A).
+n(s, a, s') in O(S A K) memory instead of O(S^2 A). The model-based methods (``ucbvi``,
+``optimistic-npg``, ``psrl``, ``rlsvi``) count them with ``count_successor`` and, where their
+``*_rewards`` option resolves to ``empirical`` (by default on an MDP with reward noise), sum
+the rewards they draw with ``learn_reward``: r-hat(s, a) = sum of draws / n(s, a).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pgexplore.policies import sample_from_cdf
 
@@ -61,3 +66,44 @@ def optimistic_sweeps(Q0: jax.Array, value: Callable, trans: jax.Array, visits: 
 def successor_slot(static, env, s, a, u_s):
     """The successor slot k of (s, a) that u_s draws (its successor is env.succ[s, a, k])."""
     return jnp.int32(0) if static.own.successors == 1 else sample_from_cdf(env.succ_cdf[s, a], u_s)
+
+
+class ModelCounts(NamedTuple):
+    """A model-based run's own tables: successor counts n(s, a, k) (S, A, K) and the sums of
+    the rewards drawn at (s, a) (S, A; kept only where rewards are learned)."""
+
+    trans: jax.Array
+    reward_sum: jax.Array
+
+
+def model_counts(static, start=None) -> ModelCounts:
+    """Zero counts for one run (``value_based.make_method``'s ``extra``)."""
+    S, A = static.n_states, static.n_actions
+    return ModelCounts(np.zeros((S, A, static.own.successors), np.float32),
+                       np.zeros((S, A), np.float32))
+
+
+def count_successor(static, params, st, s, a, u_s, alive):
+    """The value-based ``moves``: the next state's successor slot, counted in
+    ``st.extra.trans`` (n(s, a, s') per slot)."""
+    env, tables = params.env, st.extra
+    slot = successor_slot(static, env, s, a, u_s)
+    trans = tables.trans.at[s, a, slot].add(alive.astype(tables.trans.dtype))
+    return env.succ[s, a, slot], st._replace(extra=tables._replace(trans=trans))
+
+
+def learn_reward(static, params, st, s, a, r, nxt, alive):
+    """The value-based ``learn``: where rewards are learned, add the drawn r to
+    ``st.extra.reward_sum``; else nothing."""
+    if static.own.rewards == "known":
+        return st
+    tables = st.extra
+    return st._replace(extra=tables._replace(
+        reward_sum=tables.reward_sum.at[s, a].add(jnp.where(alive, r, 0.0))))
+
+
+def model_rewards(static, st) -> jax.Array | None:
+    """The rewards a plan uses: None (the table r) when known, else r-hat = sums / max(n, 1)."""
+    if static.own.rewards == "known":
+        return None
+    return st.extra.reward_sum / jnp.maximum(st.visits, 1.0)

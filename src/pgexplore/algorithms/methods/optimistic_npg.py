@@ -22,10 +22,10 @@ Every K episodes (``npg_update_every``, default 1), before the episode:
 
 The episode is then sampled with pi_{k+1} from the s0-reset model (each call counted, as for
 every method); its pairs' counts n(s, a) and n(s, a, s') enter the next evaluation.
-Rewards are known (as in ``ucbvi``: the table r(s, a)); ``npg_rewards = "empirical"`` uses the
-mean reward seen at (s, a) instead (equal to r(s, a) on pgexplore's MDPs, whose rewards are
-deterministic, so the option matters for a user's own MDP with noisy rewards only when such
-rewards are supplied).
+Rewards (``npg_rewards``, as ``ucbvi_rewards``): ``auto`` (the default) takes the table's
+r(s, a) on an MDP without reward noise and the mean reward drawn at (s, a) on one with noise
+(``reward_noise``), with no separate reward bonus (the bonus c V_max sqrt(L/n) covers the
+reward's Hoeffding width at the same c); ``known`` or ``empirical`` force either.
 
 **eta.** ``npg_step_schedule = "theory"``: the papers' constant eta = sqrt(2 ln A / U)/r_max for
 U updates in the budget (POMD's sqrt(2 ln A/(H^2 K)) with Q in [0, H], here Q in [0, r_max]).
@@ -58,7 +58,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import value_based
-from pgexplore.algorithms.methods.optimism import BONUSES, optimistic_sweeps, successor_slot
+from pgexplore.algorithms.methods.optimism import (
+    BONUSES,
+    count_successor,
+    learn_reward,
+    model_rewards,
+    optimistic_sweeps,
+)
+from pgexplore.algorithms.methods.value_based import REWARDS
 from pgexplore.algorithms.options import number, one_of, option, positive_int
 from pgexplore.exact import softmax
 from pgexplore.policies import softmax_policy
@@ -81,7 +88,8 @@ class OptimisticNpgConfig(value_based.ValueConfig):
     npg_update_every: int = option(1, "K: one optimistic evaluation and step every K episodes")
     npg_bonus_scale: float = option(NPG_BONUS_SCALE, "c of the bonus (c V_max sqrt(L/n), Hoeffding)")
     npg_bonus: str = option("hoeffding", "hoeffding | bernstein (optimism.py)")
-    npg_rewards: str = option("known", "known: r(s, a) | empirical: the mean reward seen at (s, a)")
+    npg_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                      "| known: r(s, a) | empirical: the mean reward drawn")
     npg_sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started")
     npg_barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)")
     npg_logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best")
@@ -93,7 +101,7 @@ class OptimisticNpgConfig(value_based.ValueConfig):
         positive_int("npg_update_every", self.npg_update_every)
         number("npg_bonus_scale", self.npg_bonus_scale, 0)
         one_of("npg_bonus", self.npg_bonus, BONUSES)
-        one_of("npg_rewards", self.npg_rewards, ("known", "empirical"))
+        one_of("npg_rewards", self.npg_rewards, REWARDS)
         positive_int("npg_sweeps", self.npg_sweeps)
         number("npg_barrier", self.npg_barrier, 0)
         number("npg_logit_floor", self.npg_logit_floor, 0, lo_open=True)
@@ -101,7 +109,6 @@ class OptimisticNpgConfig(value_based.ValueConfig):
 
 class NpgStatic(NamedTuple):
     bonus: str
-    rewards: str
     sweeps: int
     every: int
     barrier: bool
@@ -147,31 +154,15 @@ def _act(params, logits):
     return softmax_policy(logits)
 
 
-def _learn(static, params, st, s, a, r, nxt, alive):
-    if static.own.options.rewards == "known":
-        return st
-    tables = st.extra
-    return st._replace(extra=tables._replace(
-        reward_sum=tables.reward_sum.at[s, a].add(jnp.where(alive, r, 0.0))))
-
-
-def _move(static, params, st, s, a, u_s, alive):
-    """The next state's successor slot, counted: n(s, a, s') per slot."""
-    env, tables = params.env, st.extra
-    slot = successor_slot(static, env, s, a, u_s)
-    trans = tables.trans.at[s, a, slot].add(alive.astype(tables.trans.dtype))
-    return env.succ[s, a, slot], st._replace(extra=tables._replace(trans=trans))
-
-
-def _plan(static, params, states, n):
+def _plan(static, params, states, n, keys):
     """Every K-th episode: optimistic evaluation of pi_k, then the NPG step, for the R runs."""
     opts, own, env = static.own.options, params.own, params.env
 
     def one(st):
         pi = softmax_policy(st.theta)
-        r = None if opts.rewards == "known" else st.extra.reward_sum / jnp.maximum(st.visits, 1.0)
         q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
-                         own.r_max, own.extra.log_term, opts.sweeps, opts.bonus, r)
+                         own.r_max, own.extra.log_term, opts.sweeps, opts.bonus,
+                         model_rewards(static, st))
         theta = npg_step(st.theta, (1.0 - env.gamma) * q, own.extra.step,
                          own.extra.barrier if opts.barrier else None, own.extra.floor)
         return st._replace(theta=theta, extra=st.extra._replace(q=q))
@@ -204,13 +195,14 @@ def _tables(static, start) -> NpgTables:
 
 
 def _static(config) -> NpgStatic:
-    return NpgStatic(config.npg_bonus, config.npg_rewards, config.npg_sweeps,
+    return NpgStatic(config.npg_bonus, config.npg_sweeps,
                      config.npg_update_every, config.npg_barrier > 0)
 
 
 _method = value_based.make_method(
-    "optimistic-npg", OptimisticNpgConfig, _act, _learn, moves=_move, plan=_plan,
+    "optimistic-npg", OptimisticNpgConfig, _act, learn_reward, moves=count_successor, plan=_plan,
     build_extra=_build_extra, static_options=_static, extra=_tables, optimistic=True,
+    rewards=lambda config: config.npg_rewards,
     policy=(softmax_policy, softmax))
 # theta starts at 0 (the uniform policy), not at the optimistic start the value tables take.
 METHOD = _method._replace(init=lambda static, params: _method.init(static, params)._replace(

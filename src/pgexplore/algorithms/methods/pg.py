@@ -41,7 +41,7 @@ from pgexplore.estimators.returns import discounted_returns
 from pgexplore.exact.gradients import softmax
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling.models import Counters
-from pgexplore.sampling.rollout import Trajectory, rollout_from_uniforms, truncate
+from pgexplore.sampling.rollout import Trajectory, drawn_rewards, rollout_from_uniforms, truncate
 
 
 class TaskReward(NamedTuple):
@@ -209,7 +209,8 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
         own, env = static.own, params.env
         task_env = env if task is None else env._replace(
             r=task.reward(env.r, st.counts, env.terminal, params.own.reward_scale))
-        traj = rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action, noise.u_next)
+        traj = rollout_from_uniforms(task_env, policy_cdf(pi), s0, noise.u_action, noise.u_next,
+                                     noise.eps)
         if own.truncates:
             traj = truncate(traj, row["horizon"])
         est_params = params.own.estimator._replace(lambda_=row["lambda_"])
@@ -222,7 +223,7 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
         if task is None:
             return st, discounted_return(traj, env.gamma, own.spec), traj.length
         return (st._replace(counts=task.observe(st.counts, traj)),
-                true_return(traj, env), traj.length)
+                true_return(traj, env, noise.eps), traj.length)
 
     def episode(static, params, states: PGState, row, noise, n):
         if static.own.restarts:  # Algorithm 2 line 9: theta to the floor-safe point
@@ -244,11 +245,12 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
                   final_policy=softmax, two_copies=lambda static: static.own.normalizes)
 
 
-def true_return(traj: Trajectory, env) -> jax.Array:
-    """The episode's normalized return under the MDP's reward, whatever reward the step
-    optimizes (a fixed-order sum: the same bits under either of XLA's CPU emitters)."""
+def true_return(traj: Trajectory, env, eps: jax.Array | None) -> jax.Array:
+    """The episode's normalized return under the MDP's reward as drawn (``drawn_rewards``),
+    whatever reward the step optimizes (a fixed-order sum: the same bits under either of XLA's
+    CPU emitters)."""
     t = jnp.arange(traj.rewards.shape[0], dtype=traj.rewards.dtype)
-    r_true = jnp.where(traj.valid, env.r[traj.states, traj.actions], 0.0)
+    r_true = drawn_rewards(env, traj, eps)
     return (1.0 - env.gamma) * pairwise_sum(env.gamma**t * r_true)
 
 

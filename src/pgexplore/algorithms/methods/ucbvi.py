@@ -1,10 +1,16 @@
 """``ucbvi``: model-based optimism (Azar, Osband and Munos 2017, UCBVI), in discounted form: at
 the start of each episode it plans on the empirical model P-hat(s'|s, a) = n(s, a, s')/n(s, a)
 with the known rewards (``optimism.optimistic_sweeps`` with V(s) = max_a Q(s, a)), and acts
-greedily on Q for the episode. The bonus is Hoeffding's (UCBVI-CH, the default) or
-Bernstein's (UCBVI-BF, ``ucbvi_bonus = "bernstein"``); the paper's episodic H becomes V_max =
-r_max/(1 - gamma), T = episodes x H the steps of the budget, delta = 0.1, and c is
-``ucbvi_bonus_scale`` (default 1e-3: the sweep of docs/baselines.md).
+greedily on Q for the episode. ``ucbvi_rewards``: ``auto`` (the default) plans with the
+table's r(s, a) on an MDP without reward noise and with the mean reward drawn at (s, a),
+r-hat(s, a), on one with noise; ``known`` or ``empirical`` force either. The paper's analysis
+takes rewards as known; with learned rewards the same bonus covers them (its c V_max
+sqrt(L/n) is at least the Hoeffding width c r_max sqrt(L/n) of a reward in [0, r_max], as
+the unknown-reward analyses fold it in), so no separate reward bonus is added.
+The bonus is Hoeffding's (UCBVI-CH, the default) or Bernstein's (UCBVI-BF, ``ucbvi_bonus =
+"bernstein"``); the paper's episodic H becomes V_max = r_max/(1 - gamma), T = episodes x H
+the steps of the budget, delta = 0.1, and c is ``ucbvi_bonus_scale`` (default 1e-3: the sweep
+of docs/baselines.md).
 Planning is UCBVI_SWEEPS sweeps of value iteration per episode, warm-started from the last
 episode's Q (the optimistic values only fall as counts grow, so they converge over episodes
 rather than within one).
@@ -18,11 +24,17 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from pgexplore.algorithms.methods import value_based
-from pgexplore.algorithms.methods.optimism import BONUSES, optimistic_sweeps, successor_slot
-from pgexplore.algorithms.methods.value_based import ValueConfig, greedy_policy
+from pgexplore.algorithms.methods.optimism import (
+    BONUSES,
+    count_successor,
+    learn_reward,
+    model_counts,
+    model_rewards,
+    optimistic_sweeps,
+)
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
 from pgexplore.algorithms.options import number, one_of, option
 
 UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
@@ -36,11 +48,14 @@ class UcbviConfig(ValueConfig):
 
     ucbvi_bonus_scale: float = option(UCBVI_BONUS_SCALE, "c of the bonus c V_max sqrt(L/n)")
     ucbvi_bonus: str = option("hoeffding", "hoeffding (UCBVI-CH) | bernstein (UCBVI-BF)")
+    ucbvi_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                        "| known: r(s, a) | empirical: the mean reward drawn")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         number("ucbvi_bonus_scale", self.ucbvi_bonus_scale, 0)
         one_of("ucbvi_bonus", self.ucbvi_bonus, BONUSES)
+        one_of("ucbvi_rewards", self.ucbvi_rewards, REWARDS)
 
 
 class UcbviParams(NamedTuple):
@@ -50,37 +65,26 @@ class UcbviParams(NamedTuple):
 
 def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.Array,
                r_max: jax.Array, log_term: jax.Array, sweeps: int,
-               bonus: str = "hoeffding") -> jax.Array:
+               bonus: str = "hoeffding", r: jax.Array | None = None) -> jax.Array:
     """UCBVI's optimistic Q (module docstring) by ``sweeps`` sweeps of value iteration from
     Q0 on the empirical model of the counts ``trans`` (S, A, K) (slot k: successor
-    env.succ[s, a, k]); (S, A)."""
+    env.succ[s, a, k]) with rewards r (default the table's); (S, A)."""
     return optimistic_sweeps(Q0, lambda Q: jnp.max(Q, axis=-1), trans, visits, env, c, r_max,
-                             log_term, sweeps, bonus)
+                             log_term, sweeps, bonus, r)
 
 
 def _act(params, values):
     return greedy_policy(values)
 
 
-def _learn(static, params, st, s, a, r, nxt, alive):
-    return st
-
-
-def _move(static, params, st, s, a, u_s, alive):
-    """The next state's successor slot, counted: n(s, a, s') per slot."""
-    env = params.env
-    slot = successor_slot(static, env, s, a, u_s)
-    return env.succ[s, a, slot], st._replace(extra=st.extra.at[s, a, slot].add(
-        alive.astype(st.extra.dtype)))
-
-
-def _plan(static, params, states, n):
+def _plan(static, params, states, n, keys):
     own = params.own
 
     def one(st):
-        return st._replace(theta=ucbvi_plan(st.theta, st.extra, st.visits, params.env,
+        return st._replace(theta=ucbvi_plan(st.theta, st.extra.trans, st.visits, params.env,
                                             own.extra.bonus, own.r_max, own.extra.log_term,
-                                            UCBVI_SWEEPS, static.own.options))
+                                            UCBVI_SWEEPS, static.own.options,
+                                            model_rewards(static, st)))
 
     return jax.vmap(one)(states)
 
@@ -93,7 +97,6 @@ def _build_extra(config, ctx, schedule) -> UcbviParams:
 
 
 METHOD = value_based.make_method(
-    "ucbvi", UcbviConfig, _act, _learn, optimistic=True, moves=_move, plan=_plan, build_extra=_build_extra,
-    static_options=lambda config: config.ucbvi_bonus,
-    extra=lambda static, start: np.zeros((static.n_states, static.n_actions,
-                                          static.own.successors), np.float32))
+    "ucbvi", UcbviConfig, _act, learn_reward, optimistic=True, moves=count_successor, plan=_plan,
+    build_extra=_build_extra, static_options=lambda config: config.ucbvi_bonus,
+    rewards=lambda config: config.ucbvi_rewards, extra=model_counts)

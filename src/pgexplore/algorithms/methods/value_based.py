@@ -28,7 +28,7 @@ from pgexplore.algorithms.resets import NOISE_AXES, real_reset
 from pgexplore.algorithms.schedules import StepRule, pg_schedule
 from pgexplore.policies import sample_from_cdf
 from pgexplore.sampling.models import Counters
-from pgexplore.sampling.tables import next_state, reward_scale
+from pgexplore.sampling.tables import has_reward_noise, next_state, reward_scale
 
 
 @dataclass(frozen=True)
@@ -47,12 +47,26 @@ class ValueConfig:
         return self
 
 
+REWARDS = ("auto", "known", "empirical")
+
+
 class ValueStatic(NamedTuple):
-    """A value-based method's compiled choices: K, the successor slots of the tables, and the
-    method's own (``static_options(config)``: ucbvi's bonus, optimistic-npg's NpgStatic)."""
+    """A value-based method's compiled choices: K, the successor slots of the tables, the
+    method's own (``static_options(config)``: ucbvi's bonus, optimistic-npg's NpgStatic), and
+    where a model-based method takes r(s, a): ``known`` (the table) or ``empirical`` (learned
+    from the rewards it draws; ``resolve_rewards``)."""
 
     successors: int = 1
     options: Any = None
+    rewards: str = "known"
+
+
+def resolve_rewards(choice: str, env) -> str:
+    """A model-based method's ``*_rewards`` option: ``auto`` is ``empirical`` on an MDP with
+    reward noise (its rewards must be learned from draws) and ``known`` otherwise."""
+    if choice != "auto":
+        return choice
+    return "empirical" if has_reward_noise(env) else "known"
 
 
 class ValueParams(NamedTuple):
@@ -72,6 +86,11 @@ class ValueState(NamedTuple):
     visits: jax.Array
     counters: Counters
     extra: Any
+
+
+# A plan's random numbers (PSRL's model, RLSVI's noise) come from fold_in(episode key, this):
+# a key that no other draw of the episode uses.
+PLAN_STREAM = 0x504C414E
 
 
 def greedy_policy(values: jax.Array) -> jax.Array:
@@ -96,13 +115,15 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
                 plan: Callable | None = None, uniform: bool = False,
                 build_extra: Callable = lambda config, ctx, schedule: (),
                 static_options: Callable = lambda config: None,
+                rewards: Callable = lambda config: "known",
                 policy: tuple[Callable, Callable] = (greedy_policy, greedy_np)) -> Method:
     """A value-based method: act(params, values_s) -> action probabilities (A,);
-    learn(static, params, st, s, a, r, nxt, alive) -> st (before visits count the step);
-    extra(static) -> its own table (NumPy); moves as ``move``; plan(static, params, states, n)
-    -> states for the R runs at episode n's start; ``uniform``: pi_k is uniform, else
-    policy[0](theta) (JAX; policy[1] the float64 NumPy one a summary evaluates; default the
-    greedy policy)."""
+    learn(static, params, st, s, a, r, nxt, alive) -> st (before visits count the step; r as
+    drawn); extra(static, start) -> its own table (NumPy); moves as ``move``;
+    plan(static, params, states, n, keys) -> states for the R runs at episode n's start (keys
+    (R,) the runs' own, fresh for the plan); rewards(config) -> its ``*_rewards`` option
+    (``resolve_rewards``); ``uniform``: pi_k is uniform, else policy[0](theta) (JAX;
+    policy[1] the float64 NumPy one a summary evaluates; default the greedy policy)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
@@ -112,17 +133,18 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
                           counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
                           extra=extra(static, float(params.own.start)))
 
-    def one_run(static, params, st: ValueState, s0, u_action, u_next, horizon):
+    def one_run(static, params, st: ValueState, s0, u_action, u_next, eps, horizon):
         env = params.env
         gamma = env.gamma
+        noisy = has_reward_noise(env)
 
         def step(carry, x):
             st, s, alive, ret, discount, length = carry
-            t, u_a, u_s = x
+            t, u_a, u_s, e = x
             alive = alive & ~env.terminal[s] & (t < horizon)
             a = sample_from_cdf(jnp.cumsum(act(params, st.theta[s])), u_a)
             nxt, st = moves(static, params, st, s, a, u_s, alive)
-            r = env.r[s, a]
+            r = env.r[s, a] + env.r_noise[s, a] * e if noisy else env.r[s, a]
             st = learn(static, params, st, s, a, r, nxt, alive)
             st = st._replace(visits=st.visits.at[s, a].add(alive.astype(st.visits.dtype)))
             ret = ret + jnp.where(alive, discount * r, 0.0)
@@ -132,19 +154,22 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
 
         H = static.max_horizon
         u_next = jnp.zeros(H, u_action.dtype) if u_next is None else u_next
+        eps = jnp.zeros(H, u_action.dtype) if eps is None else eps
         carry = (st, s0, jnp.asarray(True), jnp.float32(0.0), jnp.float32(1.0), jnp.int32(0))
-        (st, _, _, ret, _, length), _ = jax.lax.scan(step, carry, (jnp.arange(H), u_action, u_next))
+        (st, _, _, ret, _, length), _ = jax.lax.scan(step, carry,
+                                                     (jnp.arange(H), u_action, u_next, eps))
         counters = Counters(st.counters.resets + 1, st.counters.steps + length)
         return st._replace(counters=counters), (1.0 - gamma) * ret, length
 
     def episode(static, params, states: ValueState, row, noise, n):
         s0 = real_reset(static, params, noise, n)
         if plan is not None:  # plan at the episode's start; pi_k acts on the plan
-            states = plan(static, params, states, n)
+            keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(noise.key, PLAN_STREAM)
+            states = plan(static, params, states, n, keys)
         pis = (jnp.full(states.theta.shape, 1.0 / static.n_actions, states.theta.dtype)
                if uniform else jax.vmap(policy[0])(states.theta))
         run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
-                                        row["horizon"])
+                                        nz.eps, row["horizon"])
         states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
         return states, EpisodeOut(ret, length, pis)
 
@@ -155,7 +180,9 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         schedule = pg_schedule(config.episodes, rule)
         rm = reward_scale(ctx.env)
         start = float(np.float32(rm)) / (1.0 - ctx.gamma)
-        return Built(schedule, ValueStatic(int(ctx.env.succ.shape[2]), static_options(config)),
+        static = ValueStatic(int(ctx.env.succ.shape[2]), static_options(config),
+                             resolve_rewards(rewards(config), ctx.env))
+        return Built(schedule, static,
                      ValueParams(jnp.float32(start), jnp.float32(rm),
                                  build_extra(config, ctx, schedule)))
 

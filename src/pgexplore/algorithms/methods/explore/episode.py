@@ -26,7 +26,7 @@ from pgexplore.estimators.estimators import estimate, init_critic
 from pgexplore.estimators.reuse import reuse_gradient
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling.models import Counters
-from pgexplore.sampling.rollout import rollout_from_uniforms, truncate
+from pgexplore.sampling.rollout import drawn_rewards, rollout_from_uniforms, truncate
 
 
 def make_episode(inner: InnerReward):
@@ -120,9 +120,14 @@ def make_episode(inner: InnerReward):
             return st, (jnp.float32(jnp.nan), jnp.int32(0))
 
         def gradient_episode(st, noise, pi, s0, vsteps):
-            # The inner problems reward per run (r^n); the final stage the MDP's r.
+            # The inner problems reward per run (r^n); the final stage the MDP's r. The MDP's
+            # reward noise enters where its reward does (the final stage, an inner reward that
+            # adds it); an inner bonus alone is computed, not drawn.
+            eps = noise.eps
+            if eps is not None and not inner.adds_reward:
+                eps = jnp.where(st.final, eps, 0.0)
             traj = rollout_from_uniforms(env._replace(r=st.reward), policy_cdf(pi), s0,
-                                         noise.u_action, noise.u_next)
+                                         noise.u_action, noise.u_next, eps)
             if own.truncates:
                 traj = truncate(traj, row["horizon"])
             est_params = p.estimator._replace(lambda_=row["lambda_"])
@@ -137,7 +142,7 @@ def make_episode(inner: InnerReward):
             if own.reuse:
                 # The task policy learns from this inner trajectory (behaviour pi, known).
                 target = softmax_policy(st.theta_task)
-                g_task = reuse_gradient(traj, target, pi, env.r[traj.states, traj.actions],
+                g_task = reuse_gradient(traj, target, pi, drawn_rewards(env, traj, noise.eps),
                                         env.gamma, p.reuse_truncation)
                 learn = ~st.final & (row["kind"] == KIND_INNER)
                 step, task_rms = rms_scale(st.task_rms, g_task, p.reuse_alpha, learn,
@@ -148,7 +153,7 @@ def make_episode(inner: InnerReward):
                                 accumulates=own.accumulates, normalizes=own.normalizes,
                                 state_rms=own.state_rms, final=st.final)
             st = st._replace(theta=theta, opt=opt, critic=critic, counters=counters)
-            return st, (true_return(traj, env), traj.length)
+            return st, (true_return(traj, env, noise.eps), traj.length)
 
         gradient_runs = jax.vmap(gradient_episode, in_axes=(0, NOISE_AXES, 0, 0, 0))
 

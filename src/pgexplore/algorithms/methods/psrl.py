@@ -1,0 +1,175 @@
+"""``psrl``: posterior sampling for reinforcement learning (Osband, Russo and Van Roy 2013,
+PSRL), tabular, in discounted form, on pgexplore's sampler.
+
+Every K episodes (``psrl_resample_every``, default 1: each episode, as the paper) it samples
+one MDP from the posterior, plans its optimal Q by value iteration, and acts greedily on it
+for the episode (ties split evenly, as every value-based method's pi_k).
+
+**Transitions.** The prior of each P(.|s, a) is Dirichlet(alpha0 1_S) over the S states with
+alpha0 = ``psrl_prior_mass``/S (default mass 0.01, measured in docs/baselines.md against 0.1
+and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
+visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
+state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0
++ n(s, a, .)). The run's counts sit in the successor slots of the tables, so a sample is drawn
+in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
+successor slots and of "elsewhere" (the S - K states no draw has reached) are Dirichlet(alpha0
++ n(s, a, k) for each slot, (S - K) alpha0). The elsewhere mass is then put on one state
+drawn uniformly, fresh for each (s, a) and sample; the exact posterior spreads it as
+Dirichlet(alpha0 1_{S-K}), which has the same mean but would cost S draws per pair. So the
+sampler's successor lists are not a prior the method is told: an unvisited pair's sample puts
+almost all its mass on a random state, and the mass elsewhere falls as 1/(n + 1) with visits.
+
+**Rewards** (``psrl_rewards``): ``auto`` (the default) takes the table's r(s, a) on an MDP
+without reward noise and, on one with noise, a Normal posterior per pair with known noise
+precision tau (``psrl_noise_precision``, default 1, TabulaRL's) and prior N(mu0, 1/tau0)
+(``psrl_reward_prior_mean`` 0, ``psrl_reward_prior_precision`` 1, TabulaRL's):
+tau_n = tau0 + n tau, mu_n = (tau0 mu0 + tau sum r)/tau_n, and a sample r ~ N(mu_n, 1/tau_n).
+
+**Planning** reuses the optimistic backup with no bonus (``optimism.optimistic_sweeps`` with
+c = 0 and the sampled probabilities as the model): ``psrl_sweeps`` sweeps (default H, the
+episode's horizon: the sampled model's H-step values, what an episode can act on) of
+V(s) = max_a Q(s, a), warm-started from the last plan's Q. The model's random numbers come from
+the run's episode key (``value_based.PLAN_STREAM``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.optimism import (
+    count_successor,
+    learn_reward,
+    model_counts,
+    optimistic_sweeps,
+)
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
+from pgexplore.algorithms.options import number, one_of, option, positive_int
+
+PSRL_PRIOR_MASS = 0.01
+
+
+@dataclass(frozen=True)
+class PsrlConfig(ValueConfig):
+    """PSRL's priors, resampling period and planning sweeps."""
+
+    psrl_prior_mass: float = option(PSRL_PRIOR_MASS, "Dirichlet prior mass per (s, a), spread "
+                                    "evenly over the S states (alpha0 = mass/S)")
+    psrl_resample_every: int = option(1, "K: a new model from the posterior every K episodes")
+    psrl_sweeps: int | None = option(None, "value-iteration sweeps per sample (default H), "
+                                           "warm-started")
+    psrl_rewards: str = option("auto", "auto: a Normal posterior on an MDP with reward noise, "
+                                       "else known | known | empirical")
+    psrl_reward_prior_mean: float = option(0.0, "mu0 of each mean reward's Normal prior")
+    psrl_reward_prior_precision: float = option(1.0, "tau0 of each mean reward's Normal prior")
+    psrl_noise_precision: float = option(1.0, "tau: the reward noise precision the posterior "
+                                              "assumes")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        number("psrl_prior_mass", self.psrl_prior_mass, 0, lo_open=True)
+        positive_int("psrl_resample_every", self.psrl_resample_every)
+        positive_int("psrl_sweeps", self.psrl_sweeps, optional=True)
+        one_of("psrl_rewards", self.psrl_rewards, REWARDS)
+        number("psrl_reward_prior_mean", self.psrl_reward_prior_mean)
+        number("psrl_reward_prior_precision", self.psrl_reward_prior_precision, 0, lo_open=True)
+        number("psrl_noise_precision", self.psrl_noise_precision, 0, lo_open=True)
+
+
+class PsrlStatic(NamedTuple):
+    every: int
+    sweeps: int | None
+
+
+class PsrlParams(NamedTuple):
+    alpha0: jax.Array  # prior mass / S
+    mu0: jax.Array
+    tau0: jax.Array
+    tau: jax.Array
+
+
+class Posterior(NamedTuple):
+    """One run's posterior: Dirichlet concentrations of the K slots (S, A, K; 0 on padding)
+    and of elsewhere (S, A); the mean rewards' Normal means and precisions (S, A)."""
+
+    slots: jax.Array
+    elsewhere: jax.Array
+    mean: jax.Array
+    precision: jax.Array
+
+
+def real_slots(env) -> jax.Array:
+    """(S, A, K) bool: the slots that hold a successor (padding repeats the last one with
+    probability 0)."""
+    return jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) > 0
+
+
+def posterior(trans, visits, reward_sum, real, n_states: int, p: PsrlParams) -> Posterior:
+    """The posterior of the module docstring from the counts n(s, a, k) (S, A, K), n(s, a) and
+    the reward sums."""
+    slots = jnp.where(real, p.alpha0 + trans, 0.0)
+    elsewhere = p.alpha0 * (n_states - real.sum(axis=-1))
+    precision = p.tau0 + visits * p.tau
+    return Posterior(slots, elsewhere, (p.tau0 * p.mu0 + p.tau * reward_sum) / precision, precision)
+
+
+def sample_model(key, post: Posterior, n_states: int):
+    """One MDP from the posterior: weights (S, A, K + 1) of the slots and of elsewhere (a
+    Dirichlet draw as normalized Gamma draws, in log space so that small concentrations do
+    not underflow), the elsewhere state (S, A), and mean rewards (S, A)."""
+    k_p, k_j, k_r = jax.random.split(key, 3)
+    conc = jnp.concatenate([post.slots, post.elsewhere[..., None]], axis=-1)
+    log_g = jax.random.loggamma(k_p, jnp.maximum(conc, 1e-30))
+    weights = jax.nn.softmax(jnp.where(conc > 0, log_g, -jnp.inf), axis=-1)
+    elsewhere = jax.random.randint(k_j, post.elsewhere.shape, 0, n_states)
+    r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
+    return weights, elsewhere, r
+
+
+def plan_model(Q0, weights, elsewhere, r, env, sweeps: int):
+    """The sampled model's optimal Q (S, A), unnormalized, by ``sweeps`` sweeps from Q0 (the
+    optimistic backup with no bonus over the K slots plus the elsewhere state)."""
+    model_env = env._replace(succ=jnp.concatenate([env.succ, elsewhere[..., None]], axis=-1))
+    ones = jnp.ones(r.shape, r.dtype)
+    r_max = jnp.maximum(jnp.max(jnp.abs(r)), 1e-30)
+    return optimistic_sweeps(Q0, lambda Q: jnp.max(Q, axis=-1), weights, ones, model_env,
+                             0.0, r_max, 0.0, sweeps, "hoeffding", r)
+
+
+def _act(params, values):
+    return greedy_policy(values)
+
+
+def _plan(static, params, states, n, keys):
+    env, own, opts = params.env, params.own.extra, static.own.options
+    sweeps = opts.sweeps or static.max_horizon
+    real = real_slots(env)
+
+    def one(st, key):
+        post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, static.n_states,
+                         own)
+        weights, elsewhere, r = sample_model(key, post, static.n_states)
+        r = env.r if static.own.rewards == "known" else r
+        return st._replace(theta=plan_model(st.theta, weights, elsewhere, r, env, sweeps))
+
+    plan_all = jax.vmap(one)
+    if opts.every == 1:
+        return plan_all(states, keys)
+    return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys)
+
+
+def _build_extra(config, ctx, schedule) -> PsrlParams:
+    return PsrlParams(jnp.float32(config.psrl_prior_mass / ctx.n_states),
+                      jnp.float32(config.psrl_reward_prior_mean),
+                      jnp.float32(config.psrl_reward_prior_precision),
+                      jnp.float32(config.psrl_noise_precision))
+
+
+METHOD = value_based.make_method(
+    "psrl", PsrlConfig, _act, learn_reward, moves=count_successor, plan=_plan,
+    build_extra=_build_extra, rewards=lambda config: config.psrl_rewards, extra=model_counts,
+    static_options=lambda config: PsrlStatic(config.psrl_resample_every, config.psrl_sweeps))

@@ -1,0 +1,117 @@
+"""``rlsvi``: randomized least-squares value iteration, tabular (Osband, Van Roy, Russo and Wen
+2019, "Deep exploration via randomized value functions", JMLR), in discounted form.
+
+At each episode's start it draws one standard normal eps(s, a) per pair and runs value
+iteration on the empirical model with a randomized backup: tabular RLSVI's Bayesian
+regression of each Q(s, a) on its n(s, a) targets, with prior N(mu0, sigma^2/lambda) and
+noise variance sigma^2, gives the posterior mean and a draw around it,
+
+    Q(s, a) = (n (r-hat(s, a) + gamma sum_s' P-hat(s'|s, a) V(s')) + lambda mu0)/(n + lambda)
+              + sigma r_max eps(s, a)/sqrt(n + lambda),   V(s) = max_a Q(s, a),
+
+with P-hat = n(s, a, s')/n(s, a), r-hat the table's r (``rlsvi_rewards = known``) or the mean
+reward drawn (``empirical``; ``auto``, the default, picks empirical on an MDP with reward
+noise), sigma = ``rlsvi_noise_scale`` in units of r_max = max |r| (so the noise of an
+unvisited pair is sigma r_max/sqrt(lambda); default 0.1, measured in docs/baselines.md against
+0.3, 1 and 3: larger noise keeps exploring after the optimum is found), lambda = ``rlsvi_prior_count`` (default 1: the
+noise scale sigma/sqrt(n + 1)) and mu0 = ``rlsvi_prior_mean`` V_max (a normalized value (1.11),
+default 0: the paper's zero prior mean). The source's finite horizon draws fresh noise at each
+step h; in discounted form one draw per pair and episode enters every sweep (a randomly
+perturbed MDP, solved approximately): ``rlsvi_sweeps`` sweeps (default H, the episode's
+horizon), warm-started from the last episode's Q. It then acts greedily for the episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.optimism import (
+    count_successor,
+    learn_reward,
+    model_counts,
+    model_rewards,
+)
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
+from pgexplore.algorithms.options import number, one_of, option, positive_int
+from pgexplore.sampling.tables import reward_scale
+
+RLSVI_NOISE_SCALE = 0.1
+
+
+@dataclass(frozen=True)
+class RlsviConfig(ValueConfig):
+    """RLSVI's noise scale, prior and planning sweeps."""
+
+    rlsvi_noise_scale: float = option(RLSVI_NOISE_SCALE, "sigma: backup noise sigma r_max/sqrt(n + "
+                                                         "lambda)")
+    rlsvi_prior_count: float = option(1.0, "lambda: the prior's pseudo-count")
+    rlsvi_prior_mean: float = option(0.0, "mu0: each Q's prior mean, a normalized value (x V_max)")
+    rlsvi_sweeps: int | None = option(None, "value-iteration sweeps per episode (default H), "
+                                            "warm-started")
+    rlsvi_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                        "| known | empirical")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        number("rlsvi_noise_scale", self.rlsvi_noise_scale, 0)
+        number("rlsvi_prior_count", self.rlsvi_prior_count, 0, lo_open=True)
+        number("rlsvi_prior_mean", self.rlsvi_prior_mean)
+        positive_int("rlsvi_sweeps", self.rlsvi_sweeps, optional=True)
+        one_of("rlsvi_rewards", self.rlsvi_rewards, REWARDS)
+
+
+class RlsviParams(NamedTuple):
+    sigma: jax.Array  # noise scale x r_max
+    count: jax.Array  # lambda
+    mean: jax.Array   # mu0 x V_max
+
+
+def rlsvi_plan(Q0, eps, trans, visits, env, r, p: RlsviParams, sweeps: int) -> jax.Array:
+    """The randomized Q (S, A) of the module docstring, unnormalized: ``sweeps`` sweeps from Q0
+    with the noise eps (S, A), counts ``trans`` (S, A, K) and ``visits`` (S, A), rewards r."""
+    gamma = env.gamma
+    p_hat = trans / jnp.maximum(visits, 1.0)[..., None]
+    weight = visits / (visits + p.count)
+    fixed = (1.0 - weight) * p.mean + p.sigma * eps / jnp.sqrt(visits + p.count)
+
+    def sweep(Q, _):
+        V = jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1))
+        target = r + gamma * jnp.sum(p_hat * V[env.succ], axis=-1)
+        return weight * target + fixed, None
+
+    return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
+
+
+def _act(params, values):
+    return greedy_policy(values)
+
+
+def _plan(static, params, states, n, keys):
+    env, own = params.env, params.own.extra
+    sweeps = static.own.options or static.max_horizon
+
+    def one(st, key):
+        eps = jax.random.normal(key, st.theta.shape, st.theta.dtype)
+        r = model_rewards(static, st)
+        return st._replace(theta=rlsvi_plan(st.theta, eps, st.extra.trans, st.visits, env,
+                                            env.r if r is None else r, own, sweeps))
+
+    return jax.vmap(one)(states, keys)
+
+
+def _build_extra(config, ctx, schedule) -> RlsviParams:
+    r_max = reward_scale(ctx.env)
+    return RlsviParams(jnp.float32(config.rlsvi_noise_scale * r_max),
+                       jnp.float32(config.rlsvi_prior_count),
+                       jnp.float32(config.rlsvi_prior_mean * r_max / (1.0 - ctx.gamma)))
+
+
+METHOD = value_based.make_method(
+    "rlsvi", RlsviConfig, _act, learn_reward, moves=count_successor, plan=_plan,
+    build_extra=_build_extra, rewards=lambda config: config.rlsvi_rewards, extra=model_counts,
+    static_options=lambda config: config.rlsvi_sweeps)

@@ -1,0 +1,195 @@
+"""PSRL and RLSVI (``algorithms.methods.psrl``, ``rlsvi``) against hand computations, the true
+model, and a plain-NumPy replay of a small run."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pgexplore.algorithms import RunConfig, run
+from pgexplore.algorithms.methods.psrl import (
+    PsrlParams,
+    plan_model,
+    posterior,
+    real_slots,
+    sample_model,
+)
+from pgexplore.algorithms.methods.rlsvi import RlsviParams, rlsvi_plan
+from pgexplore.algorithms.methods.value_based import PLAN_STREAM
+from pgexplore.algorithms.placement import run_keys
+from pgexplore.algorithms.program import prepare
+from pgexplore.algorithms.resets import episode_noises
+from pgexplore.envs import from_spec
+from pgexplore.reference import rollout as np_rollout
+from pgexplore.sampling.tables import env_tables
+
+CHAIN3 = "random:n_states=3,n_actions=2,branching=2,seed=5"
+
+
+def _q_star(mdp, sweeps=2000):
+    """Unnormalized Q* by plain value iteration over Python floats."""
+    S, A, g = mdp.n_states, mdp.n_actions, mdp.gamma
+    P, r = mdp.P.tolist(), mdp.r.tolist()
+    V = [0.0] * S
+    for _ in range(sweeps):
+        Q = [[r[s][a] + g * sum(P[s][a][t] * V[t] for t in range(S)) for a in range(A)]
+             for s in range(S)]
+        V = [max(q) for q in Q]
+    return np.array(Q)
+
+
+def test_psrl_posterior_is_the_hand_computation_on_a_3_state_mdp():
+    """After counts n(s, a, k) and reward sums: Dirichlet(alpha0 + n) on the real slots, 0 on
+    padding, (S - K_real) alpha0 elsewhere; the Normal posterior tau_n = tau0 + n tau, mu_n =
+    (tau0 mu0 + tau sum)/tau_n, written out by hand."""
+    mdp = from_spec("random:n_states=3,n_actions=2,branching=2,seed=5")
+    env = env_tables(mdp, mdp.gamma)
+    real = np.asarray(real_slots(env))
+    trans = np.zeros((3, 2, 2), np.float32)
+    trans[0, 1] = [2.0, 1.0]
+    trans[2, 0] = [0.0, 4.0]
+    visits = trans.sum(-1)
+    reward_sum = np.zeros((3, 2), np.float32)
+    reward_sum[0, 1] = 1.5
+    p = PsrlParams(jnp.float32(0.3), jnp.float32(0.2), jnp.float32(2.0), jnp.float32(0.5))
+    post = posterior(trans, visits, reward_sum, real, 3, p)
+    for s in range(3):
+        for a in range(2):
+            k_real = int(real[s, a].sum())
+            for k in range(2):
+                want = (0.3 + trans[s, a, k]) if real[s, a, k] else 0.0
+                assert float(post.slots[s, a, k]) == pytest.approx(want)
+            assert float(post.elsewhere[s, a]) == pytest.approx(0.3 * (3 - k_real))
+    # (0, 1): n = 3, sum 1.5: tau_n = 2 + 3 * 0.5 = 3.5, mu_n = (2 * 0.2 + 0.5 * 1.5)/3.5.
+    assert float(post.precision[0, 1]) == pytest.approx(3.5)
+    assert float(post.mean[0, 1]) == pytest.approx((0.4 + 0.75) / 3.5)
+    assert float(post.mean[1, 0]) == pytest.approx(0.2) and float(post.precision[1, 0]) == 2.0
+
+
+def test_a_sampled_model_follows_its_dirichlet_and_normal_posterior():
+    """Monte Carlo over 20,000 keys: the slot weights' means are alpha_k/sum alpha (the
+    Dirichlet's), the elsewhere state is uniform, the rewards N(mu_n, 1/tau_n); each within
+    5 standard errors (a two-sided 1 - 6e-7 level), fixed keys."""
+    mdp = from_spec(CHAIN3)
+    env = env_tables(mdp, mdp.gamma)
+    real = real_slots(env)
+    trans = jnp.zeros(env.succ.shape).at[0, 0].set(jnp.array([3.0, 1.0]))
+    post = posterior(trans, trans.sum(-1), jnp.zeros((3, 2)), real, 3,
+                     PsrlParams(jnp.float32(1.0), jnp.float32(0.0), jnp.float32(1.0),
+                                jnp.float32(1.0)))
+    keys = jax.random.split(jax.random.key(0), 20_000)
+    w, j, r = jax.vmap(lambda k: sample_model(k, post, 3))(keys)
+    conc = np.concatenate([np.asarray(post.slots), np.asarray(post.elsewhere)[..., None]], -1)
+    mean = conc / conc.sum(-1, keepdims=True)
+    a0 = conc.sum(-1, keepdims=True)
+    sd = np.sqrt(mean * (1 - mean) / (a0 + 1) / 20_000)
+    assert np.all(np.abs(np.asarray(w).mean(0) - mean) <= 5 * sd + 1e-7)
+    counts = np.bincount(np.asarray(j).reshape(-1), minlength=3) / j.size
+    assert np.all(np.abs(counts - 1 / 3) <= 5 * np.sqrt(2 / 9 / j.size))
+    r_sd = 1 / np.sqrt(np.asarray(post.precision))
+    assert np.all(np.abs(np.asarray(r).mean(0) - np.asarray(post.mean)) <= 5 * r_sd / np.sqrt(20_000))
+
+
+def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
+    """PSRL with a prior concentrated on the true model (counts 10^6 P, a vanishing prior
+    mass) and RLSVI with noise 0 on the true model both plan Q* (a plain value iteration), so
+    the first episode's greedy policy is optimal."""
+    mdp = from_spec("random:n_states=4,n_actions=2,branching=2,seed=3")
+    env = env_tables(mdp, mdp.gamma)
+    prob = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0)
+    counts = jnp.asarray(prob * 1e6, jnp.float32)
+    visits = counts.sum(-1)
+    q_star = _q_star(mdp)
+    post = posterior(counts, visits, jnp.zeros((4, 2)), real_slots(env), 4,
+                     PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
+                                jnp.float32(1.0)))
+    w, j, _ = sample_model(jax.random.key(1), post, 4)
+    q0 = jnp.zeros((4, 2), jnp.float32)
+    q_psrl = plan_model(q0, w, j, env.r, env, 600)
+    q_rlsvi = rlsvi_plan(q0, jnp.zeros((4, 2)), counts, visits, env, env.r,
+                         RlsviParams(jnp.float32(0.0), jnp.float32(1e-9), jnp.float32(0.0)), 600)
+    for q in (q_psrl, q_rlsvi):
+        np.testing.assert_allclose(np.asarray(q), q_star, rtol=2e-3)
+        assert np.array_equal(np.argmax(np.asarray(q), -1), np.argmax(q_star, -1))
+    # The first episode of a run whose counts start there would act optimally: a run from
+    # the empty posterior instead plans a random model (not tested: its policy is random).
+
+
+def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0):
+    """PSRL's plan in NumPy: the posterior and model by hand, the draws from the same JAX
+    calls (their bits are JAX's), value iteration and the greedy policy in float64."""
+    real = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0) > 0
+    slots = np.where(real, alpha0 + trans, 0.0)
+    conc = np.concatenate([slots, (alpha0 * (S - real.sum(-1)))[..., None]], -1)
+    k_p, k_j, _ = jax.random.split(key, 3)
+    log_g = np.asarray(jax.random.loggamma(k_p, jnp.maximum(jnp.asarray(conc, jnp.float32),
+                                                            1e-30)), np.float64)
+    log_g = np.where(conc > 0, log_g, -np.inf)
+    w = np.exp(log_g - log_g.max(-1, keepdims=True))
+    w /= w.sum(-1, keepdims=True)
+    j = np.asarray(jax.random.randint(k_j, (S, A), 0, S))
+    succ = np.concatenate([np.asarray(env.succ), j[..., None]], -1)
+    r, g, term = np.asarray(env.r, np.float64), float(env.gamma), np.asarray(env.terminal)
+    return w, succ, r, g, term
+
+
+def _np_value_iteration(Q, w, succ, r, g, term, sweeps, fixed=None, weight=None):
+    for _ in range(sweeps):
+        V = np.where(term, 0.0, Q.max(-1))
+        target = r + g * (w * V[succ]).sum(-1)
+        Q = target if fixed is None else weight * target + fixed
+    return Q
+
+
+@pytest.mark.parametrize("algorithm", ["psrl", "rlsvi"])
+def test_a_numpy_replay_reproduces_a_small_run(algorithm):
+    """A plain loop over 25 episodes of one run on RiverSwim: keys fold_in(run key, n) and the
+    engine's uniforms, the plan in NumPy float64 (``_np_*``), the greedy policy's rollout by
+    ``reference.rollout``, the successor slots counted by hand; its visit counts n(s, a, s')
+    equal the run's."""
+    cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=1, episodes=25, seed=3,
+                    metrics=False)
+    program = prepare(cfg)
+    static, params = program.static, program.params
+    env, S, A = params.env, static.n_states, static.n_actions
+    H = int(program.schedule.horizon[0])
+    sweeps = static.max_horizon
+    key = run_keys(cfg.seed, range(1))[0]
+    trans = np.zeros(np.asarray(env.succ).shape)
+    Q = np.zeros((S, A))
+    succ_np = np.asarray(env.succ)
+    cdf = np.asarray(env.succ_cdf)
+    for n in range(cfg.episodes):
+        ek = jax.random.fold_in(key, n)
+        noise = episode_noises(static, ek[None], env)
+        plan_key = jax.random.fold_in(ek, PLAN_STREAM)
+        visits = trans.sum(-1)
+        if algorithm == "psrl":
+            w, succ, r, g, term = _np_psrl_plan(plan_key, trans, visits, env, S, A, sweeps,
+                                                1.0 / S)
+            Q = _np_value_iteration(Q, w, succ, r, g, term, sweeps)
+        else:
+            eps = np.asarray(jax.random.normal(plan_key, (S, A), jnp.float32), np.float64)
+            own = params.own.extra  # sigma r_max and lambda, as the config resolved them
+            sigma, lam = float(own.sigma), float(own.count)
+            w = trans / np.maximum(visits, 1.0)[..., None]
+            weight = visits / (visits + lam)
+            fixed = sigma * eps / np.sqrt(visits + lam)
+            Q = _np_value_iteration(Q, w, succ_np, np.asarray(env.r, np.float64),
+                                    float(env.gamma), np.asarray(env.terminal), sweeps, fixed,
+                                    weight)
+        best = Q.max(-1, keepdims=True) <= Q
+        pi = best / best.sum(-1, keepdims=True)
+        s0 = int(np.searchsorted(np.asarray(params.mu_cdf), float(noise.u_reset[0, 0]),
+                                 side="right"))
+        u_a = np.asarray(noise.u_action[:H, 0], np.float64)
+        u_s = np.asarray(noise.u_next[:H, 0], np.float64)
+        states, actions, _, length, _, last = np_rollout(
+            cdf.astype(np.float64), np.asarray(env.r), np.asarray(env.terminal),
+            np.cumsum(pi, -1), s0, u_a, u_s, succ=succ_np)
+        nexts = [*states[1:length], last]
+        for t in range(length):
+            s, a = int(states[t]), int(actions[t])
+            trans[s, a, int(np.flatnonzero(succ_np[s, a] == nexts[t])[0])] += 1
+    _, states, _ = run(cfg)
+    np.testing.assert_array_equal(np.asarray(states.own.extra.trans)[0], trans)
