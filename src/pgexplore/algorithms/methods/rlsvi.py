@@ -11,14 +11,15 @@ noise variance sigma^2, gives the posterior mean and a draw around it,
 
 with P-hat = n(s, a, s')/n(s, a), r-hat the table's r (``rlsvi_rewards = known``) or the mean
 reward drawn (``empirical``; ``auto``, the default, picks empirical on an MDP with reward
-noise), sigma = ``rlsvi_noise_scale`` in units of r_max = max |r| (so the noise of an
-unvisited pair is sigma r_max/sqrt(lambda); default 0.1, measured in docs/baselines.md against
-0.3, 1 and 3: larger noise keeps exploring after the optimum is found), lambda =
-``rlsvi_prior_count`` (default 1: the noise scale sigma/sqrt(n + 1)) and mu0 = ``rlsvi_prior_mean`` V_max (a normalized value (1.11),
-default 0: the paper's zero prior mean). The source's finite horizon draws fresh noise at each
-step h; in discounted form one draw per pair and episode enters every sweep (a randomly
-perturbed MDP, solved approximately): ``rlsvi_sweeps`` sweeps (default H, the episode's
-horizon), warm-started from the last episode's Q. It then acts greedily for the episode.
+noise), sigma = ``rlsvi_noise_scale`` in units of r_max = max |r| (so the noise of an unvisited
+pair is sigma r_max/sqrt(lambda); default 0.1, measured in docs/baselines.md against 0.3, 1 and
+3: larger noise keeps exploring after the optimum is found), lambda = ``rlsvi_prior_count``
+(default 1: the noise scale sigma/sqrt(n + 1)) and mu0 = ``rlsvi_prior_mean`` V_max (a
+normalized value (1.11), default 0: the paper's zero prior mean). The source's finite horizon
+draws fresh noise at each step h; in discounted form one draw per pair and episode enters every
+sweep (a randomly perturbed MDP, solved approximately): ``rlsvi_sweeps`` sweeps (default H, the
+episode's horizon), warm-started from the last episode's Q. It then acts greedily for the
+episode.
 """
 
 from __future__ import annotations
