@@ -9,6 +9,7 @@ import pytest
 from pgexplore.algorithms import RunConfig, run
 from pgexplore.algorithms.methods.psrl import (
     PsrlParams,
+    log_gamma,
     plan_model,
     posterior,
     real_slots,
@@ -64,6 +65,20 @@ def test_psrl_posterior_is_the_hand_computation_on_a_3_state_mdp():
     assert float(post.precision[0, 1]) == pytest.approx(3.5)
     assert float(post.mean[0, 1]) == pytest.approx((0.4 + 0.75) / 3.5)
     assert float(post.mean[1, 0]) == pytest.approx(0.2) and float(post.precision[1, 0]) == 2.0
+
+
+@pytest.mark.parametrize("alpha", [0.01, 0.5, 1.0, 7.3])
+def test_the_gamma_sampler_is_gamma_distributed(alpha):
+    """50,000 draws of ``log_gamma`` against scipy's Gamma(alpha) CDF: a Kolmogorov-Smirnov
+    test at the 0.001 level (fixed key), on exp(log G) or, for a small alpha whose draws
+    underflow, on log G against the log-Gamma CDF."""
+    from scipy import stats
+
+    g = np.asarray(log_gamma(jax.random.key(4), jnp.full((50_000,), alpha, jnp.float32)),
+                   np.float64)
+    assert np.isfinite(g).all()
+    p = stats.kstest(g, lambda y: stats.gamma.cdf(np.exp(y), alpha)).pvalue
+    assert p > 1e-3
 
 
 def test_a_sampled_model_follows_its_dirichlet_and_normal_posterior():
@@ -122,8 +137,8 @@ def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0):
     slots = np.where(real, alpha0 + trans, 0.0)
     conc = np.concatenate([slots, (alpha0 * (S - real.sum(-1)))[..., None]], -1)
     k_p, k_j, _ = jax.random.split(key, 3)
-    log_g = np.asarray(jax.random.loggamma(k_p, jnp.maximum(jnp.asarray(conc, jnp.float32),
-                                                            1e-30)), np.float64)
+    log_g = np.asarray(log_gamma(k_p, jnp.maximum(jnp.asarray(conc, jnp.float32), 1e-30)),
+                       np.float64)
     log_g = np.where(conc > 0, log_g, -np.inf)
     w = np.exp(log_g - log_g.max(-1, keepdims=True))
     w /= w.sum(-1, keepdims=True)
@@ -166,7 +181,7 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm):
         visits = trans.sum(-1)
         if algorithm == "psrl":
             w, succ, r, g, term = _np_psrl_plan(plan_key, trans, visits, env, S, A, sweeps,
-                                                1.0 / S)
+                                                float(params.own.extra.alpha0))
             Q = _np_value_iteration(Q, w, succ, r, g, term, sweeps)
         else:
             eps = np.asarray(jax.random.normal(plan_key, (S, A), jnp.float32), np.float64)

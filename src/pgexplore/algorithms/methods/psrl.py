@@ -51,6 +51,11 @@ from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greed
 from pgexplore.algorithms.options import number, one_of, option, positive_int
 
 PSRL_PRIOR_MASS = 0.01
+# Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
+# each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
+# below 0.05^8 = 4e-11, and the last proposal is then taken. jax.random.loggamma's rejection
+# loop ran 20x slower than the rest of an episode (27 ms of 28 ms at 20 runs on DeepSea 10).
+GAMMA_PROPOSALS = 8
 
 
 @dataclass(frozen=True)
@@ -117,13 +122,33 @@ def posterior(trans, visits, reward_sum, real, n_states: int, p: PsrlParams) -> 
     return Posterior(slots, elsewhere, (p.tau0 * p.mu0 + p.tau * reward_sum) / precision, precision)
 
 
+def log_gamma(key, alpha: jax.Array) -> jax.Array:
+    """log G with G ~ Gamma(alpha, 1), alpha > 0 elementwise: Marsaglia and Tsang's (2000)
+    method for shape alpha + 1 with GAMMA_PROPOSALS proposals drawn at once, and G(alpha) =
+    G(alpha + 1) U^(1/alpha) for the shape itself, in log space (a small alpha's draw
+    underflows float32 otherwise)."""
+    k_x, k_u, k_b = jax.random.split(key, 3)
+    shape = (GAMMA_PROPOSALS, *alpha.shape)
+    d = alpha + 1.0 - 1.0 / 3.0
+    c = 1.0 / jnp.sqrt(9.0 * d)
+    x = jax.random.normal(k_x, shape, alpha.dtype)
+    v = (1.0 + c * x) ** 3
+    log_u = jnp.log(jax.random.uniform(k_u, shape, alpha.dtype, minval=1e-38))
+    log_v = jnp.log(jnp.maximum(v, 1e-38))
+    ok = (v > 0) & (log_u < 0.5 * x * x + d - d * v + d * log_v)
+    first = jnp.where(ok.any(axis=0), jnp.argmax(ok, axis=0), GAMMA_PROPOSALS - 1)
+    log_g1 = jnp.log(d) + jnp.take_along_axis(log_v, first[None], axis=0)[0]
+    boost = jnp.log(jax.random.uniform(k_b, alpha.shape, alpha.dtype, minval=1e-38)) / alpha
+    return log_g1 + boost
+
+
 def sample_model(key, post: Posterior, n_states: int):
     """One MDP from the posterior: weights (S, A, K + 1) of the slots and of elsewhere (a
     Dirichlet draw as normalized Gamma draws, in log space so that small concentrations do
     not underflow), the elsewhere state (S, A), and mean rewards (S, A)."""
     k_p, k_j, k_r = jax.random.split(key, 3)
     conc = jnp.concatenate([post.slots, post.elsewhere[..., None]], axis=-1)
-    log_g = jax.random.loggamma(k_p, jnp.maximum(conc, 1e-30))
+    log_g = log_gamma(k_p, jnp.maximum(conc, 1e-30))
     weights = jax.nn.softmax(jnp.where(conc > 0, log_g, -jnp.inf), axis=-1)
     elsewhere = jax.random.randint(k_j, post.elsewhere.shape, 0, n_states)
     r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
