@@ -68,7 +68,7 @@ def test_specs_take_reward_noise_and_deepsea_stochastic_has_bsuites_corners():
     assert from_spec("deepsea:size=4").reward_noise is None
     assert np.all(from_spec("deepsea:size=4,deterministic=false,reward_noise=0.2")
                   .reward_noise[:-1] == 0.2)
-    with pytest.raises(SpecError, match="reward_noise = -1.0 must be >= 0"):
+    with pytest.raises(SpecError, match=r"reward_noise = -1\.0 must be >= 0"):
         from_spec("riverswim:reward_noise=-1")
 
 
@@ -96,7 +96,7 @@ def test_the_sampler_draws_mean_plus_sigma_times_a_standard_normal():
     np.testing.assert_array_equal(r, again)
 
 
-def test_same_seed_same_noisy_returns_noise_free_returns_differ_run_i_independent_of_R():
+def test_same_seed_same_noisy_returns_noise_free_returns_differ_run_i_independent_of_r():
     noisy = RunConfig(mdp="stochastic-chain:n_states=6", algorithm="qlearning", runs=3,
                       episodes=40, seed=1, metrics=False)
     a, b = run(noisy)[2]["ret"], run(noisy)[2]["ret"]
