@@ -107,9 +107,13 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
     *((a, {}) for a in ("qlearning", "ucb-q", "ucbvi", "pcpg", "pg-bonus", "optimistic-npg")),
     ("ucbvi", {"ucbvi_bonus": "bernstein"}),
     ("optimistic-npg", {"npg_update_every": 3, "npg_bonus": "bernstein", "npg_rewards": "empirical",
-                        "npg_barrier": 0.01})])
+                        "npg_barrier": 0.01}),
+    ("psrl", {}), ("rlsvi", {}), ("psrl", {"psrl_resample_every": 3}),
+    # reward noise: the learned rewards and the Normal posterior
+    *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi"))])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
-    cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=3, episodes=300,
+    options = {"mdp": "riverswim", **options}
+    cfg = RunConfig(algorithm=algorithm, runs=3, episodes=300,
                     checkpoint_every=100, seed=2, explore_steps=3, estimate_episodes=10, **options)
     whole = run_experiment(cfg, tmp_path / "a")
 

@@ -32,7 +32,9 @@ def test_the_grid_shares_layouts_and_seeds_across_algorithms():
     assert grid[0].config.mdp == grid[2].config.mdp == "crossroads:depth=5,layout_seed=1"
     assert grid[1].config.seed == grid[3].config.seed == 1
     assert {r.family for r in FULL_ROWS} == {"crossroads", "combination-lock", "deepsea",
-                                             "riverswim"}
+                                             "riverswim", "deepsea-stochastic", "stochastic-chain"}
+    stochastic = [r.spec for r in FULL_ROWS if r.family == "deepsea-stochastic"]
+    assert stochastic == [f"deepsea:size={n},deterministic=false" for n in (10, 20, 30)]
     rows, algs = select(FULL_ROWS, ["deepsea", "ucb-q", "crossroads:depth=20"])
     assert algs == ("ucb-q",) and [r.spec for r in rows] == [
         "crossroads:depth=20", "deepsea:size=10", "deepsea:size=20", "deepsea:size=30",
@@ -126,6 +128,7 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     assert page.index("<th>lower bound</th><th>random</th><th>ucb-q</th>") < page.index("<table", first + 1)
     assert "<h2>Crossroads: calls to solve</h2>" in page and "<h2>RiverSwim: regret</h2>" in page
     assert "Every cell has this provenance." in page
+    assert "<h2>Each method's settings</h2>" in page and "bonus_scale = 0.0001" in page
     # the regret on a common scale: over V*(s0) (an independent exact solve) and the K calls
     from pgexplore import exact, load_mdp
 

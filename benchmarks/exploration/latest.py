@@ -21,7 +21,10 @@ from pgexplore.experiments.benchmark_table import pivot_markdown
 
 HERE = Path(__file__).parent
 # (file, the methods taken from it; None: every method)
-SOURCES = (("2026-12-21-full-every-episode.json", None),)
+SOURCES = (("2026-12-21-full-every-episode.json", None),
+           ("2026-12-21-psrl.json", None),
+           ("2026-12-21-stochastic-rows.json", None),
+           ("2026-12-21-rlsvi.json", None))
 
 
 def merge(sources, allow_mixed: bool) -> list[dict]:

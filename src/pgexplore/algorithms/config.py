@@ -44,7 +44,7 @@ class RunConfig:
 
     mdp: str = option("crossroads:depth=10", "built-in spec (e.g. crossroads:depth=20) or "
                                              ".json/.npz file")
-    algorithm: str = option("pg", "the method (``pgexplore list --methods``)")
+    algorithm: str = option("pg", "the method: each has its panel of options below")
     sampling: str = option("start", "start (s0-reset) | uniform | generative")
     rho: str = option("start", "error distribution: start | uniform")
     gamma: float | None = option(None, "discount in [0, 1) (default: the MDP's)")

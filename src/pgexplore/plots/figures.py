@@ -19,8 +19,8 @@ COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#00
 STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1)), "-")
 # The benchmark's methods (up to 11 lines on one plot): a colour and a marker each.
 METHOD_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
-                 "#882255", "#999999", "#44AA99", "#F0E442")
-METHOD_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">")
+                 "#882255", "#999999", "#44AA99", "#F0E442", "#661100", "#332288", "#AA4499")
+METHOD_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p", "d", "8")
 OPTIMUM = dict(color="#009E73", lw=1.2, ls=(0, (4, 2)), label="optimum")
 
 plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,

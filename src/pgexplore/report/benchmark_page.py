@@ -119,6 +119,26 @@ def _provenance_html(table: list[dict], reference: dict, marked: set) -> str:
     return f"<p>Provenance: {html.escape(text)}.</p>{note}"
 
 
+def _method_settings_html(table: list[dict], settings: dict) -> str:
+    """Each method's options as its cells ran them: its config's defaults with the grid's
+    ``--set`` options that belong to it."""
+    from pgexplore.algorithms import methods
+    from pgexplore.algorithms.options import defaults
+
+    given = settings.get("options") or {}
+    rows = []
+    for algorithm in dict.fromkeys(r["algorithm"] for r in sorted_rows(table)):
+        if algorithm not in methods.names():
+            continue
+        own = defaults(methods.get(algorithm).config)
+        own.update({k: v for k, v in given.items() if k in own})
+        text = ", ".join(f"{k} = {v}" for k, v in own.items() if k not in ("episodes", "runs"))
+        rows.append(f"<tr><td>{html.escape(algorithm)}</td><td>{html.escape(text)}</td></tr>")
+    return ("<section><h2>Each method's settings</h2><p>Every method runs with these on every "
+            "row (no per-row option).</p><table><tr><th>method</th><th>options</th></tr>"
+            + "".join(rows) + "</table></section>")
+
+
 def write_benchmark_page(out: Path, table: list[dict], settings: dict) -> Path:
     """Write each family's figures and ``out``/benchmark.html (atomic); returns the page."""
     from pgexplore.plots.benchmark import calls_to_solve_plot, family_name, regret_plot
@@ -148,6 +168,7 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict) -> Path:
              "K calls as a share of V*(s0) times K, the mean shortfall of an episode: comparable "
              "across MDPs, where the plain regret is on each MDP's own reward scale (RiverSwim's "
              "10,000 makes it 1e5-1e6).</p>" + _cells_html(table) + "</section>",
+             _method_settings_html(table, settings),
              "<section><h2>Settings</h2><pre>" + html.escape(json.dumps(settings, indent=1))
              + "</pre></section></body></html>"]
     path = out / "benchmark.html"
