@@ -53,8 +53,9 @@ from pgexplore.algorithms.options import number, one_of, option, positive_int
 PSRL_PRIOR_MASS = 0.01
 # Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
 # each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
-# below 0.05^8 = 4e-11, and the last proposal is then taken. jax.random.loggamma's rejection
-# loop ran 20x slower than the rest of an episode (27 ms of 28 ms at 20 runs on DeepSea 10).
+# below 0.05^8 = 4e-11, and the last proposal is then taken. It replaced jax.random.loggamma
+# for a speed gain that was not there when measured (220 DeepSea-10 episodes at 20 runs: 5.8 s
+# against 6.0 s); it stays because the benchmark's PSRL cells were drawn with it.
 GAMMA_PROPOSALS = 8
 
 
