@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tests.test_baselines import _q_star
 
 from pgexplore.algorithms import RunConfig, run
 from pgexplore.algorithms.methods.psrl import (
@@ -25,18 +26,6 @@ from pgexplore.reference import rollout as np_rollout
 from pgexplore.sampling.tables import env_tables
 
 CHAIN3 = "random:n_states=3,n_actions=2,branching=2,seed=5"
-
-
-def _q_star(mdp, sweeps=2000):
-    """Unnormalized Q* by plain value iteration over Python floats."""
-    S, A, g = mdp.n_states, mdp.n_actions, mdp.gamma
-    P, r = mdp.P.tolist(), mdp.r.tolist()
-    V = [0.0] * S
-    for _ in range(sweeps):
-        Q = [[r[s][a] + g * sum(P[s][a][t] * V[t] for t in range(S)) for a in range(A)]
-             for s in range(S)]
-        V = [max(q) for q in Q]
-    return np.array(Q)
 
 
 def test_psrl_posterior_is_the_hand_computation_on_a_3_state_mdp():

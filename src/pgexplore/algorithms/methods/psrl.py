@@ -6,7 +6,7 @@ one MDP from the posterior, plans its optimal Q by value iteration, and acts gre
 for the episode (ties split evenly, as every value-based method's pi_k).
 
 **Transitions.** The prior of each P(.|s, a) is Dirichlet(alpha0 1_S) over the S states with
-alpha0 = ``psrl_prior_mass``/S (default mass 0.01, measured in docs/baselines.md against 0.1
+alpha0 = ``psrl_prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/LOG.md) against 0.1
 and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
 visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
 state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0
@@ -47,7 +47,7 @@ from pgexplore.algorithms.methods.optimism import (
     model_counts,
     optimistic_sweeps,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
 from pgexplore.algorithms.options import number, one_of, option, positive_int
 
 PSRL_PRIOR_MASS = 0.01
@@ -166,10 +166,6 @@ def plan_model(Q0, weights, elsewhere, r, env, sweeps: int):
                              0.0, r_max, 0.0, sweeps, "hoeffding", r)
 
 
-def _act(params, values):
-    return greedy_policy(values)
-
-
 def _plan(static, params, states, n, keys):
     env, own, opts = params.env, params.own.extra, static.own.options
     sweeps = opts.sweeps or static.max_horizon
@@ -196,6 +192,6 @@ def _build_extra(config, ctx, schedule) -> PsrlParams:
 
 
 METHOD = value_based.make_method(
-    "psrl", PsrlConfig, _act, learn_reward, moves=count_successor, plan=_plan,
+    "psrl", PsrlConfig, act_greedy, learn_reward, moves=count_successor, plan=_plan,
     build_extra=_build_extra, rewards=lambda config: config.psrl_rewards, extra=model_counts,
     static_options=lambda config: PsrlStatic(config.psrl_resample_every, config.psrl_sweeps))

@@ -12,7 +12,7 @@ noise variance sigma^2, gives the posterior mean and a draw around it,
 with P-hat = n(s, a, s')/n(s, a), r-hat the table's r (``rlsvi_rewards = known``) or the mean
 reward drawn (``empirical``; ``auto``, the default, picks empirical on an MDP with reward
 noise), sigma = ``rlsvi_noise_scale`` in units of r_max = max |r| (so the noise of an unvisited
-pair is sigma r_max/sqrt(lambda); default 0.1, measured in docs/baselines.md against 0.3, 1 and
+pair is sigma r_max/sqrt(lambda); default 0.1, measured (exploration LOG.md) against 0.3, 1 and
 3: larger noise keeps exploring after the optimum is found), lambda = ``rlsvi_prior_count``
 (default 1: the noise scale sigma/sqrt(n + 1)) and mu0 = ``rlsvi_prior_mean`` V_max (a
 normalized value (1.11), default 0: the paper's zero prior mean). The source's finite horizon
@@ -37,7 +37,7 @@ from pgexplore.algorithms.methods.optimism import (
     model_counts,
     model_rewards,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
 from pgexplore.algorithms.options import number, one_of, option, positive_int
 from pgexplore.sampling.tables import reward_scale
 
@@ -88,10 +88,6 @@ def rlsvi_plan(Q0, eps, trans, visits, env, r, p: RlsviParams, sweeps: int) -> j
     return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
 
 
-def _act(params, values):
-    return greedy_policy(values)
-
-
 def _plan(static, params, states, n, keys):
     env, own = params.env, params.own.extra
     sweeps = static.own.options or static.max_horizon
@@ -113,6 +109,6 @@ def _build_extra(config, ctx, schedule) -> RlsviParams:
 
 
 METHOD = value_based.make_method(
-    "rlsvi", RlsviConfig, _act, learn_reward, moves=count_successor, plan=_plan,
+    "rlsvi", RlsviConfig, act_greedy, learn_reward, moves=count_successor, plan=_plan,
     build_extra=_build_extra, rewards=lambda config: config.rlsvi_rewards, extra=model_counts,
     static_options=lambda config: config.rlsvi_sweeps)

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import value_based
-from pgexplore.algorithms.methods.value_based import ValueConfig, greedy_policy
+from pgexplore.algorithms.methods.value_based import ValueConfig, act_greedy
 from pgexplore.algorithms.options import number, option
 
 UCB_EPSILON = 0.1  # the accuracy eps_1 that sets H
@@ -60,10 +60,6 @@ def ucb_bonus(k, n_states: int, n_actions: int, gamma, H, c, r_max=1.0):
     return c * r_max / (1.0 - gamma) * jnp.sqrt(H * iota / k)
 
 
-def _act(params, values):
-    return greedy_policy(values)
-
-
 def _learn(static, params, st, s, a, r, nxt, alive):
     env, own = params.env, params.own
     theta, q = st.theta, st.extra
@@ -79,7 +75,7 @@ def _learn(static, params, st, s, a, r, nxt, alive):
 
 
 METHOD = value_based.make_method(
-    "ucb-q", UcbQConfig, _act, _learn, optimistic=True,
+    "ucb-q", UcbQConfig, act_greedy, _learn, optimistic=True,
     extra=lambda static, start: np.full((static.n_states, static.n_actions), start, np.float32),
     build_extra=lambda config, ctx, schedule: UcbQParams(jnp.float32(config.bonus_scale),
                                                          jnp.float32(ucb_horizon(float(ctx.env.gamma)))))

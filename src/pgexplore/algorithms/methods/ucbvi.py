@@ -34,7 +34,7 @@ from pgexplore.algorithms.methods.optimism import (
     model_rewards,
     optimistic_sweeps,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, greedy_policy
+from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
 from pgexplore.algorithms.options import number, one_of, option
 
 UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
@@ -73,10 +73,6 @@ def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.A
                              log_term, sweeps, bonus, r)
 
 
-def _act(params, values):
-    return greedy_policy(values)
-
-
 def _plan(static, params, states, n, keys):
     own = params.own
 
@@ -97,6 +93,6 @@ def _build_extra(config, ctx, schedule) -> UcbviParams:
 
 
 METHOD = value_based.make_method(
-    "ucbvi", UcbviConfig, _act, learn_reward, optimistic=True, moves=count_successor, plan=_plan,
+    "ucbvi", UcbviConfig, act_greedy, learn_reward, optimistic=True, moves=count_successor, plan=_plan,
     build_extra=_build_extra, static_options=lambda config: config.ucbvi_bonus,
     rewards=lambda config: config.ucbvi_rewards, extra=model_counts)

@@ -99,6 +99,11 @@ def greedy_policy(values: jax.Array) -> jax.Array:
     return best / best.sum(axis=-1, keepdims=True)
 
 
+def act_greedy(params, values: jax.Array) -> jax.Array:
+    """The ``act`` of a method that acts greedily on its values (``greedy_policy`` of one row)."""
+    return greedy_policy(values)
+
+
 def greedy_np(theta: np.ndarray) -> np.ndarray:
     """``greedy_policy`` in float64 NumPy (a summary's final policy)."""
     best = theta >= theta.max(axis=-1, keepdims=True)
