@@ -37,7 +37,7 @@ def main(algorithm: str, extra: dict) -> None:
         cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=episodes, seed=7,
                         checkpoint_every=min(episodes, 20000), metrics_every=1, **extra)
         program, states, curves = run(cfg)
-        v = float(program.rho @ program.v_star)
+        v = float(program.rho @ program.optimum.V)
         solve = [calls_to_solve(e, c, v) for e, c in zip(curves["error"], curves["calls"], strict=True)]
         print(json.dumps({"algorithm": algorithm, **extra, "mdp": spec, "calls": episodes,
                           "solved": sum(summarize(program, states)["solved"]),

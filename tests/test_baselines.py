@@ -75,7 +75,7 @@ def test_random_is_the_uniform_policy_and_greedy_splits_ties():
     program, states, curves = run(cfg)
     mdp = from_spec("crossroads:depth=4")
     uniform = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
-    err = program.rho @ program.v_star - policy_value(mdp, uniform, program.gamma, program.rho)
+    err = program.rho @ program.optimum.V - policy_value(mdp, uniform, program.gamma, program.rho)
     grid = ~np.isnan(curves["error"])
     np.testing.assert_allclose(curves["error"][grid], err, rtol=1e-5)
     np.testing.assert_allclose(summarize(program, states)["final_error"], err, rtol=1e-9)

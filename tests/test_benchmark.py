@@ -66,7 +66,7 @@ def _recomputed_median_calls(cell_dir):
     config = build(load_toml(cell_dir / "config.toml"))
     assert config.metrics_every == 1
     program, _, curves = run(config)
-    v = float(program.rho @ program.v_star)
+    v = float(program.rho @ program.optimum.V)
     solve = []
     for err, calls in zip(curves["error"], curves["calls"], strict=True):
         assert np.isfinite(err).all()

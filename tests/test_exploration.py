@@ -36,7 +36,7 @@ def test_solved_is_final_error_within_a_tenth_of_v_star():
     program, states, _ = run(RunConfig(mdp="crossroads:depth=3", runs=2, episodes=50,
                                        checkpoint_every=50))
     s = summarize(program, states)
-    v = float(program.rho @ program.v_star)
+    v = float(program.rho @ program.optimum.V)
     assert s["solved"] == [e <= 0.1 * v for e in s["final_error"]]
 
 
@@ -403,7 +403,7 @@ def test_reuse_learns_during_exploration_and_starts_the_final_stage():
         program, states, curves = run(RunConfig(**base, explore_reuse=reuse))
         final = int(np.flatnonzero(program.schedule.final_start)[0])
         before = curves["error"][:, :final]
-        errors[reuse] = np.nanmin(before, axis=1) / float(program.rho @ program.v_star)
+        errors[reuse] = np.nanmin(before, axis=1) / float(program.rho @ program.optimum.V)
         if reuse:
             assert np.asarray(states.own.theta_task).shape == (4, 10, 4)
         else:

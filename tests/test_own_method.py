@@ -94,7 +94,7 @@ def test_a_method_of_ones_own_runs_with_metrics_and_counters():
     # the loop's metrics evaluate the method's pi_k: at the last episode, against float64
     theta = np.asarray(states.own.theta, np.float64)
     mdp = program.mdp
-    err = [float(program.rho @ program.v_star) - policy_value(mdp, softmax(t), program.gamma, program.rho)
+    err = [float(program.rho @ program.optimum.V) - policy_value(mdp, softmax(t), program.gamma, program.rho)
            for t in theta]
     assert np.isfinite(curves["error"]).any()
     # the loop's last metric point evaluates pi_k, the policy before the last update

@@ -210,7 +210,7 @@ def test_the_issues_rows_are_solved_within_4000_calls(algorithm):
         cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=4000, sampling="start",
                         metrics=True, metrics_every=1, record_every=1, regret="full")
         program = prepare(cfg)
-        v_star = float(program.rho @ program.v_star)
+        v_star = float(program.rho @ program.optimum.V)
         _, _, curves = run(cfg)
         err, calls = np.asarray(curves["error"]), np.asarray(curves["calls"])
         solve = [measures.calls_to_solve(e, c, v_star) for e, c in zip(err, calls, strict=True)]

@@ -25,7 +25,7 @@ def median_calls(directories: list[Path]) -> float:
     for d in directories:
         config = build(load_toml(d / "config.toml"))
         program, _, curves = run(config)
-        v = float(program.rho @ program.v_star)
+        v = float(program.rho @ program.optimum.V)
         for err, calls in zip(curves["error"], curves["calls"], strict=True):
             bad = [k for k, e in enumerate(err) if not e <= 0.1 * v]  # NaN counts as not solved
             solve.append(np.inf if bad and bad[-1] == len(err) - 1

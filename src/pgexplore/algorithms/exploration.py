@@ -23,22 +23,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from pgexplore.exact import solve
+from pgexplore.exact import control, solve
 from pgexplore.exact import sparse as sparse_exact
 from pgexplore.mdp.finite import FiniteMDP
-from pgexplore.mdp.sparse import SparseMDP, sparse_from_dense
+from pgexplore.mdp.sparse import SparseMDP
 
 
-def bfs_depth(mdp: FiniteMDP) -> np.ndarray:
-    """Fewest steps from the start distribution's support to each state (inf: unreachable)."""
-    reach = (mdp.P > 0).any(axis=1)  # (S, S): some action moves s -> s'
+def bfs_depth(mdp: FiniteMDP | SparseMDP) -> np.ndarray:
+    """Fewest steps from the start distribution's support to each state (inf: unreachable),
+    a search on the successor lists' graph."""
+    lists = control.as_lists(mdp)
+    graph = control.transition_graph(lists.succ, lists.prob)  # (S, S): s -> s' by some action
     depth = np.full(mdp.n_states, np.inf)
     frontier = np.flatnonzero(np.asarray(mdp.start) > 0)
     depth[frontier] = 0
     d = 0
     while frontier.size:
         d += 1
-        nxt = np.flatnonzero(reach[frontier].any(axis=0) & np.isinf(depth))
+        nxt = np.flatnonzero((np.asarray(graph[frontier].sum(axis=0)).reshape(-1) > 0)
+                             & np.isinf(depth))
         depth[nxt] = d
         frontier = nxt
     return depth
@@ -97,7 +100,8 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
     d_exact = np.full((R, N, S), np.nan) if pooled else np.zeros((R, N, S))
     cover, cover_min = np.zeros(R), np.zeros(R)
     reachable = np.isfinite(depth) & ~mdp.terminal
-    lists = sparse_from_dense(mdp) if S > DENSE_RECORDS_MAX_STATES else None
+    lists = (control.as_lists(mdp) if S > DENSE_RECORDS_MAX_STATES or isinstance(mdp, SparseMDP)
+             else None)
     for r in range(R):
         m = int(members[r])
         pis = ensemble[r, :m].reshape(m * E, S, A)

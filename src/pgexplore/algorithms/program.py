@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -13,12 +14,11 @@ from pgexplore.algorithms import methods
 from pgexplore.algorithms.config import RunConfig
 from pgexplore.algorithms.protocol import Context, Params, Static
 from pgexplore.algorithms.schedules import Schedule
-from pgexplore.exact import as_distribution, mismatch_coefficient, optimal_policy_uniform, solve
-from pgexplore.exact import sparse as sparse_exact
+from pgexplore.exact import as_distribution, control, optimal_policy_uniform
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
 from pgexplore.mdp.sparse import SparseMDP
-from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf, sparse_env_tables
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
 
 # The exact metrics (``algorithms.metrics``): dense up to this many states, sparse beyond.
 DENSE_METRICS_MAX_STATES = 32
@@ -54,11 +54,21 @@ class MetricPlan:
         return self.mode != "off"
 
 
+class Optimum(NamedTuple):
+    """The exact optimum a program is measured against, float64: V* (S,), Q* (S, A) and the
+    visitation d^{pi*}_rho (S,) of the uniform optimal policy (``optimal_policy_uniform``)."""
+
+    V: np.ndarray
+    Q: np.ndarray
+    d: np.ndarray
+
+
 @dataclass(frozen=True)
 class Program:
     """Everything a run needs, resolved: the MDP, schedule, compiled-shape info and numbers.
 
-    ``mdp`` is None for a sampling-only program (``prepare_tables``): no exact quantities.
+    ``mdp`` and ``optimum`` are None for a sampling-only program (``prepare_tables``): no
+    exact quantities.
     """
 
     config: RunConfig
@@ -67,7 +77,7 @@ class Program:
     schedule: Schedule
     static: Static
     params: Params
-    v_star: np.ndarray
+    optimum: Optimum | None
     rho: np.ndarray
     mismatch: float
     metrics: MetricPlan
@@ -132,8 +142,8 @@ def _mu(mdp, sampling: str) -> np.ndarray:
     return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
 
 
-def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float, V, exact: bool
-              ) -> Program:
+def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
+              optimum: Optimum | None, exact: bool) -> Program:
     """The method's build, the metric plan on its schedule, and the program."""
     method = methods.get(config.algorithm)
     built = method.build(config, ctx)
@@ -152,42 +162,23 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float, V,
               else jnp.zeros((1, 1, 1), jnp.float32)),
         mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         own=built.own_params)
-    return Program(config, ctx.mdp, g, schedule, static, params, V, rho, ctx.mismatch, plan)
+    return Program(config, ctx.mdp, g, schedule, static, params, optimum, rho, ctx.mismatch, plan)
 
 
 def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:
-    """Resolve a config against its MDP: exact V*, mismatch coefficient, schedule, params.
-    A ``SparseMDP`` takes the successor-list solvers (``pgexplore.exact.sparse``)."""
+    """Resolve a config against its MDP: V*, Q* and d^{pi*}_rho once (``exact.control``: dense
+    solves up to its small-MDP limit, the successor lists beyond, for a ``FiniteMDP`` or a
+    ``SparseMDP`` alike), the mismatch coefficient (3.6) from that d, schedule, params."""
     mdp = load_mdp(config.mdp) if mdp is None else mdp
-    if isinstance(mdp, SparseMDP):
-        return _prepare_sparse(config, mdp)
     g = mdp.resolve_gamma(config.gamma)
-    sol = solve(mdp, g)
+    V, Q = control.optimal(mdp, g)
     rho = as_distribution(mdp, config.rho)
-    mu = _mu(mdp, config.sampling)
-    pi_star = optimal_policy_uniform(sol.Q)
-    mismatch = mismatch_coefficient(mdp, pi_star, g, rho=rho, mu=mu)
+    d_star = control.visitation(mdp, optimal_policy_uniform(Q), g, rho)
+    mismatch = control.mismatch(d_star, _mu(mdp, config.sampling))
     ctx = Context(mdp, env_tables(mdp, g), g, mdp.n_states, mdp.n_actions, mismatch, True)
-    return _assemble(config, ctx, mdp.P, jnp.asarray(exact_cdf(mu), jnp.float32), rho,
-                     rho @ sol.V, sol.V, exact=True)
-
-
-def _prepare_sparse(config: RunConfig, mdp: SparseMDP) -> Program:
-    """``prepare`` for successor lists: V* by value iteration, the mismatch coefficient from
-    the visitation of the optimal policy, the sparse metrics."""
-    g = mdp.resolve_gamma(config.gamma)
-    V, Q = sparse_exact.optimal_values(mdp, g)
-    rho = as_distribution(mdp, config.rho)
-    mu = _mu(mdp, config.sampling)
-    d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, rho)
-    seen = d_star > 0
-    mismatch = (float("inf") if (seen & (mu == 0)).any()
-                else float(np.max(d_star[seen] / mu[seen])) if seen.any() else 0.0)
-    env = sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g,
-                            reward_noise=mdp.reward_noise)
-    ctx = Context(mdp, env, g, mdp.n_states, mdp.n_actions, mismatch, True)
-    return _assemble(config, ctx, None, jnp.asarray(exact_cdf(mu), jnp.float32), rho, rho @ V, V,
-                     exact=True)
+    mu_cdf = jnp.asarray(exact_cdf(_mu(mdp, config.sampling)), jnp.float32)
+    P = mdp.P if isinstance(mdp, FiniteMDP) else None
+    return _assemble(config, ctx, P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
 
 
 def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:

@@ -5,9 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.algorithms.records import regret_curve
-from pgexplore.exact import optimal_actions, optimal_policy_uniform, policy_value, solve, state_visitation
-from pgexplore.exact import sparse as sparse_exact
-from pgexplore.mdp.sparse import SparseMDP
+from pgexplore.exact import control, optimal_actions
 
 # ``solved``: a run whose final error is at most this share of V*(rho) (issue targets,
 # benchmark "calls to solve").
@@ -32,15 +30,8 @@ def summarize(program, states) -> dict:
     mdp, g, method = program.mdp, program.gamma, program.static.method
     thetas = np.asarray(own.theta, np.float64)
     pis = [method.final_policy(t) for t in thetas]
-    if isinstance(mdp, SparseMDP):
-        V, Q = sparse_exact.optimal_values(mdp, g)
-        d_star = sparse_exact.visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
-        values = [float(program.rho @ sparse_exact.policy_values(mdp, pi, g, V0=V)) for pi in pis]
-    else:
-        sol = solve(mdp, g)
-        V, Q = sol.V, sol.Q
-        d_star = state_visitation(mdp, optimal_policy_uniform(Q), g, program.rho)
-        values = [policy_value(mdp, pi, g, program.rho) for pi in pis]
+    V, Q, d_star = program.optimum  # computed once, in ``prepare``
+    values = [float(program.rho @ control.policy_values(mdp, pi, g, V0=V)) for pi in pis]
     acts = optimal_actions(Q)
     relevant = (d_star > 0) & ~np.asarray(mdp.terminal)
     v_star = float(program.rho @ V)

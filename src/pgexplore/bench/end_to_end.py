@@ -86,8 +86,7 @@ def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
     on short rows, ``_paired_runs``), and the ratio to the plain-Python loop."""
     from pgexplore.algorithms.schedules import practical_horizon
     from pgexplore.mdp.io import load_mdp
-    from pgexplore.mdp.sparse import SparseMDP
-    from pgexplore.sampling.tables import env_tables, sparse_env_tables
+    from pgexplore.sampling.tables import env_tables
 
     rows = []
     for spec in specs:
@@ -98,9 +97,7 @@ def scaling(specs: tuple[str, ...] = SCALING) -> list[dict]:
             continue
         mdp = load_mdp(spec)
         g = mdp.gamma
-        env = (sparse_env_tables(mdp.succ, mdp.prob, mdp.r, mdp.terminal, mdp.start, g,
-                                 reward_noise=mdp.reward_noise)
-               if isinstance(mdp, SparseMDP) else env_tables(mdp, g))
+        env = env_tables(mdp, g)
         start = int(np.argmax(np.asarray(mdp.start)))
         plain = plain_python(*_lists(env, g), episodes=2000, horizon=practical_horizon(g),
                              start=start, workload="plain")

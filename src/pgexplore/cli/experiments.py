@@ -114,6 +114,9 @@ def bench(
     from_json: Annotated[Path | None, Opt("--from-json", help="print a saved --json run")] = None,
     markdown: Annotated[bool, Opt("--markdown", help="a Markdown table (for RESULTS.md)")] = False,
     plot: Annotated[Path | None, Opt("--plot", help="write the scaling rows' log-log plot here")] = None,
+    only: Annotated[list[str] | None, Opt("--only", help="a row group (repeatable): engine, "
+                                          "compile, random-large, end-to-end, scaling, exact, "
+                                          "at-scale, planners")] = None,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
     from pgexplore.bench import run_all
@@ -124,7 +127,7 @@ def bench(
         except (OSError, ValueError) as exc:
             raise InvalidArgumentError(f"cannot read benchmark results {from_json}: {exc}") from exc
     else:
-        rows = run_all(quick)
+        rows = run_all(quick, tuple(only or ()))
     if plot is not None:
         from pgexplore.bench import scaling_plot
 

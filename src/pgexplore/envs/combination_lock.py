@@ -6,7 +6,9 @@ import numpy as np
 
 from pgexplore.envs._checks import require_float, require_gamma, require_int
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def combination_lock(
@@ -16,7 +18,7 @@ def combination_lock(
     trap: str = "start",
     layout_seed: int = 0,
     gamma: float | None = None,
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """One lock per entry of ``rewards`` (two by default), each of ``horizon`` levels.
 
     In s0 action a enters lock a mod n_locks (the first action decides the lock, as in the
@@ -57,24 +59,19 @@ def combination_lock(
         names.append("dead")
     S = len(names)
     back = 0 if dead is None else dead
-    P = np.zeros((S, n_actions, S))
+    kernel = Transitions(S, n_actions)
     r = np.zeros((S, n_actions))
-    for a in range(n_actions):
-        P[0, a, level[a % n_locks, 0]] = 1.0
+    actions = np.arange(n_actions)
+    kernel.add(0, actions, [level[a % n_locks, 0] for a in actions])
     for (i, h), s in level.items():
-        P[s, :, back] = 1.0
         a = good[i, h]
-        P[s, a, back] = 0.0
-        if h + 1 < horizon:
-            P[s, a, level[i, h + 1]] = 1.0
-        else:
-            P[s, a, goal[i]] = 1.0
+        nxt = level[i, h + 1] if h + 1 < horizon else goal[i]
+        kernel.add(s, actions, np.where(actions == a, nxt, back))
+        if h + 1 == horizon:
             r[s, a] = rewards[i]
     terminal = [*goal.values()] + ([] if dead is None else [dead])
     for s in terminal:
-        P[s, :, s] = 1.0
-    start = np.zeros(S)
-    start[0] = 1.0
-    return FiniteMDP(P, r, start=start, gamma=g, terminal=terminal, state_names=names,
-                     action_names=[f"a{a}" for a in range(n_actions)], name="combination-lock",
-                     meta={"good_actions": good.tolist()})
+        kernel.add(s, actions, s)
+    return kernel.build(r, np.eye(1, S)[0], g, "combination-lock", terminal=terminal,
+                        state_names=names, action_names=[f"a{a}" for a in range(n_actions)],
+                        meta={"good_actions": good.tolist()})

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.envs._checks import require_float, require_gamma, require_int
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def deepsea(
@@ -15,7 +17,7 @@ def deepsea(
     move_cost: float = 0.01,
     gamma: float | None = None,
     reward_noise: float | None = None,
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """bsuite's DeepSea of ``size`` N: N x N cells (row, column), start (0, 0), and a terminal.
 
     Each step goes one row down and one column left or right (clipped to the grid); the two
@@ -31,6 +33,8 @@ def deepsea(
     bsuite's observation; cells with
     column > row cannot be reached from the start. gamma defaults to N/(N + 1), the
     crossroads choice for a path of N steps. State index: row * N + column; N^2 is terminal.
+    A grid whose dense kernel would exceed 256 MiB (N above 63) is built as successor lists, a
+    ``SparseMDP`` (``mdp.builder``).
     """
     N = require_int("size", size, 2, 1000)
     layout_seed = require_int("layout_seed", layout_seed, 0)
@@ -38,26 +42,21 @@ def deepsea(
     g = N / (N + 1) if gamma is None else require_gamma("gamma", gamma)
     mapping = np.random.RandomState(layout_seed).binomial(1, 0.5, [N, N])
     S, end = N * N + 1, N * N
-    P = np.zeros((S, 2, S))
-    r = np.zeros((S, 2))
+    row, col = np.divmod(np.arange(N * N), N)
+    right = mapping.reshape(-1)
+
+    def cell(c: np.ndarray) -> np.ndarray:
+        return np.where(row + 1 == N, end, (row + 1) * N + np.clip(c, 0, N - 1))
+
     p_right = 1.0 if deterministic else 1.0 - 1.0 / N
-    for row in range(N):
-        for col in range(N):
-            s = row * N + col
-
-            def cell(c: int, row: int = row) -> int:
-                return end if row + 1 == N else (row + 1) * N + int(np.clip(c, 0, N - 1))
-
-            for a in range(2):
-                if a == mapping[row, col]:  # right
-                    r[s, a] = -move_cost / N + (1.0 if col == N - 1 else 0.0)
-                    P[s, a, cell(col + 1)] += p_right
-                    P[s, a, cell(col)] += 1.0 - p_right
-                else:
-                    P[s, a, cell(col - 1)] = 1.0
-    P[end, :, end] = 1.0
-    start = np.zeros(S)
-    start[0] = 1.0
+    kernel = Transitions(S, 2)
+    kernel.add(row * N + col, right, cell(col + 1), p_right)
+    kernel.add(row * N + col, right, cell(col), 1.0 - p_right)
+    kernel.add(row * N + col, 1 - right, cell(col - 1))
+    kernel.add(end, [0, 1], end)
+    r = np.zeros((S, 2))
+    r[row * N + col, right] = -move_cost / N + (col == N - 1)
+    start = np.eye(1, S)[0]
     names = [f"r{i // N}c{i % N}" for i in range(N * N)] + ["end"]
     good = mapping.astype(int)
     if reward_noise is not None:
@@ -67,6 +66,6 @@ def deepsea(
     else:  # bsuite: N(0, 1) added in the last row's corner cells, whatever the action
         noise = np.zeros((S, 2))
         noise[[(N - 1) * N, N * N - 1]] = 1.0
-    return FiniteMDP(P, r, start=start, gamma=g, terminal=[end], state_names=names,
-                     action_names=["a0", "a1"], name="deepsea", reward_noise=noise,
-                     meta={"good_actions": good.reshape(-1).tolist(), "size": N})
+    return kernel.build(r, start, g, "deepsea", terminal=[end], state_names=names,
+                        action_names=["a0", "a1"], reward_noise=noise,
+                        meta={"good_actions": good.reshape(-1).tolist(), "size": N})

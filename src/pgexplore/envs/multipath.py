@@ -6,14 +6,16 @@ import numpy as np
 
 from pgexplore.envs._checks import require_float, require_gamma, require_int
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def multipath(
     lengths: tuple[int, ...] = (1, 3, 5),
     rewards: tuple[float, ...] = (0.4, 0.7, 1.0),
     gamma: float = 0.9,
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """Paths chosen by the first action in s0, each a deterministic chain ending in a reward.
 
     Path i has ``lengths[i]`` states; every action moves forward along it (the thesis draws no
@@ -34,24 +36,20 @@ def multipath(
     n_paths = len(lengths)
     S = 1 + sum(lengths) + 1
     end = S - 1
-    P = np.zeros((S, n_paths, S))
+    kernel = Transitions(S, n_paths)
     r = np.zeros((S, n_paths))
+    actions = np.arange(n_paths)
     names = ["s0"]
     first = 1
     for i, n in enumerate(lengths):
-        P[0, i, first] = 1.0
-        for j in range(n):
-            s = first + j
-            names.append(f"p{i}_{j}")
-            nxt = s + 1 if j < n - 1 else end
-            P[s, :, nxt] = 1.0
-            if j == n - 1:
-                r[s, :] = rewards[i]
+        kernel.add(0, i, first)
+        path = first + np.arange(n)
+        names.extend(f"p{i}_{j}" for j in range(n))
+        kernel.add(path[:, None], actions, np.where(path == path[-1], end, path + 1)[:, None])
+        r[path[-1], :] = rewards[i]
         first += n
     names.append("end")
-    P[end, :, end] = 1.0
-    start = np.zeros(S)
-    start[0] = 1.0
-    return FiniteMDP(P, r, start=start, gamma=require_gamma("gamma", gamma), terminal=[end],
-                     state_names=names, action_names=[f"path{i}" for i in range(n_paths)],
-                     name="multipath")
+    kernel.add(end, actions, end)
+    return kernel.build(r, np.eye(1, S)[0], require_gamma("gamma", gamma), "multipath",
+                        terminal=[end], state_names=names,
+                        action_names=[f"path{i}" for i in range(n_paths)])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.envs._checks import require_gamma, require_int
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP, check_dense_size
 from pgexplore.mdp.sparse import SparseMDP, sparse_mdp
 
@@ -15,25 +16,29 @@ def random_mdp(
     branching: int | None = None,
     seed: int = 0,
     gamma: float = 0.9,
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """P(.|s, a) ~ Dirichlet(1) over all states, or over ``branching`` random successors.
 
     Rewards r(s, a) ~ Uniform[0, 1]; start distribution uniform. Deterministic given ``seed``.
+    With ``branching``, an MDP whose dense kernel would exceed 256 MiB is built as successor
+    lists, a ``SparseMDP`` (``mdp.builder``); without, the kernel is dense by nature.
     """
     n_states = require_int("n_states", n_states, 1)
     n_actions = require_int("n_actions", n_actions, 1)
     seed = require_int("seed", seed, 0)
-    check_dense_size(n_states, n_actions)
     gamma = require_gamma("gamma", gamma)
+    start = np.full(n_states, 1.0 / n_states)
     if branching is not None:
         succ, prob, r = random_successors(n_states, n_actions, branching, seed)
-        P = np.zeros((n_states, n_actions, n_states))
-        np.put_along_axis(P, succ, prob, axis=-1)
-    else:
-        rng = np.random.default_rng(seed)
-        P = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
-        r = rng.uniform(size=(n_states, n_actions))
-    return FiniteMDP(P, r, start=np.full(n_states, 1.0 / n_states), gamma=gamma, name="random")
+        kernel = Transitions(n_states, n_actions)
+        kernel.add(np.arange(n_states)[:, None, None], np.arange(n_actions)[None, :, None],
+                   succ, prob)
+        return kernel.build(r, start, gamma, "random")
+    check_dense_size(n_states, n_actions)
+    rng = np.random.default_rng(seed)
+    P = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
+    r = rng.uniform(size=(n_states, n_actions))
+    return FiniteMDP(P, r, start=start, gamma=gamma, name="random")
 
 
 def random_successors(

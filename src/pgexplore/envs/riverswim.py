@@ -6,7 +6,9 @@ import numpy as np
 
 from pgexplore.envs._checks import require_float, require_gamma, require_int
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def riverswim(
@@ -17,7 +19,7 @@ def riverswim(
     large_reward: float = 10_000.0,
     gamma: float = 0.95,
     start: str = "source",
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """RiverSwim with ``n_states`` states s_0 (river bank) ... s_{n-1} (upstream), actions
     0 = left (with the current) and 1 = right (against it), no terminal state.
 
@@ -42,20 +44,18 @@ def riverswim(
     small_reward = require_float("small_reward", small_reward)
     large_reward = require_float("large_reward", large_reward)
     g = require_gamma("gamma", gamma)
-    P = np.zeros((n, 2, n))
+    kernel = Transitions(n, 2)
+    s = np.arange(n)
+    kernel.add(s, 0, np.maximum(s - 1, 0))
+    kernel.add(0, 1, 1, p_up)
+    kernel.add(0, 1, 0, 1.0 - p_up)
+    middle = s[1:-1]
+    kernel.add(middle, 1, middle + 1, p_up)
+    kernel.add(middle, 1, middle, 1.0 - p_up - p_down)
+    kernel.add(middle, 1, middle - 1, p_down)
+    kernel.add(n - 1, 1, n - 1, p_up)
+    kernel.add(n - 1, 1, n - 2, 1.0 - p_up)
     r = np.zeros((n, 2))
-    for s in range(n):
-        P[s, 0, max(s - 1, 0)] = 1.0
-        if s == 0:
-            P[s, 1, 1] += p_up
-            P[s, 1, 0] += 1.0 - p_up
-        elif s == n - 1:
-            P[s, 1, s] += p_up
-            P[s, 1, s - 1] += 1.0 - p_up
-        else:
-            P[s, 1, s + 1] += p_up
-            P[s, 1, s] += 1.0 - p_up - p_down
-            P[s, 1, s - 1] += p_down
     r[0, 0] = small_reward
     r[n - 1, 1] += p_up * large_reward
     mu = np.zeros(n)
@@ -65,6 +65,5 @@ def riverswim(
         mu[0] = 1.0
     else:
         raise InvalidArgumentError(f"parameter start = {start!r}: expected 'source' or 'bank'")
-    return FiniteMDP(P, r, start=mu, gamma=g, state_names=[f"s{i}" for i in range(n)],
-                     action_names=["left", "right"], name="riverswim",
-                     meta={"good_actions": [1] * n})
+    return kernel.build(r, mu, g, "riverswim", state_names=[f"s{i}" for i in range(n)],
+                        action_names=["left", "right"], meta={"good_actions": [1] * n})

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.envs._checks import require_float, require_gamma, require_int
+from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def stochastic_chain(
@@ -14,7 +16,7 @@ def stochastic_chain(
     p_noise: float | None = None,
     gamma: float | None = None,
     reward_noise: float | None = None,
-) -> FiniteMDP:
+) -> FiniteMDP | SparseMDP:
     """TabulaRL's stochastic chain of ``n_states`` N states s_0 .. s_{N-1}, start s_0, actions
     0 = left and 1 = right, no terminal state.
 
@@ -32,12 +34,12 @@ def stochastic_chain(
     N = require_int("n_states", n_states, 3, 100_000)
     p = 1.0 / N if p_noise is None else require_float("p_noise", p_noise, 0.0, 1.0)
     g = N / (N + 1) if gamma is None else require_gamma("gamma", gamma)
-    P = np.zeros((N, 2, N))
+    s = np.arange(N)
+    kernel = Transitions(N, 2)
+    kernel.add(s, 0, np.maximum(s - 1, 0))
+    kernel.add(s, 1, np.minimum(s + 1, N - 1), 1.0 - p)
+    kernel.add(s, 1, np.maximum(s - 1, 0), p)
     r = np.zeros((N, 2))
-    for s in range(N):
-        P[s, 0, max(s - 1, 0)] = 1.0
-        P[s, 1, min(s + 1, N - 1)] += 1.0 - p
-        P[s, 1, max(s - 1, 0)] += p
     r[N - 1, 1] = 1.0
     if reward_noise is None:
         noise = np.zeros((N, 2))
@@ -46,6 +48,6 @@ def stochastic_chain(
         noise = require_float("reward_noise", reward_noise, 0.0)
     start = np.zeros(N)
     start[0] = 1.0
-    return FiniteMDP(P, r, start=start, gamma=g, state_names=[f"s{i}" for i in range(N)],
-                     action_names=["left", "right"], name="stochastic-chain", reward_noise=noise,
-                     meta={"good_actions": [1] * N})
+    return kernel.build(r, start, g, "stochastic-chain", state_names=[f"s{i}" for i in range(N)],
+                        action_names=["left", "right"], reward_noise=noise,
+                        meta={"good_actions": [1] * N})

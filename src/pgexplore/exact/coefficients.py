@@ -57,12 +57,9 @@ def mismatch_coefficient(
     mdp: FiniteMDP, pi: object, gamma: float | None = None, rho: object = None, mu: object = "uniform"
 ) -> float:
     """|| d^pi_rho / mu ||_inf, (3.6); inf when mu misses a state that d^pi_rho visits."""
-    d = state_visitation(mdp, pi, gamma, rho)
-    m = as_distribution(mdp, mu, "mu")
-    visited = d > 0
-    if np.any(visited & (m == 0)):
-        return float("inf")
-    return float(np.max(d[visited] / m[visited])) if visited.any() else 0.0
+    from pgexplore.exact.control import mismatch
+
+    return mismatch(state_visitation(mdp, pi, gamma, rho), as_distribution(mdp, mu, "mu"))
 
 
 def max_visitation(mdp: FiniteMDP, gamma: float | None = None, mu: object = None) -> np.ndarray:

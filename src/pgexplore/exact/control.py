@@ -18,6 +18,8 @@ paid S dense policy iterations with S x S solves (taxi 78 s).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -38,9 +40,18 @@ DIRECT_SWEEPS = 1000
 DIRECT_MAX_STATES = 50_000
 
 
+# The successor lists of each dense MDP, made once (a run asks for them in prepare and for
+# every run's final policy in its summary); FiniteMDP is immutable and hashed by identity.
+_LISTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def as_lists(mdp: FiniteMDP | SparseMDP) -> SparseMDP:
-    """``mdp`` as successor lists (a ``SparseMDP`` as it is)."""
-    return mdp if isinstance(mdp, SparseMDP) else sparse_from_dense(mdp)
+    """``mdp`` as successor lists (a ``SparseMDP`` as it is), converted once per MDP."""
+    if isinstance(mdp, SparseMDP):
+        return mdp
+    if mdp not in _LISTS:
+        _LISTS[mdp] = sparse_from_dense(mdp)
+    return _LISTS[mdp]
 
 
 def optimal(mdp: FiniteMDP | SparseMDP, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -57,7 +68,7 @@ def optimal(mdp: FiniteMDP | SparseMDP, gamma: float) -> tuple[np.ndarray, np.nd
     return sparse_exact.optimal_values(lists, gamma, tol=TIGHT, direct=direct)
 
 
-def _graph(succ: np.ndarray, prob: np.ndarray) -> sp.csr_matrix:
+def transition_graph(succ: np.ndarray, prob: np.ndarray) -> sp.csr_matrix:
     """The transition graph (S x S): an edge s -> s' where some action reaches s'."""
     S = succ.shape[0]
     on = prob.reshape(-1) > 0
@@ -67,7 +78,7 @@ def _graph(succ: np.ndarray, prob: np.ndarray) -> sp.csr_matrix:
 
 def reachable(lists: SparseMDP, mu: np.ndarray) -> np.ndarray:
     """The states some policy reaches from the support of mu, (S,) bool (a graph search)."""
-    graph = _graph(lists.succ, lists.prob)
+    graph = transition_graph(lists.succ, lists.prob)
     seen = mu > 0
     frontier = seen.copy()
     while frontier.any():
@@ -107,7 +118,7 @@ def max_visitation(mdp: FiniteMDP | SparseMDP, gamma: float | None = None, mu: o
         out = np.zeros(lists.n_states)
         out[keep] = _max_visitation_sweeps(succ, prob, g, m[keep])
         return out
-    reverse = _graph(succ, prob).T.tocsr()
+    reverse = transition_graph(succ, prob).T.tocsr()
     mu_k = m[keep]
     out = np.zeros(lists.n_states)
     here = np.arange(n)
@@ -162,6 +173,38 @@ def _max_visitation_sweeps(succ: np.ndarray, prob: np.ndarray, g: float, mu: np.
             raise NumericalError("value iteration for max d(s) did not converge")
         out[T] = mu @ new
     return out
+
+
+def policy_q(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """(V^pi, Q^pi) (1.11), (1.14): the dense solve up to DENSE_MAX_STATES states, the
+    successor lists' fixed point beyond."""
+    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
+        from pgexplore.exact.evaluation import evaluate_policy
+
+        values = evaluate_policy(mdp, pi, gamma)
+        return values.V, values.Q
+    lists = as_lists(mdp)
+    V = sparse_exact.policy_values(lists, pi, gamma, tol=TIGHT)
+    return V, sparse_exact.q_values(lists, V, gamma)
+
+
+def policy_values(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float,
+                  V0: np.ndarray | None = None) -> np.ndarray:
+    """V^pi (1.11), (S,): the dense solve up to DENSE_MAX_STATES states, the successor lists'
+    fixed point beyond (within TIGHT; ``V0`` warm-starts its sweeps, e.g. V*)."""
+    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
+        from pgexplore.exact.evaluation import evaluate_policy
+
+        return evaluate_policy(mdp, pi, gamma).V
+    return sparse_exact.policy_values(as_lists(mdp), pi, gamma, tol=TIGHT, V0=V0)
+
+
+def mismatch(d: np.ndarray, mu: np.ndarray) -> float:
+    """|| d / mu ||_inf over the states d visits, (3.6): inf where mu misses one, 0 if none."""
+    visited = d > 0
+    if np.any(visited & (mu == 0)):
+        return float("inf")
+    return float(np.max(d[visited] / mu[visited])) if visited.any() else 0.0
 
 
 def visitation(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float, rho: object) -> np.ndarray:

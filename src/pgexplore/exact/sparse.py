@@ -3,7 +3,8 @@
 The dense solvers of ``pgexplore.exact`` need the S x A x S kernel; these need only the lists,
 held as a SciPy CSR matrix P (S A x S, S A K entries) or P_pi (S x S): each Bellman sweep is
 one sparse product. They iterate to a tolerance on the sweep's change: a sweep that moves V
-by at most ``tol`` (1 - gamma) leaves |V - V_limit| <= tol (the contraction bound); each
+by at most ``tol`` (1 - gamma) leaves |V - V_limit| <= tol (the contraction bound), values
+measured in units of max(1, max |r|) (``reward_scale``); each
 stops after enough sweeps to converge from any start, an error then, naming the MDP.
 Where that would take more than ``DIRECT_SWEEPS`` sweeps (gamma near 1: crossroads depth
 10,000 has gamma = 0.9999, about 320,000 sweeps), the linear systems are solved directly by
@@ -53,6 +54,12 @@ def q_values(mdp: SparseMDP, V: np.ndarray, gamma: float, P: sp.csr_matrix | Non
     return (1.0 - gamma) * mdp.r + gamma * (P @ V).reshape(mdp.r.shape)
 
 
+def reward_scale(mdp: SparseMDP) -> float:
+    """max(1, max |r|): the tolerances are relative to it, as float64 cannot resolve 1e-13 on
+    values of thousands (RiverSwim's 3,000)."""
+    return max(1.0, float(np.max(np.abs(mdp.r), initial=0.0)))
+
+
 def _direct(gamma: float, tol: float) -> bool:
     return sweep_cap(gamma, tol) > DIRECT_SWEEPS
 
@@ -71,20 +78,22 @@ def optimal_values(mdp: SparseMDP, gamma: float, tol: float = TOLERANCE,
     policy iteration with direct solves when gamma is near 1 (``direct`` forces either)."""
     P = kernel(mdp)
     if _direct(gamma, tol) if direct is None else direct:
+        gain = tol * (1 - gamma) * reward_scale(mdp)  # an improvement above round-off
         actions = np.zeros(mdp.n_states, int)
         for _ in range(10 * mdp.n_states + 10):
             pi = np.eye(mdp.n_actions)[actions]
             V = _solve(policy_kernel(mdp, pi), (1.0 - gamma) * mdp.r[np.arange(mdp.n_states), actions], gamma)
             Q = q_values(mdp, V, gamma, P)
-            better = Q.max(axis=1) > Q[np.arange(mdp.n_states), actions] + tol * (1 - gamma)
+            better = Q.max(axis=1) > Q[np.arange(mdp.n_states), actions] + gain
             if not better.any():
                 return V, Q
             actions = np.where(better, Q.argmax(axis=1), actions)
         raise NumericalError(f"policy iteration on {mdp.name!r} did not converge")
     V = np.zeros(mdp.n_states)
+    stop = tol * (1 - gamma) * reward_scale(mdp)
     for _ in range(sweep_cap(gamma, tol)):
         new = q_values(mdp, V, gamma, P).max(axis=1)
-        if np.max(np.abs(new - V)) <= tol * (1 - gamma):
+        if np.max(np.abs(new - V)) <= stop:
             return new, q_values(mdp, new, gamma, P)
         V = new
     raise NumericalError(f"value iteration on {mdp.name!r} did not converge")
@@ -98,9 +107,10 @@ def policy_values(mdp: SparseMDP, pi: np.ndarray, gamma: float, tol: float = TOL
     if _direct(gamma, tol):
         return _solve(P_pi, base, gamma)
     V = np.zeros(mdp.n_states) if V0 is None else np.asarray(V0, dtype=np.float64)
+    stop = tol * (1 - gamma) * reward_scale(mdp)
     for _ in range(sweep_cap(gamma, tol)):
         new = base + gamma * (P_pi @ V)
-        if np.max(np.abs(new - V)) <= tol * (1 - gamma):
+        if np.max(np.abs(new - V)) <= stop:
             return new
         V = new
     raise NumericalError(f"policy evaluation on {mdp.name!r} did not converge")

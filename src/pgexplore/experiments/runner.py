@@ -203,7 +203,7 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
                     "metrics": {"mode": program.metrics.mode, "every": program.metrics.every,
                                 **({"reason": program.metrics.reason} if program.metrics.reason else {})},
                     "regret": [float(x) if np.isfinite(x) else None for x in regret],
-                    "v_star": float(program.rho @ program.v_star),
+                    "v_star": float(program.rho @ program.optimum.V),
                     "mismatch_coefficient": program.mismatch
                     if np.isfinite(program.mismatch) else None})
     write_curves(out / "curves.parquet", curves, config.record_every)

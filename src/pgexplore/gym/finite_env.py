@@ -16,17 +16,19 @@ import numpy as np
 from gymnasium import spaces
 
 from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.sparse import SparseMDP, successor_lists
 
 REGISTERED = ("crossroads", "gridworld", "recycling", "recycling-levels", "multipath",
               "combination-lock", "nonconcave", "deepsea")
 
 
 class FiniteMDPEnv(gymnasium.Env):
-    """Gymnasium view of a FiniteMDP: Discrete(S) observations, Discrete(A) actions."""
+    """Gymnasium view of a FiniteMDP or a SparseMDP: Discrete(S) observations, Discrete(A)
+    actions."""
 
     metadata: ClassVar[dict] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, mdp: FiniteMDP | None = None, spec: str | None = None,
+    def __init__(self, mdp: FiniteMDP | SparseMDP | None = None, spec: str | None = None,
                  render_mode: str | None = None, grid_shape: tuple[int, int] | None = None):
         if mdp is None:
             from pgexplore.mdp.io import load_mdp
@@ -41,7 +43,11 @@ class FiniteMDPEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.grid_shape = grid_shape or ((5, 5) if mdp.name == "gridworld" else None)
         self._cdf_start = np.cumsum(mdp.start)
-        self._cdf = np.cumsum(mdp.P, axis=2)
+        # Draws from each (s, a)'s successor list (a SparseMDP's own, a dense MDP's in state
+        # order), so a large MDP is never made dense; the same uniform picks the same state.
+        self._succ, prob = ((mdp.succ, mdp.prob) if isinstance(mdp, SparseMDP)
+                            else successor_lists(mdp.P))
+        self._cdf = np.cumsum(prob, axis=2)
         self.state = 0
         self.last_action = None
 
@@ -61,15 +67,18 @@ class FiniteMDPEnv(gymnasium.Env):
         reward = float(self.mdp.r[s, a])
         if self.mdp.reward_noise is not None and self.mdp.reward_noise[s, a] > 0:
             reward += float(self.mdp.reward_noise[s, a] * self.np_random.standard_normal())
-        self.state = self._draw(self._cdf[s, a])
+        self.state = int(self._succ[s, a, self._draw(self._cdf[s, a])])
         self.last_action = a
         terminated = bool(self.mdp.terminal[self.state])
         return self.state, reward, terminated, False, {}
 
     def render(self):
         if self.render_mode == "ansi":
-            name = self.mdp.state_names[self.state]
-            act = "" if self.last_action is None else f" after {self.mdp.action_names[self.last_action]}"
+            states = getattr(self.mdp, "state_names", None)  # successor lists carry none
+            actions = getattr(self.mdp, "action_names", None)
+            name = f"s{self.state}" if states is None else states[self.state]
+            a = self.last_action
+            act = "" if a is None else f" after {f'a{a}' if actions is None else actions[a]}"
             return f"state {self.state} ({name}){act}\n"
         if self.render_mode == "rgb_array":
             return self._rgb()
