@@ -176,3 +176,81 @@ def test_benchmark_config_file(tmp_path, capsys):
     path.write_text("bogus = 1\n")
     code, _, err = run(capsys, "benchmark", "--config", str(path))
     assert code == 2 and "unknown key 'bogus'" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ("run", "deepsea:size=abc"),
+    ("run", "nosuch:x=1"),
+    ("run", "crossroads:depth=4", "--runs", "0"),
+    ("run", "crossroads:depth=4", "--algorithm", "ucbvi", "--ucbvi-bonus-scale", "-1"),
+    ("reproduce", "--only", "9.9"),
+    ("benchmark", "--quick", "--only", "nosuchalg"),
+    ("benchmark", "--quick", "--only", "ucbvi", "--set", "ucbvi_bonus_scale=-1"),
+    ("graph", "nosuch", "--out", "{dir}/g.dot"),
+])
+def test_a_command_that_fails_on_its_input_writes_nothing(argv, tmp_path, capsys, monkeypatch):
+    """One line, exit 2, and no directory, lock or file: neither --out nor the default
+    results/<name> (the working directory is empty before and after)."""
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "out"
+    argv = [a.format(dir=target) for a in argv]
+    if argv[0] in ("run", "reproduce", "benchmark"):
+        argv += ["--out", str(target)]
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and err.startswith("pgexplore: error: ") and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_with_a_bad_mdp_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = tmp_path.parent / f"{tmp_path.name}-sweep.toml"
+    spec.write_text('[run]\nmdp = "nosuch"\nepisodes = 10\n[grid]\nseed = [0, 1]\n')
+    code, _, err = run(capsys, "sweep", str(spec), "--out", str(tmp_path / "s"))
+    assert code == 2 and "unknown MDP 'nosuch'" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_resume_needs_only_the_directory(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = ("run", "crossroads:depth=4", "--algorithm", "ucbvi", "--runs", "2", "--episodes", "60",
+            "--checkpoint-every", "20", "--out", str(out), "--json")
+    code, first, _ = run(capsys, *argv)
+    assert code == 0
+    # a finished run keeps its results, not its checkpoint
+    assert sorted(p.name for p in out.iterdir() if p.name != ".lock") == [
+        "config.toml", "curves.parquet", "final.npz", "manifest.json", "summary.json"]
+    (out / "summary.json").unlink()  # as if killed before its summary: it runs again
+    code, again, err = run(capsys, "run", "--resume", "--out", str(out), "--json")
+    assert code == 0, err
+    assert json.loads(again)["final_error"] == json.loads(first)["final_error"]
+
+
+def test_progress_lines_count_items_and_estimate_the_time_left(monkeypatch):
+    from pgexplore.experiments import progress
+
+    clock = iter([0.0, 0.0, 30.0, 90.0])
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
+    eta = progress.Eta([100, 200, 300])  # units of work: runs x calls
+    assert eta.line(0, "cell a") == "[1/3] cell a; 0 s elapsed"  # no rate yet
+    # 100 units in 30 s: 500 units left take 150 s
+    assert eta.line(1, "cell b") == "[2/3] cell b; 30 s elapsed, about 2 min 30 s left"
+    assert eta.line(2, "cell c") == "[3/3] cell c; 1 min 30 s elapsed, about 1 min 30 s left"
+    assert progress.duration(3725) == "1 h 02 min"
+
+
+def test_run_progress_says_compiling_then_episodes_per_second(monkeypatch):
+    import sys
+
+    from pgexplore.cli import run as run_cli
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    clock = iter([10.0, 12.0, 13.0])
+    monkeypatch.setattr("time.perf_counter", lambda: next(clock))
+    bar, update = run_cli.progress_bar(300)
+    fields = bar.tasks[0].fields
+    assert fields["phase"] == "compiling" and bar.tasks[0].total == 300
+    update(100, 300)  # the first chunk, its compile included: no rate from it
+    assert bar.tasks[0].fields == {"phase": "running", "rate": "measuring"}
+    update(200, 300)
+    update(300, 300)  # 200 episodes in 3 s after the first chunk
+    assert bar.tasks[0].fields["rate"] == "67 ep/s"

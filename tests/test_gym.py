@@ -84,3 +84,17 @@ def test_gymnasium_envs_as_sampling_models_learn():
     assert res.lengths.shape == (60,) and res.steps_per_second > 0
     with pytest.raises(ValueError, match="not Discrete: pass a BoxDiscretizer"):
         train_gym(gym.make("CartPole-v1"), 1)
+
+
+@pytest.mark.parametrize(("env_id", "spec"), [("FrozenLake-v1", "frozenlake"),
+                                              ("FrozenLake8x8-v1", "frozenlake:map=8x8"),
+                                              ("CliffWalking-v1", "cliffwalking"),
+                                              ("Taxi-v3", "taxi"),
+                                              ("frozenlake-v1:slippery=false", "frozenlake:slippery=false")])
+def test_a_gymnasium_toy_text_id_is_a_spec(env_id, spec):
+    from pgexplore.mdp.io import load_mdp
+
+    a, b = load_mdp(env_id), load_mdp(spec)
+    np.testing.assert_array_equal(a.P, b.P)
+    np.testing.assert_array_equal(a.r, b.r)
+    np.testing.assert_array_equal(a.start, b.start)

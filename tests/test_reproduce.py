@@ -42,6 +42,8 @@ def test_reproduce_writes_figures_data_and_report(report):
     assert "Thesis:" in text and "settings: quick" in text
     data = json.loads((figs / "fig6_14-cartpole-curve.json").read_text())
     assert np.array(data["balanced_timesteps"]).shape == (10, 300)
+    for path in [*figs.glob("*.json"), *report.parent.rglob("summary.json")]:  # strict JSON
+        json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in {path}"))
 
 
 def test_report_loads_every_figure_in_headless_chromium(report, tmp_path):
@@ -49,3 +51,28 @@ def test_report_loads_every_figure_in_headless_chromium(report, tmp_path):
     assert len(sizes) >= 4
     for name, width, height, complete in sizes:
         assert complete and width > 0 and height > 0, name
+
+
+def test_a_figure_saved_twice_is_the_same_bytes(tmp_path):
+    """No date and no random element ids: rebuilding a committed figure changes no byte."""
+    from pgexplore.plots.figures import plt, save
+
+    digests = []
+    for name in ("a", "b"):
+        fig, ax = plt.subplots()
+        ax.plot(np.arange(5), np.arange(5) ** 2, label="x")
+        ax.legend()
+        digests.append([p.read_bytes() for p in save(fig, tmp_path / name)])
+    assert digests[0] == digests[1]
+    assert b"<dc:date>" not in digests[0][1]
+
+
+def test_quick_legends_name_the_budget_the_runs_used():
+    from pgexplore.experiments.chapter6 import figures
+
+    for spec in figures(None):
+        for panel in spec.panels:
+            if "calls" not in panel.label:
+                continue
+            assert f"{panel.resolved(True).episodes:,} calls" in panel.title(True), panel.key
+            assert f"{panel.config.episodes:,} calls" in panel.title(False), panel.key

@@ -191,3 +191,14 @@ def test_a_run_written_by_another_install_is_refused_then_continued_when_allowed
     assert after["status"] == "finished" and after["written_with"][0]["jaxlib"] == "0.0.1"
     assert main(args) == 0  # finished: re-prints, the status stays
     assert json.loads((out / "manifest.json").read_text())["status"] == "finished"
+
+
+def test_result_files_are_strict_json(tmp_path):
+    """No bare NaN or Infinity in a results directory's JSON, whatever the numbers: a run with
+    no metrics has no V^pi, regret or error to give (null)."""
+    out = tmp_path / "r"
+    run_experiment(CFG.replace(algorithm="pg", episodes=100, metrics=False), out)
+    for name in ("summary.json", "manifest.json"):
+        text = (out / name).read_text()
+        json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in {name}"))
+    assert json.loads((out / "summary.json").read_text())["regret"] == [None] * CFG.runs

@@ -81,3 +81,20 @@ trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
 def _can_isolate():
     return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
             and shutil.which("ray"))
+
+
+def test_the_readme_sweep_file_runs_and_its_summary_says_what_was_solved(tmp_path, capsys):
+    """examples/sweep.toml, the README's tour, as written: 4 cells, each with its solved share
+    (the runs whose final error is at most 0.1 V*, read back from their summaries)."""
+    from pathlib import Path
+
+    example = Path(__file__).parents[1] / "examples" / "sweep.toml"
+    out = tmp_path / "cr"
+    assert main(["sweep", str(example), "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "--summary", str(out), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"finished"}
+    for row in rows:
+        solved = json.loads((out / row["cell"] / "summary.json").read_text())["solved"]
+        assert row["solved"] == sum(solved) / len(solved)

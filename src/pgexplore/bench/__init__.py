@@ -25,7 +25,8 @@ than NumPy on scalars), the same reset, horizon and terminal states; its ratio c
 The at-scale rows (``at_scale.run_rows``) run ``run`` and ``solve`` on DeepSea from 101 to
 40,001 states in fresh processes; the planner rows (``at_scale.planner_rows``) time one
 episode of each model-based method at 2,501 and 10,001 states. ``run_all(only=...)`` (``bench
---only GROUP``) runs some of the groups of ``GROUPS``.
+--only GROUP``) runs some of the groups of ``GROUPS``; "commands" times the README's
+``reproduce --quick`` and ``benchmark --quick`` as fresh cold processes.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from pgexplore.bench.at_scale import planner_rows, run_rows
 from pgexplore.bench.end_to_end import (
     PAIRS,
     SHORT_RUN_S,
+    benchmark_quick,
     reproduce_quick,
     run_end_to_end,
     scaling,
@@ -84,6 +86,7 @@ GROUPS = {
     "scaling": lambda quick: scaling(),
     "exact": lambda quick: exact_scaling(),
     "at-scale": lambda quick: run_rows(),
+    "commands": lambda quick: [reproduce_quick(), benchmark_quick()],
     "planners": lambda quick: planner_rows(),
 }
 
@@ -106,7 +109,8 @@ def run_all(quick: bool = False, only: tuple[str, ...] = ()) -> list[dict]:
     return [row for name in names for row in GROUPS[name](quick)]
 
 
-__all__ = ["GROUPS", "PAIRS", "SHORT_RUN_S", "compile_times", "crossroads_lists", "engine_explore",
-           "engine_reinforce", "exact_scaling", "plain_python", "planner_rows", "random_large",
-           "random_large_subprocess", "reference_reinforce", "reproduce_quick", "run_all",
-           "run_end_to_end", "run_rows", "scaling", "scaling_plot"]
+__all__ = ["GROUPS", "PAIRS", "SHORT_RUN_S", "benchmark_quick", "compile_times",
+           "crossroads_lists", "engine_explore", "engine_reinforce", "exact_scaling",
+           "plain_python", "planner_rows", "random_large", "random_large_subprocess",
+           "reference_reinforce", "reproduce_quick", "run_all", "run_end_to_end", "run_rows",
+           "scaling", "scaling_plot"]

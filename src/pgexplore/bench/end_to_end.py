@@ -159,11 +159,29 @@ def run_end_to_end(runs: int = 100, episodes: int = 20_000) -> dict:
                 compile_s=float("nan"), peak_mb=float("nan"))
 
 
-def reproduce_quick() -> dict:
-    """Workload (e): ``pgexplore reproduce --quick`` end to end, in a fresh process."""
+def _command_row(workload: str, *args: str) -> dict:
+    """``pgexplore ARGS --out TMP`` in a fresh process with an empty compilation cache: wall
+    seconds and the CPU seconds of the process and its children (user + system)."""
+    import resource
+
     out = tempfile.mkdtemp()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "pgexplore", "reproduce", "--quick", "--out", out],
+    proc = subprocess.run([sys.executable, "-m", "pgexplore", *args, "--out", out],
                           capture_output=True, text=True, env=_cold_env())
     wall = time.perf_counter() - t0
-    return {"workload": "reproduce --quick", "seconds": wall, "rc": proc.returncode}
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"workload": workload, "seconds": wall, "cpu_s": cpu, "rc": proc.returncode,
+            "note": f"one cold process; {cpu:.0f} CPU seconds" + (
+                f"; failed: {proc.stderr[-200:]}" if proc.returncode else "")}
+
+
+def reproduce_quick() -> dict:
+    """Workload (e): ``pgexplore reproduce --quick`` end to end, in a fresh process."""
+    return _command_row("reproduce --quick", "reproduce", "--quick")
+
+
+def benchmark_quick() -> dict:
+    """``pgexplore benchmark --quick`` end to end, in a fresh process (the README's time)."""
+    return _command_row("benchmark --quick", "benchmark", "--quick")

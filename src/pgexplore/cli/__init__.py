@@ -65,6 +65,22 @@ def list_mdps() -> None:
     Console(width=160).print(table)
 
 
+def _flags_without_a_type() -> None:
+    """Help lists a flag (--quick, --json/--no-json) with no type column: typer prints
+    "<bool>" for it, as if it took a value. Set on the command line's own typer, when run."""
+    from typer.core import TyperOption
+
+    if getattr(TyperOption.display_type_rich, "_pgexplore", False):
+        return
+    shown = TyperOption.display_type_rich
+
+    def display_type_rich(self, ctx):
+        return None if self.is_flag else shown(self, ctx)
+
+    display_type_rich._pgexplore = True
+    TyperOption.display_type_rich = display_type_rich
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the app; input errors become one stderr line and exit code 2 (usage errors too: a
     misspelt flag names the nearest ones, "No such option: --episodez (Possible options:
@@ -73,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         from typer._click import exceptions as click
     except ImportError:
         from click import exceptions as click
+    _flags_without_a_type()
     _register(sys.argv[1:] if argv is None else list(argv))
     try:
         code = app(args=argv, prog_name="pgexplore", standalone_mode=False)

@@ -25,6 +25,19 @@ GammaOpt = Annotated[float | None, typer.Option("--gamma", help="Discount in [0,
 Opt = typer.Option
 
 
+def progress_log(quiet: bool = False):
+    """The progress lines' printer of a long command: stderr on a terminal; nothing under
+    ``--json`` (``quiet``) or when stderr is not a terminal (a log file, a pipe, CI)."""
+    import sys
+
+    if quiet or not sys.stderr.isatty():
+        return lambda message: None
+    from rich.console import Console
+
+    err = Console(stderr=True)
+    return lambda message: err.print(message, highlight=False)
+
+
 def fmt_default(x: object) -> str:
     if isinstance(x, tuple):
         return "/".join(str(v) for v in x)

@@ -23,6 +23,7 @@ from pgexplore.cli.common import (
     require,
     with_config_file,
 )
+from pgexplore.experiments.jsontext import strict_json
 
 # Beyond this many states ``solve`` skips the exploitation coefficient unless asked
 # (--coefficients): its S control problems cost about S times one sparse policy iteration
@@ -87,7 +88,7 @@ def solve(
             "mismatch_coefficient_uniform": None if mismatch is None else finite(mismatch),
             "exploitation_coefficient": exploit, "skipped": skipped,
         }
-        sys.stdout.write(json.dumps(out) + "\n")
+        sys.stdout.write(json.dumps(strict_json(out), allow_nan=False) + "\n")
         return
     console = Console()
     names, actions = _names(m, "state"), _names(m, "action")
@@ -179,7 +180,7 @@ def gradcheck(
     rep = run_gradcheck(m, spec, params, theta=theta, sampling=sampling, episodes=episodes,
                         horizon=horizon, seed=seed, critic=critic, gamma=gamma)
     if as_json:
-        sys.stdout.write(json.dumps(rep) + "\n")
+        sys.stdout.write(json.dumps(strict_json(rep), allow_nan=False) + "\n")
         return
     exact, mean, se = (np.asarray(rep[k]) for k in ("exact", "mean", "stderr"))
     table = Table(title=f"{m.name}: {estimator} vs exact grad L_lambda ({episodes} episodes, "

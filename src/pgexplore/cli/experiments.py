@@ -11,14 +11,15 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pgexplore.cli.common import Opt, app, parse_settings, require, with_config_file
+from pgexplore.cli.common import Opt, app, parse_settings, progress_log, require, with_config_file
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.jsontext import strict_json
 
 
 @app.command()
 @with_config_file
 def reproduce(
-    quick: Annotated[bool, Opt("--quick", help="fewer runs and episodes (a few minutes)")] = False,
+    quick: Annotated[bool, Opt("--quick", help="fewer runs and episodes (about 80 s on 2 cores)")] = False,
     only: Annotated[list[str] | None, Opt("--only", help="figure number or name (repeatable)")] = None,
     out: Annotated[Path, Opt("--out", help="output directory")] = Path("reproduce"),
     jobs: Annotated[int, Opt("--jobs", help="processes running experiments in parallel")] = 1,
@@ -27,8 +28,7 @@ def reproduce(
     from pgexplore.report.reproduce import reproduce as run_reproduce
 
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
-    err = Console(stderr=True)
-    path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=lambda m: err.print(m))
+    path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=progress_log())
     typer.echo(f"wrote {path}")
 
 
@@ -55,7 +55,7 @@ def sweep(
         summary = out
     rows = summarize_sweep(summary)
     if as_json:
-        sys.stdout.write(json.dumps(rows) + "\n")
+        sys.stdout.write(json.dumps(strict_json(rows), allow_nan=False) + "\n")
         return
     table = Table(title=f"sweep {summary}")
     cols = [k for k in rows[0] if k not in ("status",)] + ["status"] if rows else []
@@ -93,13 +93,12 @@ def benchmark(
 
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
-    err = Console(stderr=True)
     options = parse_settings(set_ or [])
     table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
-                          address=address, log=lambda m: err.print(m), options=options,
+                          address=address, log=progress_log(as_json), options=options,
                           remeasure=remeasure)
     if as_json:
-        sys.stdout.write(json.dumps(table) + "\n")
+        sys.stdout.write(json.dumps(strict_json(table), allow_nan=False) + "\n")
     elif markdown:
         sys.stdout.write(pivot_markdown(table) + "\n" + markdown_table(table))
     else:
@@ -116,7 +115,7 @@ def bench(
     plot: Annotated[Path | None, Opt("--plot", help="write the scaling rows' log-log plot here")] = None,
     only: Annotated[list[str] | None, Opt("--only", help="a row group (repeatable): engine, "
                                           "compile, random-large, end-to-end, scaling, exact, "
-                                          "at-scale, planners")] = None,
+                                          "at-scale, planners, commands")] = None,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
     from pgexplore.bench import run_all
@@ -133,7 +132,7 @@ def bench(
 
         scaling_plot(rows, str(plot))
     if as_json:
-        sys.stdout.write(json.dumps(rows) + "\n")
+        sys.stdout.write(json.dumps(strict_json(rows), allow_nan=False) + "\n")
         return
     cols = ["workload", "env_steps", "seconds", "steps_per_s", "episodes_per_s",
             "ratio_to_reference", "ratio_to_plain", "metrics_share", "metrics_share_wall", "compile_s",
@@ -141,7 +140,9 @@ def bench(
 
     def cell(row: dict, c: str) -> str:
         v = row.get(c, "")
-        return "-" if isinstance(v, float) and v != v else f"{v:,.3g}" if isinstance(v, float) else str(v)
+        if v is None or (isinstance(v, float) and v != v):
+            return "-"
+        return f"{v:,.3g}" if isinstance(v, float) else str(v)
 
     if markdown:
         lines = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]

@@ -14,29 +14,33 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from pgexplore.cli.common import Opt, app
+from pgexplore.cli.common import Opt, app, fmt_default
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.jsontext import strict_json
 
 
-def progress_bar():
-    """A rich progress bar (episodes per second, ETA) on a terminal; nothing otherwise."""
+def progress_bar(total: int):
+    """A rich progress bar of ``total`` episodes on a terminal (nothing otherwise):
+    "compiling" until the first chunk is done (JAX compiles it with the run: up to about 30 s),
+    then episodes per second measured over the chunks after it, and the time left."""
     if not sys.stderr.isatty():
         return None, None
+    import time
+
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    bar = Progress(TextColumn("episodes"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                   TextColumn("{task.fields[rate]} ep/s"), TimeRemainingColumn(),
+    bar = Progress(TextColumn("{task.fields[phase]}"), BarColumn(),
+                   TextColumn("{task.completed}/{task.total} episodes"),
+                   TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
                    console=Console(stderr=True))
-    task = bar.add_task("run", total=None, rate="-")
-    t0 = [None, 0]
+    task = bar.add_task("run", total=total, phase="compiling", rate="")
+    seen: list[tuple[float, int]] = []  # (time, episodes done) after each chunk
 
     def update(done: int, total: int) -> None:
-        import time
-
-        if t0[0] is None:
-            t0[0], t0[1] = time.time(), done
-        rate = (done - t0[1]) / max(time.time() - t0[0], 1e-9)
-        bar.update(task, completed=done, total=total, rate=f"{rate:,.0f}")
+        seen.append((time.perf_counter(), done))
+        (t1, d1), (t2, d2) = seen[0], seen[-1]  # the first chunk's time holds the compile
+        rate = f"{(d2 - d1) / (t2 - t1):,.0f} ep/s" if d2 > d1 and t2 > t1 else "measuring"
+        bar.update(task, completed=done, total=total, phase="running", rate=rate)
 
     return bar, update
 
@@ -77,7 +81,7 @@ def _config_parameters() -> list[inspect.Parameter]:
     """One ``--name`` option per config key (``--lambda`` for lambda_), typed from its
     annotation, its help from the field, default None (not given), in one help panel per
     group of methods that take it."""
-    from dataclasses import fields
+    from dataclasses import MISSING, fields
 
     from pgexplore.algorithms.config import RunConfig, all_configs, key_types
     from pgexplore.algorithms.options import help_of
@@ -95,7 +99,12 @@ def _config_parameters() -> list[inspect.Parameter]:
         flag = "--lambda" if name == "lambda_" else "--" + name.replace("_", "-")
         decls = [f"{flag}/--no-{flag[2:]}"] if base is bool else [flag]
         panel = "Run" if cls is RunConfig else "Options of " + ", ".join(panels[name])
-        text = help_of(cls, name) + _preset_note(name)
+        text = (help_of(cls, name) + _preset_note(name)).replace("``", "")
+        default = next(f.default for f in fields(cls) if f.name == name)
+        if default is not None and default is not MISSING and base is not bool:
+            text += f" (default {fmt_default(default)})"  # the flag's own default is None
+        elif base is bool and default is not MISSING and default is not None:
+            text += f" (default {'on' if default else 'off'})"
         out.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
                                      annotation=Annotated[base | None, Opt(*decls, help=text,
                                                                            rich_help_panel=panel)]))
@@ -107,7 +116,8 @@ def run_cmd(
                                               help="MDP (or 'mdp' in --config)")] = None,
     config: Annotated[Path | None, Opt("--config", help="TOML file with any of these options")] = None,
     out: Annotated[Path | None, Opt("--out", help="results directory (default results/<name>)")] = None,
-    resume: Annotated[bool, Opt("--resume", help="continue an interrupted run in --out")] = False,
+    resume: Annotated[bool, Opt("--resume", help="continue an interrupted run in --out (its "
+                                                 "config.toml gives the options not given)")] = False,
     allow_version_change: Annotated[bool, Opt("--allow-version-change", help=(
         "with --resume: continue a run another pgexplore, JAX or jaxlib wrote"))] = False,
     as_json: Annotated[bool, Opt("--json", help="one JSON object on stdout")] = False,
@@ -128,6 +138,9 @@ def run_cmd(
     if mdp is not None:
         given["mdp"] = mdp
     layers = [load_toml(config)] if config is not None else []
+    if resume and out is not None and (out / "config.toml").exists():
+        # ``run --resume --out DIR`` alone continues the run DIR holds, from its config
+        layers.insert(0, load_toml(out / "config.toml"))
     layers.append(config_from_mapping(given, "command line"))
     if not any("mdp" in layer for layer in layers):
         raise InvalidArgumentError("no MDP: give SPEC_OR_FILE or set mdp in --config")
@@ -140,7 +153,7 @@ def run_cmd(
     if out is None:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in cfg.mdp)
         out = Path("results") / f"{safe}-{cfg.algorithm}-{cfg.sampling}-seed{cfg.seed}"
-    bar, update = progress_bar()
+    bar, update = progress_bar(cfg.episodes)
     if bar is not None:
         with bar:
             summary = run_experiment(cfg, out, resume=resume, progress=update,
@@ -150,7 +163,7 @@ def run_cmd(
     keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
             "solved", "out")
     if as_json:
-        sys.stdout.write(json.dumps({k: summary[k] for k in keys}) + "\n")
+        sys.stdout.write(json.dumps(strict_json({k: summary[k] for k in keys}), allow_nan=False) + "\n")
         return
     fe = np.asarray(summary["final_error"])
     regret = [r for r in summary["regret"] if r is not None]

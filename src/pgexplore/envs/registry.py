@@ -80,8 +80,15 @@ def _declares_noise(factory: Callable) -> bool:
 
 
 def summary_of(name: str) -> str:
-    """The first line of a built-in MDP's docstring."""
-    return (inspect.getdoc(_factory(name)) or "").splitlines()[0]
+    """The first sentence of a built-in MDP's docstring (its first paragraph, up to a full
+    stop before a space or its end, not an ellipsis or an abbreviation), in plain text: no
+    reST double backticks."""
+    paragraph = " ".join((inspect.getdoc(_factory(name)) or "").split("\n\n")[0].split())
+    cut = next((i + 1 for i, c in enumerate(paragraph) if c == "." and paragraph[i - 1] != "."
+                and (i + 1 == len(paragraph) or paragraph[i + 1] == " ")
+                and not paragraph[max(i - 3, 0):i + 1].endswith(("e.g.", "i.e.", "al."))),
+               len(paragraph))
+    return paragraph[:cut].replace("``", "")
 
 
 def _factory(name: str) -> Callable[..., FiniteMDP]:
@@ -141,14 +148,24 @@ def _convert(key: str, text: str, ann: object) -> object:
     return text
 
 
+# Gymnasium's ids of the toy_text MDPs converted exactly: the id as a spec is the built-in with
+# these parameters (``FrozenLake-v1`` is ``frozenlake``; keys after ":" may add others).
+GYMNASIUM_IDS = {"frozenlake-v1": ("frozenlake", {}),
+                 "frozenlake8x8-v1": ("frozenlake", {"map": "8x8"}),
+                 "cliffwalking-v1": ("cliffwalking", {}), "cliffwalking-v0": ("cliffwalking", {}),
+                 "taxi-v3": ("taxi", {}), "taxi-v4": ("taxi", {})}
+
+
 def parse_spec(spec: str) -> tuple[str, dict[str, object]]:
-    """Split ``NAME:key=value,...`` into the MDP name and typed parameters."""
+    """Split ``NAME:key=value,...`` into the MDP name and typed parameters; NAME may be a
+    Gymnasium id of ``GYMNASIUM_IDS`` (case-insensitive)."""
     if not isinstance(spec, str) or not spec.strip():
         raise SpecError(f"an MDP spec must be a non-empty string, got {spec!r}")
     name, _, rest = spec.strip().partition(":")
     name = name.strip().lower()
+    name, implied = GYMNASIUM_IDS.get(name, (name, {}))
     params = {p.name: p for p in params_of(name)}
-    values: dict[str, object] = {}
+    values: dict[str, object] = dict(implied)
     if rest.strip():
         for item in rest.split(","):
             key, eq, text = item.partition("=")
@@ -159,7 +176,7 @@ def parse_spec(spec: str) -> tuple[str, dict[str, object]]:
                 raise SpecError(
                     f"unknown parameter {key!r} for MDP {name!r}; known: {', '.join(params)}"
                 )
-            if key in values:
+            if key in values and key not in implied:
                 raise SpecError(f"parameter {key!r} is given twice in {spec!r}")
             values[key] = _convert(key, text.strip(), params[key].annotation)
     return name, values

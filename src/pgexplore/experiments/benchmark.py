@@ -37,6 +37,7 @@ import numpy as np
 from pgexplore.algorithms.config import RunConfig, build, load_toml
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
+from pgexplore.experiments.progress import Eta
 from pgexplore.experiments.provenance import differing, provenance
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
@@ -266,8 +267,9 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
             for c, _ in zip(grid, pool.map(run_cell, *zip(*todo, strict=True)), strict=True):
                 log(f"ran {c.name}")
     else:
-        for c, t in zip(grid, todo, strict=True):
-            log(f"cell {c.name} ({c.config.runs} runs x {c.config.episodes} calls)")
+        eta = Eta([c.config.runs * c.config.episodes for c in grid])
+        for k, (c, t) in enumerate(zip(grid, todo, strict=True)):
+            log(eta.line(k, f"cell {c.name} ({c.config.runs} runs x {c.config.episodes} calls)"))
             run_cell(*t)
     table = aggregate(grid, out)
     settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
@@ -286,7 +288,7 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     from pgexplore.experiments.store import write_parquet
     from pgexplore.report.benchmark_page import write_benchmark_page
 
-    atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
+    atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table}, strict=False)
     write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
     write_benchmark_page(out, table, settings)
 

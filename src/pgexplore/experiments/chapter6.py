@@ -29,6 +29,13 @@ class Panel:
     quick_episodes: int
     quick_overrides: tuple[tuple[str, object], ...] = ()
 
+    def title(self, quick: bool) -> str:
+        """The label, with the budget the runs used: "N calls" names the quick budget under
+        ``--quick`` (the legends said the thesis' 20,000 where the runs had 12,000)."""
+        if not quick:
+            return self.label
+        return self.label.replace(f"{self.config.episodes:,} calls", f"{self.quick_episodes:,} calls")
+
     def resolved(self, quick: bool) -> RunConfig:
         if not quick:
             return self.config

@@ -140,6 +140,9 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"--out {out} exists and is not a directory")
+    # A new run resolves its config (the MDP, the options against it) before anything is
+    # written: an input error leaves no directory and no lock.
+    program = None if (out / "manifest.json").exists() else prepare(config)
     out.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(out):
         manifest_path = out / "manifest.json"
@@ -163,12 +166,12 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
             earlier = [*manifest.get("written_with", []),
                        *([manifest.get("versions", {})] if changed else [])]
             return _run(config, out, progress, written_with=earlier)
-        return _run(config, out, progress)
+        return _run(config, out, progress, program=program)
 
 
 def _run(config: RunConfig, out: Path, progress: Progress | None,
-         written_with: list[dict] | None = None) -> dict:
-    program = prepare(config)
+         written_with: list[dict] | None = None, program=None) -> dict:
+    program = prepare(config) if program is None else program
     total = program.schedule.episodes
     states = initial_states(program, config.runs)
     keys = run_keys(config.seed, range(config.runs))
@@ -214,7 +217,19 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
     atomic_write_json(out / "summary.json", summary)
     atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
                                               "status": "finished", "seconds": time.time() - t0})
+    _drop_checkpoint(out)
     return summary
+
+
+def _drop_checkpoint(out: Path) -> None:
+    """Remove a finished run's checkpoint (its states and chunks: two thirds of a results
+    directory): summary.json, written first, is what a resume of a finished run reads."""
+    (out / "checkpoint.npz").unlink(missing_ok=True)
+    chunks = out / CHUNKS
+    if chunks.is_dir():
+        for part in chunks.iterdir():
+            part.unlink()
+        chunks.rmdir()
 
 
 def read_results(out: str | Path, as_pandas: bool = False):

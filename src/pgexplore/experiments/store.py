@@ -14,6 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pgexplore.errors import DirectoryBusyError, StorageError
+from pgexplore.experiments.jsontext import strict_json
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -39,8 +40,13 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
-def atomic_write_json(path: Path, obj: object) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+def atomic_write_json(path: Path, obj: object, strict: bool = True) -> None:
+    """``obj`` as JSON (keys sorted), atomically; ``strict``: non-finite numbers as null
+    (``strict_json``). benchmark.json keeps NaN and Infinity (strict=False): its readers tell
+    a cell never solved (Infinity) from a figure that does not apply (NaN)."""
+    text = json.dumps(strict_json(obj) if strict else obj, indent=2, sort_keys=True,
+                      allow_nan=not strict)
+    atomic_write_bytes(path, (text + "\n").encode())
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:

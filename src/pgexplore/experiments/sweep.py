@@ -172,7 +172,8 @@ def on_ray(fn, calls: list[tuple], address: str | None = None) -> list:
 
 
 def summarize_sweep(out: str | Path) -> list[dict]:
-    """One row per cell: its grid values, mean and spread of final error, regret and calls."""
+    """One row per cell: its grid values, the share of runs solved (final error at most 0.1
+    V*), and the mean and spread of final error, regret and calls."""
     out = Path(out)
     meta = out / "sweep.json"
     if not meta.exists():
@@ -185,6 +186,7 @@ def summarize_sweep(out: str | Path) -> list[dict]:
             rows.append({**row, "status": "not finished"})
             continue
         s = json.loads(summary.read_text())
+        row["solved"] = float(np.mean(s["solved"]))
         for key in ("final_error", "regret", "sampling_calls"):
             v = np.asarray(s[key], dtype=float)
             row[f"{key}_mean"], row[f"{key}_std"] = float(v.mean()), float(v.std())

@@ -19,7 +19,7 @@ from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.sparse import SparseMDP, successor_lists
 
 REGISTERED = ("crossroads", "gridworld", "recycling", "recycling-levels", "multipath",
-              "combination-lock", "nonconcave", "deepsea")
+              "combination-lock", "nonconcave", "deepsea", "riverswim", "stochastic-chain")
 
 
 class FiniteMDPEnv(gymnasium.Env):

@@ -249,11 +249,14 @@ def save_gif(states: np.ndarray, path: Path, every: int = 4) -> None:
 
 
 def save(fig: plt.Figure, stem: Path) -> list[Path]:
-    """Write ``stem``.png and ``stem``.svg; return both paths."""
+    """Write ``stem``.png and ``stem``.svg; return both paths. The same figure gives the same
+    bytes: no date in the metadata, and the SVG's element ids from a fixed salt (matplotlib
+    draws them at random otherwise, so committed SVGs changed at every rebuild)."""
     out = []
     for ext in ("png", "svg"):
         p = stem.with_suffix(f".{ext}")
-        fig.savefig(p, bbox_inches="tight")
+        with plt.rc_context({"svg.hashsalt": "pgexplore"}):
+            fig.savefig(p, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
         out.append(p)
     plt.close(fig)
     return out

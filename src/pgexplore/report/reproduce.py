@@ -87,7 +87,7 @@ def _panel_data(root: Path, panel: Panel, quick: bool) -> dict:
     out = _panel_dir(root, panel, quick)
     curves = load_curves(out)
     summary = json.loads((out / "summary.json").read_text())
-    return {"label": panel.label, "curves": curves, "summary": summary,
+    return {"label": panel.title(quick), "curves": curves, "summary": summary,
             "v_star": summary["v_star"], "value": curves["value"], "error": curves["error"],
             "regret": curves["regret"], "dir": out}
 
@@ -293,11 +293,12 @@ def _graph(spec: str, stem: Path) -> list[Path]:
 def reproduce(out: str | Path, quick: bool = False, only: list[str] | None = None, jobs: int = 1,
               log: Log = print) -> Path:
     """Run the chosen chapter-6 experiments, build their figures and write OUT/report.html."""
+    from pgexplore.experiments.progress import Eta
     from pgexplore.report.html import write_report
 
     root = Path(out)
+    specs = figures(only)  # an unknown figure is refused before anything is written
     root.mkdir(parents=True, exist_ok=True)
-    specs = figures(only)
     t0 = time.time()
     panels = {p.key: p for s in specs for p in s.panels}
     todo = [(p, quick, str(root)) for p in panels.values()]
@@ -308,8 +309,10 @@ def reproduce(out: str | Path, quick: bool = False, only: list[str] | None = Non
             for path in pool.map(_run_panel, todo):
                 log(f"ran {path}")
     else:
-        for item in todo:
-            log(f"running {item[0].key} ({'quick' if quick else 'full'})")
+        configs = [p.resolved(quick) for p, *_ in todo]
+        eta = Eta([c.runs * c.episodes for c in configs])
+        for k, item in enumerate(todo):
+            log(eta.line(k, f"running {item[0].key} ({'quick' if quick else 'full'})"))
             _run_panel(item)
     results = []
     for spec in specs:
