@@ -186,6 +186,8 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     write_outputs(tmp_path, table, {"runs": 20})
     page = (tmp_path / "benchmark.html").read_text()
     assert "measured otherwise" in page and "pgexplore 0.1.0" in page and page.count("&dagger;") >= 2
+    # one line per provenance, its cells folded: "pgexplore 0.1.0: 1 cell"
+    assert page.count("<li>pgexplore 0.1.0") == 1 and "pgexplore 0.1.0: 1 cell " in page
 
 
 def test_ray_backend_gives_the_local_table(tmp_path, capsys):

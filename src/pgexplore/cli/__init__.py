@@ -20,7 +20,7 @@ from pgexplore.errors import EXIT_STORAGE, PgexploreError, StorageError
 
 # Commands that do not need ``run``'s options (whose panels read every method's config, and
 # so import JAX: about 1.7 s of a start on 2 cores).
-WITHOUT_RUN = frozenset({"list", "solve", "graph", "gradcheck", "reproduce", "sweep", "benchmark",
+WITHOUT_RUN = frozenset({"list", "solve", "graph", "gradcheck", "reproduce", "sweep", "benchmark", "compare",
                          "bench"})
 
 

@@ -157,3 +157,72 @@ def bench(
     Console(width=200).print(table)
 
 
+
+
+def _interval(value: float, ci: list, fmt: str = "{:,.4g}") -> str:
+    def one(x):
+        return "-" if x is None or x != x else ("inf" if x == float("inf") else fmt.format(x))
+
+    return f"{one(value)} ({one(ci[0])}-{one(ci[1])})"
+
+
+@app.command()
+def compare(
+    dirs: Annotated[list[Path], typer.Argument(metavar="DIR...", help="results directories: runs, "
+                                               "sweeps or benchmarks")],
+    metric: Annotated[str, Opt("--metric", help="the plotted curve: error | regret | value")] = "error",
+    out: Annotated[Path | None, Opt("--out", help="write the plot: FILE.png, or FILE.html with "
+                                    "the table")] = None,
+    allow_different_mdps: Annotated[bool, Opt("--allow-different-mdps",
+                                              help="compare directories of different MDPs")] = False,
+    as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
+) -> None:
+    """Put results directories side by side: runs solved, median calls to solve and regret,
+    each with its 95% interval, and one plot of their curves (mean and band)."""
+    import base64
+    import html
+    import tempfile
+
+    from pgexplore.experiments import compare as comparing
+
+    require(metric in comparing.METRICS,
+            f"--metric {metric!r} must be one of {', '.join(comparing.METRICS)}")
+    require(out is None or out.suffix.lower() in (".png", ".html"),
+            f"--out {out}: write a .png or an .html")
+    found = comparing.compare(dirs, allow_different_mdps)
+    rows = [comparing.measure(e) for e in found]
+    columns = ("entry", "runs", "solved (95%)", "median calls to solve (95%)", "regret (95%)")
+
+    def cells(row: dict) -> list[str]:
+        res = row["calls_to_solve_resolution"]
+        solve = _interval(row["median_calls_to_solve"], row["median_calls_to_solve_ci95"],
+                          "{:,.6g}")
+        if res and res == res:
+            solve += f", read every {res:,.0f} calls"
+        return [row["label"], str(row["runs"]),
+                _interval(row["solved_share"], row["solved_share_ci95"], "{:.0%}"), solve,
+                _interval(row["regret_mean"], row["regret_mean_ci95"]) + f", {row['regret']}"]
+
+    if out is not None:
+        png = out if out.suffix.lower() == ".png" else Path(tempfile.mkdtemp()) / "compare.png"
+        comparing.plot(found, metric, png)
+        if out.suffix.lower() == ".html":
+            head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+            body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(r))
+                           + "</tr>" for r in rows)
+            image = base64.b64encode(png.read_bytes()).decode()
+            out.write_text(f"<!doctype html><meta charset='utf-8'><title>pgexplore compare</title>"
+                           f"<table border=1 cellpadding=4><tr>{head}</tr>{body}</table>"
+                           f"<p><img alt='{html.escape(metric)} against calls, mean and 95% band' "
+                           f"src='data:image/png;base64,{image}'></p>", encoding="utf-8")
+    if as_json:
+        sys.stdout.write(json.dumps(strict_json(rows), allow_nan=False) + "\n")
+        return
+    table = Table(title="pgexplore compare")
+    for c in columns:
+        table.add_column(c)
+    for row in rows:
+        table.add_row(*cells(row))
+    Console(width=200).print(table)
+    if out is not None:
+        typer.echo(f"wrote {out}")

@@ -30,7 +30,7 @@ def _num(x: float) -> str:
 def to_dot(mdp: FiniteMDP, rankdir: str = "LR") -> str:
     """Return the transition graph of ``mdp`` as a DOT document."""
     lines = [f"digraph {_quote(mdp.name)} {{", f"  rankdir={rankdir};",
-             '  node [fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];']
+             '  node [fontname="Helvetica", fontsize=16]; edge [fontname="Helvetica", fontsize=14];']
     for s, name in enumerate(mdp.state_names):
         shape = "doublecircle" if mdp.terminal[s] else "circle"
         lines.append(f"  s{s} [label={_quote(name)}, shape={shape}];")

@@ -120,10 +120,15 @@ def error_regret_figure(panels: list[dict], title: str, zoom: bool = False) -> p
         if zoom:
             m = np.nanmean(value[:, np.isfinite(value).any(axis=0)], axis=0)  # off-grid: all NaN
             lo, hi = np.nanmin(m), np.nanmax(m)
+            # A flat curve (the runs that never leave s0: V = 0 to float round-off) keeps the
+            # top row's scale: a zoom would draw the 1e-14 noise on a 1e-12 axis.
+            flat = hi - lo <= 1e-6 * max(abs(p["v_star"]), 1e-12)
             pad = max((hi - lo) * 0.2, 1e-12)
-            band(axes[2, j], x, value, j, "V(rho), zoomed")
-            axes[2, j].set_ylim(lo - pad, hi + pad)
+            band(axes[2, j], x, value, j, "V(rho), flat: not zoomed" if flat else "V(rho), zoomed")
+            axes[2, j].set_ylim(*((min(lo, 0.0) - 0.05 * p["v_star"], 1.05 * p["v_star"]) if flat
+                                  else (lo - pad, hi + pad)))
             axes[2, j].set_ylabel("value (zoom)")
+            axes[2, j].legend(loc="lower right")
         for i in range(rows):
             axes[i, j].set_xlabel("episode")
     fig.suptitle(title)
@@ -142,8 +147,13 @@ def mu_figure(d_exact: np.ndarray, dhat: np.ndarray, steps: tuple[int, ...], ide
     (runs, S) final covers) of other runs (another budget), drawn as black dashed lines."""
     S = d_exact.shape[-1]
     x = np.arange(S)
-    fig, axes = plt.subplots(1, 3 if inner_ratio is not None else 2,
-                             figsize=(16 if inner_ratio is not None else 11, 3.4))
+    if inner_ratio is not None:  # two rows: each panel near the page's width (was 16 x 3.4)
+        fig = plt.figure(figsize=(11, 7.4))
+        grid = fig.add_gridspec(2, 2)
+        axes = [fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1]),
+                fig.add_subplot(grid[1, :])]
+    else:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     if inner_ratio is not None:
         ax = axes[2]
         n = np.arange(inner_ratio.shape[1])
@@ -190,9 +200,11 @@ def compare_figure(panels: list[dict], title: str) -> plt.Figure:
     axes[1].set_ylabel("regret (5.12)")
     for ax in axes:
         ax.set_xlabel("calls to the real sampling model")
-        ax.legend(loc="best")
+    # one legend below both panels: inside, it covered the bands (B.1)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=len(panels),
+               bbox_to_anchor=(0.5, -0.02))
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
 
 

@@ -108,13 +108,19 @@ def _provenance_html(table: list[dict], reference: dict, marked: set) -> str:
     dates = sorted({d for r in table if (d := (r.get("provenance") or {}).get("date"))})
     when = "unknown dates" if not dates else dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
     text = ", ".join(f"{k} {reference.get(k)}" for k in COMPARED) + f", measured {when}"
-    odd = []
+    # the cells measured otherwise, grouped by their provenance (one line per group: a list of
+    # every cell filled a screen when a whole method was measured on another commit)
+    groups: dict[str, list[str]] = {}
     for r in sorted_rows(table):
         if (r["mdp"], r["algorithm"]) in marked:
             prov = r.get("provenance") or {}
             fields = ", ".join(f"{k} {prov.get(k)}" for k in _odd(r, reference))
-            odd.append(f"{r['algorithm']} on {r['mdp']} ({fields})")
-    note = (f"<p class='mark'>&dagger; measured otherwise: {html.escape('; '.join(odd))}</p>" if odd
+            groups.setdefault(fields, []).append(f"{r['algorithm']} on {r['mdp']}")
+    lines = "".join(
+        f"<li>{html.escape(fields)}: {len(cells)} cell{'s' if len(cells) > 1 else ''} "
+        f"<details><summary>which</summary>{html.escape('; '.join(cells))}</details></li>"
+        for fields, cells in groups.items())
+    note = (f"<div class='mark'>&dagger; measured otherwise:<ul>{lines}</ul></div>" if groups
             else "<p>Every cell has this provenance.</p>")
     return f"<p>Provenance: {html.escape(text)}.</p>{note}"
 

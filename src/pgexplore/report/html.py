@@ -19,6 +19,8 @@ section { border-bottom: 1px solid #ccc; padding: 1em 0; }
 .holds { border-left-color: #009E73; } .partly { border-left-color: #E69F00; }
 .does-not-hold { border-left-color: #D55E00; }
 img { max-width: 100%; display: block; margin: .6em 0; }
+figure { margin: .6em 0; } figcaption { font-size: .9em; color: #444; }
+.graph { overflow-x: auto; } .graph img { max-width: none; width: min(1800px, 160%); }
 table { border-collapse: collapse; } td, th { padding: .2em .8em; border-bottom: 1px solid #ddd; }
 """
 
@@ -33,11 +35,27 @@ window.addEventListener('load', function () {
 """
 
 
+def _caption(path: Path) -> str | None:
+    """The caption under a report image that its own title does not give: the transition
+    graph's, and the animation's."""
+    if path.stem.endswith("-graph"):
+        return ("The MDP's transition graph (Definition 1.10): a point per action, an edge per "
+                "successor with p and r; wider than the page, it scrolls at its own size.")
+    if path.suffix == ".gif":
+        return "The rendered episode of the learned policy, animated (every 4th step)."
+    return None
+
+
 def _img(path: Path) -> str:
     mime = {"png": "image/png", "gif": "image/gif", "svg": "image/svg+xml"}[path.suffix[1:]]
     data = base64.b64encode(path.read_bytes()).decode()
-    return (f'<img data-name="{html.escape(path.name)}" alt="{html.escape(path.name)}" '
-            f'src="data:{mime};base64,{data}">')
+    img = (f'<img data-name="{html.escape(path.name)}" alt="{html.escape(path.name)}" '
+           f'src="data:{mime};base64,{data}">')
+    caption = _caption(path)
+    if caption is None:
+        return img
+    cls = " class='graph'" if path.stem.endswith("-graph") else ""
+    return f"<figure{cls}>{img}<figcaption>{html.escape(caption)}</figcaption></figure>"
 
 
 def write_report(path: Path, results: list, header: dict) -> Path:

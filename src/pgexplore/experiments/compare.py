@@ -1,0 +1,178 @@
+"""Results directories side by side: runs, sweep cells or benchmark cells, one entry each, with
+the benchmark's measures and 95% intervals (``experiments.measures``) and one plot of their
+curves (``pgexplore compare``).
+
+A directory is a run (it holds summary.json), a sweep (sweep.json: one entry per cell) or a
+benchmark (cells/: one entry per method and MDP, its groups of runs pooled, as the benchmark
+table pools them). Each entry reports its runs, the share solved (final err <= 0.1 V*(rho),
+Wilson interval), the median calls to solve (bootstrap interval over runs) and the mean
+regret of its summaries (bootstrap interval). Calls to solve are exact where the run measured
+the error at every episode; on a coarser metric grid they are read on its points, and the
+entry says the grid's spacing (its resolution, in calls).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments import measures
+
+METRICS = ("error", "regret", "value")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One compared set of runs: its label, MDP, method and run directories."""
+
+    label: str
+    mdp: str
+    algorithm: str
+    dirs: tuple[Path, ...]
+
+
+def _config(directory: Path) -> dict:
+    from pgexplore.algorithms.options import read_toml
+
+    data = read_toml(directory / "config.toml")
+    return data.get("run", data)
+
+
+def _run_entry(directory: Path, label: str | None = None) -> Entry:
+    if not (directory / "summary.json").exists():
+        raise InvalidArgumentError(f"{directory} holds no finished run (no summary.json)")
+    run = _config(directory)
+    return Entry(label or f"{run['algorithm']} on {run['mdp']} ({directory.name})", run["mdp"],
+                 run["algorithm"], (directory,))
+
+
+def entries(directory: str | Path) -> list[Entry]:
+    """The entries a results directory holds (module docstring)."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise InvalidArgumentError(f"{directory} is not a directory")
+    if (directory / "summary.json").exists():
+        return [_run_entry(directory)]
+    if (directory / "sweep.json").exists():
+        cells = json.loads((directory / "sweep.json").read_text())["cells"]
+        return [_run_entry(directory / c["name"], f"{directory.name}/{c['name']}") for c in cells
+                if (directory / c["name"] / "summary.json").exists()]
+    if (directory / "cells").is_dir():
+        groups: dict[str, list[Path]] = {}
+        for cell in sorted((directory / "cells").iterdir()):
+            if (cell / "summary.json").exists():
+                groups.setdefault(re.sub(r"__g\d+$", "", cell.name), []).append(cell)
+        out = []
+        for dirs in groups.values():
+            run = _config(dirs[0])
+            # the benchmark's row: its groups differ in layout only (the table pools them)
+            row = re.sub(r"[,:]layout_seed=\d+", "", run["mdp"])
+            out.append(Entry(f"{run['algorithm']} on {row} ({directory.name}, {len(dirs)} groups)",
+                             row, run["algorithm"], tuple(dirs)))
+        return out
+    raise InvalidArgumentError(f"{directory} holds no run, sweep or benchmark (no summary.json, "
+                               "sweep.json or cells/)")
+
+
+def _curves(entry: Entry) -> tuple[dict[str, np.ndarray], list[dict]]:
+    from pgexplore.report.reproduce import load_curves
+
+    parts = [load_curves(d) for d in entry.dirs]
+    summaries = [json.loads((d / "summary.json").read_text()) for d in entry.dirs]
+    width = min(p["calls"].shape[1] for p in parts)
+    return ({k: np.concatenate([p[k][:, :width] for p in parts]) for k in parts[0]
+             if all(k in p for p in parts)}, summaries)
+
+
+def _solve_on_grid(error: np.ndarray, calls: np.ndarray, v_star: float) -> tuple[float, float]:
+    """(calls to solve, resolution): ``measures.calls_to_solve`` on the episodes the run
+    measured (every one, resolution 0; else its metric grid, resolution the largest step)."""
+    seen = np.isfinite(error)
+    if not seen.any():
+        return float("nan"), float("nan")
+    at = calls[seen]
+    steps = np.diff(at)
+    resolution = float(steps.max()) if seen.sum() < seen.size and steps.size else 0.0
+    return measures.calls_to_solve(error[seen], at, v_star), resolution
+
+
+def measure(entry: Entry) -> dict:
+    """The table row of ``entry``: runs, solved share, median calls to solve and mean regret,
+    each with its 95% interval, and the calls-to-solve resolution (0: exact). The regret is the
+    runs' own (their summaries'): ``regret`` names it, truncated (5.2) or full (1.30)."""
+    curves, summaries = _curves(entry)
+    v_star = summaries[0]["v_star"]
+    solved = np.concatenate([np.asarray(s["solved"], bool) for s in summaries])
+    regret = np.concatenate([np.asarray([np.nan if r is None else r for r in s["regret"]], float)
+                             for s in summaries])
+    if "error" in curves and v_star is not None:
+        solve, res = zip(*(_solve_on_grid(e, c, v_star)
+                           for e, c in zip(curves["error"], curves["calls"], strict=True)),
+                         strict=True)
+        solve = np.asarray(solve)
+        resolution = float(max(res))
+    else:
+        solve, resolution = np.full(solved.size, np.nan), float("nan")
+    finite_regret = regret[np.isfinite(regret)]
+    return {"label": entry.label, "mdp": entry.mdp, "algorithm": entry.algorithm,
+            "runs": int(solved.size), "solved_share": float(solved.mean()),
+            "solved_share_ci95": measures.wilson_interval(int(solved.sum()), solved.size),
+            "median_calls_to_solve": float(np.median(solve)),
+            "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
+            "calls_to_solve_resolution": resolution,
+            "regret": _config(entry.dirs[0]).get("regret", "truncated"),
+            "regret_mean": float(finite_regret.mean()) if finite_regret.size else float("nan"),
+            "regret_mean_ci95": measures.bootstrap_interval(finite_regret, np.mean)}
+
+
+def compare(dirs: list[str | Path], allow_different_mdps: bool = False) -> list[Entry]:
+    """The entries of ``dirs`` in order; entries of different MDPs are refused, naming two,
+    unless ``allow_different_mdps``."""
+    found = [e for d in dirs for e in entries(d)]
+    if not found:
+        raise InvalidArgumentError("no finished runs in " + ", ".join(map(str, dirs)))
+    mdps = list(dict.fromkeys(e.mdp for e in found))
+    if len(mdps) > 1 and not allow_different_mdps:
+        raise InvalidArgumentError(f"the directories hold different MDPs ({mdps[0]!r} and "
+                                   f"{mdps[1]!r}): --allow-different-mdps compares them anyway")
+    return found
+
+
+def plot(found: list[Entry], metric: str, path: str | Path) -> Path:
+    """Mean and 95% band (pointwise Student t over runs) of ``metric`` against the calls, one
+    line per entry, labelled with its method and MDP; a .png (and the plot of an .html)."""
+    from scipy import stats
+
+    from pgexplore.plots.figures import METHOD_COLORS, plt
+
+    if metric not in METRICS:
+        raise InvalidArgumentError(f"--metric {metric!r} must be one of {', '.join(METRICS)}")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, entry in enumerate(found):
+        curves, _ = _curves(entry)
+        if metric not in curves:
+            continue
+        y, x = curves[metric], curves["calls"].mean(axis=0)
+        cols = np.isfinite(y).all(axis=0)  # the grid's episodes
+        y, x = y[:, cols], x[cols]
+        mean = y.mean(axis=0)
+        n = y.shape[0]
+        color = METHOD_COLORS[i % len(METHOD_COLORS)]
+        ax.plot(x, mean, color=color, label=entry.label)
+        if n > 1:
+            half = stats.t.ppf(0.975, n - 1) * y.std(axis=0, ddof=1) / np.sqrt(n)
+            ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
+    ax.set_xlabel("calls to the sampling model")
+    ax.set_ylabel({"error": "err(pi_k) (1.29)", "regret": "regret (the run's)",
+                   "value": "V^{pi_k}(rho)"}[metric])
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)  # below: no data hidden
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, bbox_inches="tight")
+    plt.close(fig)
+    return path
