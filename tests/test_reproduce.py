@@ -43,7 +43,7 @@ def test_reproduce_writes_figures_data_and_report(report):
     data = json.loads((figs / "fig6_14-cartpole-curve.json").read_text())
     assert np.array(data["balanced_timesteps"]).shape == (10, 300)
     for path in [*figs.glob("*.json"), *report.parent.rglob("summary.json")]:  # strict JSON
-        json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in {path}"))
+        json.loads(path.read_text(), parse_constant=lambda c, path=path: pytest.fail(f"{c} in {path}"))
 
 
 def test_report_loads_every_figure_in_headless_chromium(report, tmp_path):

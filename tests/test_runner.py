@@ -200,5 +200,5 @@ def test_result_files_are_strict_json(tmp_path):
     run_experiment(CFG.replace(algorithm="pg", episodes=100, metrics=False), out)
     for name in ("summary.json", "manifest.json"):
         text = (out / name).read_text()
-        json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in {name}"))
+        json.loads(text, parse_constant=lambda c, name=name: pytest.fail(f"{c} in {name}"))
     assert json.loads((out / "summary.json").read_text())["regret"] == [None] * CFG.runs
