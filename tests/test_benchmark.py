@@ -10,6 +10,7 @@ from tests.browser import loaded_images
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
+from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.benchmark import FULL_ROWS, QUICK_ROWS, cells, lower_bound, select
 from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
 
@@ -80,7 +81,11 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "riverswim",
             "--only", "ucb-q", "--only", "random", "--runs", "4", "--out", str(out), "--json"]
     assert main(argv) == 0
-    table = json.loads(capsys.readouterr().out)
+    printed = capsys.readouterr().out
+    # benchmark.json keeps Infinity (never solved) and NaN (does not apply); --json prints strict
+    # JSON, both as null
+    table = json.loads((out / "benchmark.json").read_text())["table"]
+    assert json.loads(printed, parse_constant=pytest.fail) == strict_json(table)
     by = {(r["algorithm"], r["mdp"]): r for r in table}
     assert set(by) == {(a, m) for a in ("ucb-q", "random") for m in ("crossroads:depth=5", "riverswim")}
     cr = by[("ucb-q", "crossroads:depth=5")]
@@ -115,7 +120,7 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     assert main(argv) == 0
     again = json.loads(capsys.readouterr().out)
     strip = lambda t: [{k: v for k, v in r.items() if k != "wall_s"} for r in t]  # noqa: E731
-    assert strip(again) == strip(table)
+    assert strip(again) == strip(strict_json(table))
     pivot = pivot_markdown(table).splitlines()
     assert pivot[0] == "| MDP | calls | lower bound | random | ucb-q |"
     line = next(x for x in pivot if x.startswith("| crossroads:depth=5 |"))
