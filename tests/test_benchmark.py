@@ -10,9 +10,9 @@ from tests.browser import loaded_images
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
-from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.benchmark import FULL_ROWS, QUICK_ROWS, cells, lower_bound, select
 from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
+from pgexplore.experiments.jsontext import strict_json
 
 
 def test_lower_bound_is_the_brute_force_expectation_at_depth_3_with_3_actions():
