@@ -10,7 +10,14 @@ from tests.browser import loaded_images
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
-from pgexplore.experiments.benchmark import FULL_ROWS, QUICK_ROWS, cells, lower_bound, select
+from pgexplore.experiments.benchmark import (
+    FULL_ROWS,
+    QUICK_ROWS,
+    cells,
+    lower_bound,
+    read_table,
+    select,
+)
 from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
 from pgexplore.experiments.jsontext import strict_json
 
@@ -82,16 +89,20 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
             "--only", "ucb-q", "--only", "random", "--runs", "4", "--out", str(out), "--json"]
     assert main(argv) == 0
     printed = capsys.readouterr().out
-    # benchmark.json keeps Infinity (never solved) and NaN (does not apply); --json prints strict
-    # JSON, both as null
-    table = json.loads((out / "benchmark.json").read_text())["table"]
+    # benchmark.json and --json are strict JSON (Infinity, never solved, and NaN, does not
+    # apply, as null); read_table gives the numbers back
+    text = (out / "benchmark.json").read_text()
+    json.loads(text, parse_constant=pytest.fail)
+    _, table = read_table(out / "benchmark.json")
     assert json.loads(printed, parse_constant=pytest.fail) == strict_json(table)
+    assert strict_json(table) == json.loads(text)["table"]
     by = {(r["algorithm"], r["mdp"]): r for r in table}
     assert set(by) == {(a, m) for a in ("ucb-q", "random") for m in ("crossroads:depth=5", "riverswim")}
     cr = by[("ucb-q", "crossroads:depth=5")]
     assert cr["runs"] == 4 and cr["lower_bound"] == lower_bound(5, 4)
     assert cr["solved_share"] == 1.0 and cr["median_calls_to_solve"] < 2000
     assert by[("random", "crossroads:depth=5")]["solved_share"] == 0.0
+    assert by[("random", "crossroads:depth=5")]["median_calls_to_solve"] == float("inf")  # revived
     # the median calls to solve is the one recomputed from the cells' own configs
     solve = [*_recomputed_median_calls(out / "cells" / "ucb-q__crossroads_depth-5__g0"),
              *_recomputed_median_calls(out / "cells" / "ucb-q__crossroads_depth-5__g1")]

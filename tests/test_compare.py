@@ -7,6 +7,7 @@ import pytest
 
 from pgexplore.cli import main
 from pgexplore.experiments import measures
+from pgexplore.experiments.benchmark import read_table
 from pgexplore.experiments.compare import compare, entries, measure
 
 
@@ -73,7 +74,7 @@ def test_compare_pools_a_benchmarks_groups_as_its_table_does(tmp_path, capsys):
     code, _, err = _run(capsys, "benchmark", "--quick", "--only", "ucbvi", "--only",
                         "crossroads:depth=5", "--out", str(out))
     assert code == 0, err
-    table = json.loads((out / "benchmark.json").read_text(), parse_constant=float)["table"]
+    _, table = read_table(out / "benchmark.json")
     (entry,) = entries(out)
     row = measure(entry)
     assert row["runs"] == table[0]["runs"]

@@ -12,11 +12,10 @@ then marks them.
     python benchmarks/exploration/latest.py [--allow-mixed]
 """
 
-import json
 import sys
 from pathlib import Path
 
-from pgexplore.experiments.benchmark import write_outputs
+from pgexplore.experiments.benchmark import read_table, write_outputs
 from pgexplore.experiments.benchmark_table import pivot_markdown
 
 HERE = Path(__file__).parent
@@ -33,8 +32,8 @@ def merge(sources, allow_mixed: bool) -> list[dict]:
     cells: dict[tuple[str, str], dict] = {}
     order: list[str] = []
     for name, methods in sources:
-        data = json.loads((HERE / name).read_text())
-        for row in data["table"]:
+        _, table = read_table(HERE / name)
+        for row in table:
             if methods is None or row["algorithm"] in methods:
                 cells[(row["algorithm"], row["mdp"])] = row
                 if row["algorithm"] not in order:

@@ -281,6 +281,31 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     return table
 
 
+# The table's figures that are Infinity when no run reaches them (benchmark.json, strict JSON,
+# writes them as null, as it writes NaN: ``read_table`` tells the two apart by the key).
+UNREACHED_KEYS = ("median_calls_to_solve", "median_calls_to_solve_ci95",
+                  "median_calls_to_first_solve", "median_calls_to_first_reward")
+
+
+def _revive(key: str, value):
+    if isinstance(value, list):
+        return [_revive(key, v) for v in value]
+    if value is None:
+        return float("inf") if key in UNREACHED_KEYS else float("nan")
+    return value
+
+
+def read_table(path: str | Path) -> tuple[dict, list[dict]]:
+    """(settings, table) of a benchmark.json: strict JSON's nulls back to Infinity (a figure
+    no run reached, ``UNREACHED_KEYS``) or NaN (one that does not apply); files written
+    before null, with bare Infinity and NaN, read as they are."""
+    data = json.loads(Path(path).read_text())
+    table = [{k: (v if k == "provenance" else
+                  {c: _revive(c, x) for c, x in v.items()} if k == "regret_curve" else
+                  _revive(k, v)) for k, v in row.items()} for row in data["table"]]
+    return data.get("settings", {}), table
+
+
 def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     """benchmark.json, benchmark.parquet, the plots and benchmark.html."""
     import pyarrow as pa
@@ -288,7 +313,7 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     from pgexplore.experiments.store import write_parquet
     from pgexplore.report.benchmark_page import write_benchmark_page
 
-    atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table}, strict=False)
+    atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
     write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
     write_benchmark_page(out, table, settings)
 

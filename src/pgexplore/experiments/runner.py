@@ -36,6 +36,7 @@ from pgexplore.algorithms.program import prepare
 from pgexplore.algorithms.protocol import RunState
 from pgexplore.algorithms.summary import finish_curves, summarize
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.provenance import source_commit
 from pgexplore.experiments.store import (
     DirectoryLock,
@@ -214,6 +215,7 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
     final = {"theta": np.asarray(own.theta), "resets": np.asarray(own.counters.resets),
              "steps": np.asarray(own.counters.steps), **arrays}
     atomic_write_npz(out / "final.npz", final)
+    summary = strict_json(summary)  # what summary.json holds, NaN as None: a resume returns it
     atomic_write_json(out / "summary.json", summary)
     atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
                                               "status": "finished", "seconds": time.time() - t0})

@@ -42,8 +42,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def atomic_write_json(path: Path, obj: object, strict: bool = True) -> None:
     """``obj`` as JSON (keys sorted), atomically; ``strict``: non-finite numbers as null
-    (``strict_json``). benchmark.json keeps NaN and Infinity (strict=False): its readers tell
-    a cell never solved (Infinity) from a figure that does not apply (NaN)."""
+    (``strict_json``; benchmark.json's reader, ``benchmark.read_table``, tells a figure no run
+    reached, Infinity, from one that does not apply, NaN)."""
     text = json.dumps(strict_json(obj) if strict else obj, indent=2, sort_keys=True,
                       allow_nan=not strict)
     atomic_write_bytes(path, (text + "\n").encode())
