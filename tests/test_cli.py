@@ -254,3 +254,22 @@ def test_run_progress_says_compiling_then_episodes_per_second(monkeypatch):
     update(200, 300)
     update(300, 300)  # 200 episodes in 3 s after the first chunk
     assert bar.tasks[0].fields["rate"] == "67 ep/s"
+
+
+@pytest.mark.parametrize("argv", [["run", "nosuch:x=1"], ["run", "crossroads", "--runs", "0"],
+                                  ["run", "crossroads", "--episodez", "3"],
+                                  ["run", "crossroads", "--algorithm", "ucbvi",
+                                   "--ucbvi-bonus-scale", "-1"],
+                                  ["run", "{dir}/none.json"], ["run", "--config", "{dir}/bad.toml"]])
+def test_run_input_errors_answer_before_jax_loads(argv, tmp_path):
+    """The options (every method's, from ``methods.configs``), the config file and the MDP are
+    checked before the engine is imported: JAX is not loaded when the error line comes (the
+    error's time is a benchmark row, ``bench --only errors``)."""
+    (tmp_path / "bad.toml").write_text('mdp = "crossroads"\nepisodez = 3\n')
+    code = ("import sys\nfrom pgexplore.cli import main\n"
+            f"rc = main({[a.format(dir=tmp_path) for a in argv]!r})\n"
+            "print(rc, 'jax' in sys.modules)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+    assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
+    assert proc.stderr.startswith("pgexplore: error: ") and proc.stderr.count("\n") == 1

@@ -7,7 +7,7 @@ import pytest
 
 from pgexplore.algorithms import RunConfig
 from pgexplore.algorithms.config import build, config_from_mapping, load_toml, to_toml
-from pgexplore.algorithms.methods.explore.config import ExploreConfig, PcpgConfig
+from pgexplore.algorithms.methods.configs import ExploreConfig, PcpgConfig
 from pgexplore.algorithms.methods.pg import PGConfig
 from pgexplore.algorithms.methods.ucbvi import UcbviConfig
 from pgexplore.algorithms.options import MAX_MESSAGE

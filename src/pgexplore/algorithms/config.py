@@ -66,7 +66,7 @@ class RunConfig:
         for key, value in values.items():
             object.__setattr__(self, key, value)
         one_of("algorithm", self.algorithm, methods.names())
-        cls = methods.get(self.algorithm).config
+        cls = methods.config_of(self.algorithm)
         own = {k: v for k, v in given.items() if k not in shared}
         object.__setattr__(self, "options", _method_options(self.algorithm, cls, options, own))
         self._check()
@@ -134,7 +134,7 @@ def _method_options(algorithm: str, cls: type, options, own: dict):
 
 def all_configs() -> dict[str, type]:
     """Each registered method's options class."""
-    return {name: methods.get(name).config for name in methods.names()}
+    return {name: methods.config_of(name) for name in methods.names()}
 
 
 def all_keys() -> set[str]:

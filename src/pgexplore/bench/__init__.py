@@ -26,7 +26,8 @@ The at-scale rows (``at_scale.run_rows``) run ``run`` and ``solve`` on DeepSea f
 40,001 states in fresh processes; the planner rows (``at_scale.planner_rows``) time one
 episode of each model-based method at 2,501 and 10,001 states. ``run_all(only=...)`` (``bench
 --only GROUP``) runs some of the groups of ``GROUPS``; "commands" times the README's
-``reproduce --quick`` and ``benchmark --quick`` as fresh cold processes.
+``reproduce --quick`` and ``benchmark --quick`` as fresh cold processes, "errors" five input
+errors of ``run`` (each one line, before JAX loads).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pgexplore.bench.end_to_end import (
     PAIRS,
     SHORT_RUN_S,
     benchmark_quick,
+    input_errors,
     reproduce_quick,
     run_end_to_end,
     scaling,
@@ -87,6 +89,7 @@ GROUPS = {
     "exact": lambda quick: exact_scaling(),
     "at-scale": lambda quick: run_rows(),
     "commands": lambda quick: [reproduce_quick(), benchmark_quick()],
+    "errors": lambda quick: input_errors(),
     "planners": lambda quick: planner_rows(),
 }
 
@@ -111,6 +114,6 @@ def run_all(quick: bool = False, only: tuple[str, ...] = ()) -> list[dict]:
 
 __all__ = ["GROUPS", "PAIRS", "SHORT_RUN_S", "benchmark_quick", "compile_times",
            "crossroads_lists", "engine_explore", "engine_reinforce", "exact_scaling",
-           "plain_python", "planner_rows", "random_large", "random_large_subprocess",
+           "input_errors", "plain_python", "planner_rows", "random_large", "random_large_subprocess",
            "reference_reinforce", "reproduce_quick", "run_all", "run_end_to_end", "run_rows",
            "scaling", "scaling_plot"]

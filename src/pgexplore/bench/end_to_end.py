@@ -177,6 +177,34 @@ def _command_row(workload: str, *args: str) -> dict:
                 f"; failed: {proc.stderr[-200:]}" if proc.returncode else "")}
 
 
+# Input errors a user makes: an unknown MDP, a bad option value, a misspelt flag, a bad key in
+# a config file, a missing MDP file (the TOML and JSON files are written per call).
+ERRORS = (("unknown MDP", ("run", "nosuch:x=1")),
+          ("bad option value", ("run", "crossroads", "--runs", "0")),
+          ("misspelt flag", ("run", "crossroads", "--episodez", "3")),
+          ("bad config key", ("run", "--config", "{dir}/bad.toml")),
+          ("missing MDP file", ("run", "{dir}/none.json")))
+
+
+def input_errors() -> list[dict]:
+    """Each of ``ERRORS`` as ``pgexplore ...`` in a fresh process: wall seconds to its one-line
+    error (the issue's target: at most 1.5 s on this machine)."""
+    from pathlib import Path
+
+    d = Path(tempfile.mkdtemp())
+    (d / "bad.toml").write_text('mdp = "crossroads"\nepisodez = 3\n')
+    rows = []
+    for label, args in ERRORS:
+        argv = [a.format(dir=d) for a in args]
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "pgexplore", *argv], capture_output=True,
+                              text=True, env=_cold_env(), cwd=d)
+        wall = time.perf_counter() - t0
+        rows.append({"workload": f"input error: {label}", "seconds": wall, "rc": proc.returncode,
+                     "note": proc.stderr.strip().splitlines()[-1][:120] if proc.stderr else ""})
+    return rows
+
+
 def reproduce_quick() -> dict:
     """Workload (e): ``pgexplore reproduce --quick`` end to end, in a fresh process."""
     return _command_row("reproduce --quick", "reproduce", "--quick")

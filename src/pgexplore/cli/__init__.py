@@ -127,8 +127,9 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-# Commands that run no JAX program: they skip the compilation cache's set-up (which imports JAX).
-WITHOUT_JAX = frozenset({"list", "solve", "graph"})
+# Commands that set up the compilation cache (which imports JAX) themselves, or run no JAX
+# program: ``run`` does it after checking its input, so that an input error answers fast.
+WITHOUT_JAX = frozenset({"list", "solve", "graph", "run", "compare"})
 
 
 def console_main() -> None:

@@ -115,7 +115,7 @@ def bench(
     plot: Annotated[Path | None, Opt("--plot", help="write the scaling rows' log-log plot here")] = None,
     only: Annotated[list[str] | None, Opt("--only", help="a row group (repeatable): engine, "
                                           "compile, random-large, end-to-end, scaling, exact, "
-                                          "at-scale, planners, commands")] = None,
+                                          "at-scale, planners, commands, errors")] = None,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
     from pgexplore.bench import run_all

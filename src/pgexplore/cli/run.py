@@ -132,7 +132,7 @@ def run_cmd(
 
     from pgexplore.algorithms.config import build, config_from_mapping, load_toml
     from pgexplore.algorithms.options import field_name
-    from pgexplore.experiments.runner import run_experiment
+    from pgexplore.mdp.io import load_mdp
 
     given = {("lambda" if k == "lambda_" else k): v for k, v in options.items() if v is not None}
     if mdp is not None:
@@ -153,13 +153,21 @@ def run_cmd(
     if out is None:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in cfg.mdp)
         out = Path("results") / f"{safe}-{cfg.algorithm}-{cfg.sampling}-seed{cfg.seed}"
+    # The input is checked (options above, the MDP here) before the engine and JAX load, so an
+    # error answers in about a second (benchmarks/RESULTS.md, "Input errors").
+    mdp = load_mdp(cfg.mdp)
+    from pgexplore.experiments.runner import run_experiment
+    from pgexplore.runtime import enable_compilation_cache
+
+    enable_compilation_cache()
     bar, update = progress_bar(cfg.episodes)
     if bar is not None:
         with bar:
             summary = run_experiment(cfg, out, resume=resume, progress=update,
-                                     allow_version_change=allow_version_change)
+                                     allow_version_change=allow_version_change, mdp=mdp)
     else:
-        summary = run_experiment(cfg, out, resume=resume, allow_version_change=allow_version_change)
+        summary = run_experiment(cfg, out, resume=resume, allow_version_change=allow_version_change,
+                                 mdp=mdp)
     keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
             "solved", "out")
     if as_json:

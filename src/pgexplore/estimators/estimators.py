@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.estimators.names import BARRIER_STATES, BASELINES, ESTIMATORS, REGULARIZERS
 from pgexplore.estimators.returns import (
     discounted_returns,
     lambda_returns,
@@ -45,13 +46,6 @@ from pgexplore.estimators.returns import (
 )
 from pgexplore.policies import log_softmax_policy, row_sum, softmax_policy
 from pgexplore.sampling.rollout import Trajectory
-
-ESTIMATORS = ("reinforce", "reinforce-baseline", "actor-critic", "nstep", "td-lambda", "npg")
-BASELINES = ("constant", "running", "critic")
-REGULARIZERS = ("log-barrier", "entropy", "none")
-# Where the regularizer applies: every state (4.1), or only the states whose critic value is
-# <= 0 (``unrewarded``: no positive return seen there yet; ``barrier_mask``).
-BARRIER_STATES = ("all", "unrewarded")
 
 
 @dataclass(frozen=True)

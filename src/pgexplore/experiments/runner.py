@@ -134,16 +134,18 @@ def _version_change(manifest: dict) -> list[str]:
 
 
 def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
-                   progress: Progress | None = None, allow_version_change: bool = False) -> dict:
+                   progress: Progress | None = None, allow_version_change: bool = False,
+                   mdp=None) -> dict:
     """Run ``config`` into directory ``out`` (resuming when asked) and return the summary.
     Resuming a run another pgexplore, JAX or jaxlib wrote is refused, naming both versions,
-    unless ``allow_version_change`` (the manifest then records the versions it was written with)."""
+    unless ``allow_version_change`` (the manifest then records the versions it was written with).
+    ``mdp``: the MDP ``config.mdp`` names, when the caller has loaded it already."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"--out {out} exists and is not a directory")
     # A new run resolves its config (the MDP, the options against it) before anything is
     # written: an input error leaves no directory and no lock.
-    program = None if (out / "manifest.json").exists() else prepare(config)
+    program = None if (out / "manifest.json").exists() else prepare(config, mdp)
     out.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(out):
         manifest_path = out / "manifest.json"
@@ -166,7 +168,7 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
                                            "continues it (its numbers may differ)")
             earlier = [*manifest.get("written_with", []),
                        *([manifest.get("versions", {})] if changed else [])]
-            return _run(config, out, progress, written_with=earlier)
+            return _run(config, out, progress, written_with=earlier, program=prepare(config, mdp))
         return _run(config, out, progress, program=program)
 
 

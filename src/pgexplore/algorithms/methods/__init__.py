@@ -8,8 +8,10 @@ your own, or a test's), under pgexplore's own registry only.
 from __future__ import annotations
 
 from importlib import import_module
+from typing import TYPE_CHECKING
 
-from pgexplore.algorithms.protocol import Method
+if TYPE_CHECKING:  # the protocol imports JAX; the registry and the options do not
+    from pgexplore.algorithms.protocol import Method
 
 _HERE = __name__
 # --algorithm name -> "module:attribute" of its Method, imported on first use.
@@ -28,6 +30,28 @@ REGISTRY: dict[str, str | Method] = {
     "psrl": f"{_HERE}.psrl:METHOD",
     "rlsvi": f"{_HERE}.rlsvi:METHOD",
 }
+
+
+# --algorithm name -> its options class in ``configs`` (no JAX: the command line's option table
+# and its checks read these before the engine loads). A method registered at run time names
+# its options through its Method (``config``).
+CONFIGS: dict[str, str] = {
+    "pg": "PGConfig", "phased": "PhasedConfig", "pg-bonus": "PgBonusConfig",
+    "explore": "ExploreConfig", "maxent": "MaxentConfig", "pcpg": "PcpgConfig",
+    "random": "ValueConfig", "qlearning": "QLearningConfig", "ucb-q": "UcbQConfig",
+    "ucbvi": "UcbviConfig", "optimistic-npg": "OptimisticNpgConfig", "psrl": "PsrlConfig",
+    "rlsvi": "RlsviConfig",
+}
+
+
+def config_of(name: str) -> type:
+    """The options class of the method registered as ``name``, without importing the method
+    (and JAX) where ``CONFIGS`` names it."""
+    if name in CONFIGS and isinstance(REGISTRY.get(name), str):
+        from pgexplore.algorithms.methods import configs
+
+        return getattr(configs, CONFIGS[name])
+    return get(name).config
 
 
 def get(name: str) -> Method:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import explore
+from pgexplore.algorithms.methods.configs import MaxentConfig
 from pgexplore.algorithms.methods.explore import build as explore_build
-from pgexplore.algorithms.methods.explore.config import MaxentConfig
 
 
 def entropy_reward(dhat, K, terminal, params):

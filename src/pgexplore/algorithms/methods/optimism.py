@@ -32,8 +32,6 @@ import numpy as np
 
 from pgexplore.policies import sample_from_cdf
 
-BONUSES = ("hoeffding", "bernstein")
-
 
 def optimistic_sweeps(Q0: jax.Array, value: Callable, trans: jax.Array, visits: jax.Array, env,
                       c, r_max, log_term, sweeps: int, bonus: str = "hoeffding",

@@ -50,7 +50,6 @@ floored at 1e-6). Dann, Wei and Zimmert (2023) regularize policy optimization wi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
@@ -58,53 +57,21 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.configs import (
+    BARRIER_FLOOR,
+    NPG_DELTA,
+    NPG_LOGIT_FLOOR,
+    OptimisticNpgConfig,
+)
 from pgexplore.algorithms.methods.optimism import (
-    BONUSES,
     count_successor,
     learn_reward,
     model_rewards,
     optimistic_sweeps,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS
-from pgexplore.algorithms.options import number, one_of, option, positive_int
 from pgexplore.exact import softmax
 from pgexplore.policies import softmax_policy
 from pgexplore.sampling.tables import reward_scale
-
-NPG_STEP = 30.0
-NPG_DELTA = 0.1
-NPG_BONUS_SCALE = 1e-4
-NPG_LOGIT_FLOOR = 30.0
-BARRIER_FLOOR = 1e-6
-
-
-@dataclass(frozen=True)
-class OptimisticNpgConfig(value_based.ValueConfig):
-    """Optimistic NPG's step, schedule, update period, bonus, rewards, sweeps and barrier."""
-
-    npg_step: float = option(NPG_STEP, "eta of pi <- pi exp(eta Q-hat), Q-hat normalized (1.11)")
-    npg_step_schedule: str = option(
-        "constant", "constant: npg_step | theory: sqrt(2 ln A / U)/r_max for U updates")
-    npg_update_every: int = option(1, "K: one optimistic evaluation and step every K episodes")
-    npg_bonus_scale: float = option(NPG_BONUS_SCALE, "c of the bonus (c V_max sqrt(L/n), Hoeffding)")
-    npg_bonus: str = option("hoeffding", "hoeffding | bernstein (optimism.py)")
-    npg_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
-                                      "| known: r(s, a) | empirical: the mean reward drawn")
-    npg_sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started")
-    npg_barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)")
-    npg_logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("npg_step", self.npg_step, 0, lo_open=True)
-        one_of("npg_step_schedule", self.npg_step_schedule, ("constant", "theory"))
-        positive_int("npg_update_every", self.npg_update_every)
-        number("npg_bonus_scale", self.npg_bonus_scale, 0)
-        one_of("npg_bonus", self.npg_bonus, BONUSES)
-        one_of("npg_rewards", self.npg_rewards, REWARDS)
-        positive_int("npg_sweeps", self.npg_sweeps)
-        number("npg_barrier", self.npg_barrier, 0)
-        number("npg_logit_floor", self.npg_logit_floor, 0, lo_open=True)
 
 
 class NpgStatic(NamedTuple):

@@ -11,8 +11,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import explore
+from pgexplore.algorithms.methods.configs import PcpgConfig
 from pgexplore.algorithms.methods.explore import build as explore_build
-from pgexplore.algorithms.methods.explore.config import PcpgConfig
 from pgexplore.sampling.tables import reward_scale
 
 

@@ -11,15 +11,15 @@ H^k, lambda_k and the restarts. ``make_method`` takes the task reward as a param
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from typing import Any, ClassVar, NamedTuple
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.algorithms.methods.configs import PGConfig, PhasedConfig
 from pgexplore.algorithms.metrics import pairwise_sum
-from pgexplore.algorithms.options import number, one_of, option, positive_int
 from pgexplore.algorithms.protocol import Built, Context, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
 from pgexplore.algorithms.schedules import (
@@ -30,7 +30,6 @@ from pgexplore.algorithms.schedules import (
     phased_schedule,
 )
 from pgexplore.algorithms.steps import Optimizer, fresh, init_optimizer, safe_theta, update
-from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import (
     CriticState,
     EstimatorParams,
@@ -113,87 +112,10 @@ def init(static, params) -> PGState:
 
 # ---- options ---------------------------------------------------------------------------
 
-# The thesis as written: REINFORCE (4.10), one trajectory per decaying step (Theorem 5.1),
-# the barrier (4.1) at every state, the running baseline over every visit.
-THESIS = {"estimator": "reinforce", "step_rule": "decay", "minibatch": 1, "barrier_states": "all",
-          "baseline_window": 0}
 
 
-@dataclass(frozen=True)
-class PGConfig:
-    """Algorithm 1's options: the estimator of section 4.3, the step rule (Theorem 5.1's
-    decaying alpha_k or the ``rms`` rule), the minibatch M of (4.13), H, lambda of (4.1) and the
-    restart floor epsilon_pp. A None is filled in by the preset (``PRESETS``, ``resolved``) or
-    by the formula the thesis gives for it."""
-
-    estimator: str | None = option(None, "reinforce | reinforce-baseline | actor-critic | nstep | "
-                                          "td-lambda | npg (default: the preset's)")
-    baseline: str = option("running", "reinforce-baseline: constant | running | critic")
-    baseline_window: int | None = option(None, "running baseline (4.12): the mean of a state's "
-                                               "returns weighs its earlier visits as at most W "
-                                               "(0: every visit)")
-    nstep: int = option(3, "n of the nstep estimator")
-    td_lambda: float = option(0.9, "lambda of TD(lambda)")
-    critic_lr: float = option(0.1, "critic step size in [0, 1]")
-    beta: float = option(1.0, "truncation beta of (4.10)")
-    preset: str = option("practical", "theory | practical schedules")
-    step_size: float | None = option(None, "C_alpha (decay), alpha (--constant-step) or the step "
-                                           "length (rms)")
-    constant_step: bool = option(False, "constant step size (decay rule)")
-    step_rule: str | None = option(None, "decay (Thm 5.1) | rms (running-scale step)")
-    minibatch: int | None = option(None, "trajectories per update, (4.13)")
-    horizon: int | None = option(None, "constant trajectory length H")
-    lambda_: float | None = option(None, "regularization lambda of (4.1) (default: Corollary 5.4's "
-                                         "formula from the mismatch coefficient)")
-    epsilon_pp: float | None = option(None, "restart floor on pi (default 1/(2|A|))")
-    barrier_states: str | None = option(None, "where the log barrier (4.1) applies: all | "
-                                              "unrewarded (no positive return seen there yet)")
-
-    PRESETS: ClassVar[dict] = {"theory": THESIS, "practical": THESIS}
-
-    def __post_init__(self) -> None:
-        from pgexplore.algorithms.schedules import RULES
-        from pgexplore.estimators.estimators import BARRIER_STATES, BASELINES, ESTIMATORS
-
-        if self.estimator is not None:
-            one_of("estimator", self.estimator, ESTIMATORS)
-        one_of("baseline", self.baseline, BASELINES)
-        one_of("preset", self.preset, ("theory", "practical"))
-        if self.step_rule is not None:
-            one_of("step_rule", self.step_rule, RULES)
-        if self.barrier_states is not None:
-            one_of("barrier_states", self.barrier_states, BARRIER_STATES)
-        positive_int("baseline_window", self.baseline_window, 0, optional=True)
-        positive_int("nstep", self.nstep)
-        positive_int("minibatch", self.minibatch, optional=True)
-        positive_int("horizon", self.horizon, optional=True)
-        number("td_lambda", self.td_lambda, 0, 1)
-        number("critic_lr", self.critic_lr, 0, 1)
-        number("beta", self.beta, 0, 1)
-        number("step_size", self.step_size, 0, lo_open=True, optional=True)
-        number("lambda", self.lambda_, 0, optional=True)
-        number("epsilon_pp", self.epsilon_pp, 0, 1, optional=True)
-        if self.constant_step and self.step_size is None:
-            raise InvalidArgumentError("constant_step = true needs a step_size")
-
-    def preset_values(self) -> dict:
-        return self.PRESETS[self.preset]
-
-    def resolved(self):
-        """The choices left open (None) filled in by the preset; a given value always wins."""
-        fill = self.preset_values()
-        return replace(self, **{k: v for k, v in fill.items() if getattr(self, k) is None})
 
 
-@dataclass(frozen=True)
-class PhasedConfig(PGConfig):
-    """Algorithm 2's options: Algorithm 1's and the first phase's length T_0."""
-
-    t0: int = option(1, "Algorithm 2's first phase length T_0")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        positive_int("t0", self.t0)
 
 
 def make_method(name: str, schedule: Callable, config: type, task: TaskReward | None = None

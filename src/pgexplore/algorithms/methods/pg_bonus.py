@@ -9,39 +9,14 @@ step of length 0.3 (docs/exploration.md has the sweep behind them and behind c =
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import pg
-from pgexplore.algorithms.options import number, option
+from pgexplore.algorithms.methods.configs import BONUS_STEP_SIZE, COUNT_BONUS, PgBonusConfig
 from pgexplore.estimators.estimators import scatter_add
 from pgexplore.sampling.tables import reward_scale
-
-COUNT_BONUS = 1.0       # its c
-BONUS_STEP_SIZE = 0.3   # its rms step length
-
-
-# REINFORCE with a running baseline, minibatches of 4 and the rms step.
-PRACTICAL = {**pg.THESIS, "estimator": "reinforce-baseline", "step_rule": "rms", "minibatch": 4}
-
-
-@dataclass(frozen=True)
-class PgBonusConfig(pg.PGConfig):
-    """pg-bonus's options: Algorithm 1's and the bonus constant c."""
-
-    count_bonus: float | None = option(None, "learn from r + c r_max / sqrt(n(s) + 1), n(s) the "
-                                             "run's visits of s in its earlier episodes (default 1)",
-                                      strict=True)
-
-    PRESETS: ClassVar[dict] = {"theory": pg.THESIS, "practical": PRACTICAL}
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("count_bonus", self.count_bonus, 0, optional=True)
 
 
 def count_bonus_reward(r: jax.Array, counts: jax.Array, terminal: jax.Array,

@@ -34,23 +34,21 @@ the run's episode key (``value_based.PLAN_STREAM``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.configs import PsrlConfig
 from pgexplore.algorithms.methods.optimism import (
     count_successor,
     learn_reward,
     model_counts,
     optimistic_sweeps,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
-from pgexplore.algorithms.options import number, one_of, option, positive_int
+from pgexplore.algorithms.methods.value_based import act_greedy
 
-PSRL_PRIOR_MASS = 0.01
 # Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
 # each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
 # below 0.05^8 = 4e-11, and the last proposal is then taken. It replaced jax.random.loggamma
@@ -59,31 +57,6 @@ PSRL_PRIOR_MASS = 0.01
 GAMMA_PROPOSALS = 8
 
 
-@dataclass(frozen=True)
-class PsrlConfig(ValueConfig):
-    """PSRL's priors, resampling period and planning sweeps."""
-
-    psrl_prior_mass: float = option(PSRL_PRIOR_MASS, "Dirichlet prior mass per (s, a), spread "
-                                    "evenly over the S states (alpha0 = mass/S)")
-    psrl_resample_every: int = option(1, "K: a new model from the posterior every K episodes")
-    psrl_sweeps: int | None = option(None, "value-iteration sweeps per sample (default H), "
-                                           "warm-started")
-    psrl_rewards: str = option("auto", "auto: a Normal posterior on an MDP with reward noise, "
-                                       "else known | known | empirical")
-    psrl_reward_prior_mean: float = option(0.0, "mu0 of each mean reward's Normal prior")
-    psrl_reward_prior_precision: float = option(1.0, "tau0 of each mean reward's Normal prior")
-    psrl_noise_precision: float = option(1.0, "tau: the reward noise precision the posterior "
-                                              "assumes")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("psrl_prior_mass", self.psrl_prior_mass, 0, lo_open=True)
-        positive_int("psrl_resample_every", self.psrl_resample_every)
-        positive_int("psrl_sweeps", self.psrl_sweeps, optional=True)
-        one_of("psrl_rewards", self.psrl_rewards, REWARDS)
-        number("psrl_reward_prior_mean", self.psrl_reward_prior_mean)
-        number("psrl_reward_prior_precision", self.psrl_reward_prior_precision, 0, lo_open=True)
-        number("psrl_noise_precision", self.psrl_noise_precision, 0, lo_open=True)
 
 
 class PsrlStatic(NamedTuple):

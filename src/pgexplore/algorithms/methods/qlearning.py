@@ -9,28 +9,14 @@ Q starts at 0; alpha = ``learning_rate`` (default 0.1) and epsilon = ``epsilon_g
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
-from pgexplore.algorithms.methods.value_based import ValueConfig, greedy_policy
-from pgexplore.algorithms.options import number, option
-
-
-@dataclass(frozen=True)
-class QLearningConfig(ValueConfig):
-    """Q-learning's exploration rate and step."""
-
-    epsilon_greedy: float = option(0.1, "probability of a uniform action")
-    learning_rate: float = option(0.1, "constant step alpha")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("epsilon_greedy", self.epsilon_greedy, 0, 1)
-        number("learning_rate", self.learning_rate, 0, 1, lo_open=True)
+from pgexplore.algorithms.methods.configs import QLearningConfig
+from pgexplore.algorithms.methods.value_based import greedy_policy
 
 
 class QParams(NamedTuple):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.configs import ValueConfig
 
 
 def _act(params, values):
@@ -16,5 +17,5 @@ def _learn(static, params, st, s, a, r, nxt, alive):
     return st
 
 
-METHOD = value_based.make_method("random", value_based.ValueConfig, _act, _learn,
+METHOD = value_based.make_method("random", ValueConfig, _act, _learn,
                                  extra=lambda static, start: (), uniform=True)

@@ -24,46 +24,21 @@ episode.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.configs import RlsviConfig
 from pgexplore.algorithms.methods.optimism import (
     count_successor,
     learn_reward,
     model_counts,
     model_rewards,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
-from pgexplore.algorithms.options import number, one_of, option, positive_int
+from pgexplore.algorithms.methods.value_based import act_greedy
 from pgexplore.sampling.tables import reward_scale
-
-RLSVI_NOISE_SCALE = 0.1
-
-
-@dataclass(frozen=True)
-class RlsviConfig(ValueConfig):
-    """RLSVI's noise scale, prior and planning sweeps."""
-
-    rlsvi_noise_scale: float = option(RLSVI_NOISE_SCALE, "sigma: backup noise sigma r_max/sqrt(n + "
-                                                         "lambda)")
-    rlsvi_prior_count: float = option(1.0, "lambda: the prior's pseudo-count")
-    rlsvi_prior_mean: float = option(0.0, "mu0: each Q's prior mean, a normalized value (x V_max)")
-    rlsvi_sweeps: int | None = option(None, "value-iteration sweeps per episode (default H), "
-                                            "warm-started")
-    rlsvi_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
-                                        "| known | empirical")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("rlsvi_noise_scale", self.rlsvi_noise_scale, 0)
-        number("rlsvi_prior_count", self.rlsvi_prior_count, 0, lo_open=True)
-        number("rlsvi_prior_mean", self.rlsvi_prior_mean)
-        positive_int("rlsvi_sweeps", self.rlsvi_sweeps, optional=True)
-        one_of("rlsvi_rewards", self.rlsvi_rewards, REWARDS)
 
 
 class RlsviParams(NamedTuple):

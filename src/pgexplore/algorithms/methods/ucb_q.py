@@ -17,7 +17,6 @@ Rewards are scaled by r_max = max |r| as the paper assumes r in [0, 1]; eps_1 = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
@@ -25,23 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import value_based
-from pgexplore.algorithms.methods.value_based import ValueConfig, act_greedy
-from pgexplore.algorithms.options import number, option
-
-UCB_EPSILON = 0.1  # the accuracy eps_1 that sets H
-UCB_DELTA = 0.1    # the failure probability delta of iota
-UCB_BONUS_SCALE = 1e-4
-
-
-@dataclass(frozen=True)
-class UcbQConfig(ValueConfig):
-    """UCB-Q's bonus constant c."""
-
-    bonus_scale: float = option(UCB_BONUS_SCALE, "c of the bonus c r_max/(1 - gamma) sqrt(H iota/k)")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("bonus_scale", self.bonus_scale, 0)
+from pgexplore.algorithms.methods.configs import UCB_DELTA, UCB_EPSILON, UcbQConfig
+from pgexplore.algorithms.methods.value_based import act_greedy
 
 
 class UcbQParams(NamedTuple):

@@ -19,43 +19,21 @@ rather than within one).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
+from pgexplore.algorithms.methods.configs import UCBVI_DELTA, UCBVI_SWEEPS, UcbviConfig
 from pgexplore.algorithms.methods.optimism import (
-    BONUSES,
     count_successor,
     learn_reward,
     model_counts,
     model_rewards,
     optimistic_sweeps,
 )
-from pgexplore.algorithms.methods.value_based import REWARDS, ValueConfig, act_greedy
-from pgexplore.algorithms.options import number, one_of, option
-
-UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
-UCBVI_DELTA = 0.1
-UCBVI_BONUS_SCALE = 1e-3
-
-
-@dataclass(frozen=True)
-class UcbviConfig(ValueConfig):
-    """UCBVI's bonus constant c."""
-
-    ucbvi_bonus_scale: float = option(UCBVI_BONUS_SCALE, "c of the bonus c V_max sqrt(L/n)")
-    ucbvi_bonus: str = option("hoeffding", "hoeffding (UCBVI-CH) | bernstein (UCBVI-BF)")
-    ucbvi_rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
-                                        "| known: r(s, a) | empirical: the mean reward drawn")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        number("ucbvi_bonus_scale", self.ucbvi_bonus_scale, 0)
-        one_of("ucbvi_bonus", self.ucbvi_bonus, BONUSES)
-        one_of("ucbvi_rewards", self.ucbvi_rewards, REWARDS)
+from pgexplore.algorithms.methods.value_based import act_greedy
 
 
 class UcbviParams(NamedTuple):

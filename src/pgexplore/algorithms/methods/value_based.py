@@ -15,39 +15,18 @@ at an episode's start.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore.algorithms.options import one_of, option, positive_int
 from pgexplore.algorithms.protocol import Built, Context, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
 from pgexplore.algorithms.schedules import StepRule, pg_schedule
 from pgexplore.policies import sample_from_cdf
 from pgexplore.sampling.models import Counters
 from pgexplore.sampling.tables import has_reward_noise, next_state, reward_scale
-
-
-@dataclass(frozen=True)
-class ValueConfig:
-    """What the value-based methods share: the episodes' horizon H, from the preset as for
-    Algorithm 1's rows (practical: ceil(3 / (1 - gamma)); theory: (5.9)'s log k horizons)."""
-
-    preset: str = option("practical", "theory | practical: how the episodes' H is chosen")
-    horizon: int | None = option(None, "constant trajectory length H")
-
-    def __post_init__(self) -> None:
-        one_of("preset", self.preset, ("theory", "practical"))
-        positive_int("horizon", self.horizon, optional=True)
-
-    def resolved(self):
-        return self
-
-
-REWARDS = ("auto", "known", "empirical")
 
 
 class ValueStatic(NamedTuple):

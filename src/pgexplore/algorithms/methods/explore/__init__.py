@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import jax
 
+from pgexplore.algorithms.methods.configs import ExploreConfig
 from pgexplore.algorithms.methods.explore import records
 from pgexplore.algorithms.methods.explore.build import build as build_explore
-from pgexplore.algorithms.methods.explore.config import ExploreConfig
 from pgexplore.algorithms.methods.explore.episode import make_episode
 from pgexplore.algorithms.methods.explore.state import KNOWN, InnerReward
 from pgexplore.algorithms.protocol import Method
