@@ -47,9 +47,9 @@ def bfs_depth(mdp: FiniteMDP | SparseMDP) -> np.ndarray:
     return depth
 
 
-def deep_states(mdp: FiniteMDP) -> np.ndarray:
-    """Mask of the deepest third: non-terminal, BFS depth >= floor(2/3 of the largest)."""
-    depth = bfs_depth(mdp)
+def deep_states(mdp: FiniteMDP, depth: np.ndarray) -> np.ndarray:
+    """Mask of the deepest third: non-terminal, BFS depth (``bfs_depth``) >= floor(2/3 of the
+    largest)."""
     finite = np.isfinite(depth) & ~mdp.terminal
     top = depth[finite].max() if finite.any() else 0
     return finite & (depth >= np.floor(2 * top / 3))
@@ -93,8 +93,8 @@ def exploration_records(mdp: FiniteMDP, gamma: float, ensemble: np.ndarray, memb
     R, N1, E, S, A = ensemble.shape
     N = N1 - 1
     start = np.asarray(mdp.start, np.float64)
-    deep = deep_states(mdp)
     depth = bfs_depth(mdp)
+    deep = deep_states(mdp, depth)
     nan = np.full((R, N), np.nan)
     out = {k: nan.copy() for k in ("inner_ratio", "frontier", "deep_mass", "K_exact_size")}
     d_exact = np.full((R, N, S), np.nan) if pooled else np.zeros((R, N, S))

@@ -174,9 +174,10 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
     V, Q = control.optimal(mdp, g)
     rho = as_distribution(mdp, config.rho)
     d_star = control.visitation(mdp, optimal_policy_uniform(Q), g, rho)
-    mismatch = control.mismatch(d_star, _mu(mdp, config.sampling))
+    mu = _mu(mdp, config.sampling)
+    mismatch = control.mismatch(d_star, mu)
     ctx = Context(mdp, env_tables(mdp, g), g, mdp.n_states, mdp.n_actions, mismatch, True)
-    mu_cdf = jnp.asarray(exact_cdf(_mu(mdp, config.sampling)), jnp.float32)
+    mu_cdf = jnp.asarray(exact_cdf(mu), jnp.float32)
     P = mdp.P if isinstance(mdp, FiniteMDP) else None
     return _assemble(config, ctx, P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
 

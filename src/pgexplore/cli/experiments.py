@@ -190,7 +190,8 @@ def compare(
     require(out is None or out.suffix.lower() in (".png", ".html"),
             f"--out {out}: write a .png or an .html")
     found = comparing.compare(dirs, allow_different_mdps)
-    rows = [comparing.measure(e) for e in found]
+    loaded = [comparing.load(e) for e in found]  # each directory's curves read once
+    rows = [comparing.measure(e, data) for e, data in zip(found, loaded, strict=True)]
     columns = ("entry", "runs", "solved (95%)", "median calls to solve (95%)", "regret (95%)")
 
     def cells(row: dict) -> list[str]:
@@ -205,7 +206,7 @@ def compare(
 
     if out is not None:
         png = out if out.suffix.lower() == ".png" else Path(tempfile.mkdtemp()) / "compare.png"
-        comparing.plot(found, metric, png)
+        comparing.plot(found, metric, png, loaded)
         if out.suffix.lower() == ".html":
             head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
             body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(r))

@@ -79,7 +79,8 @@ def entries(directory: str | Path) -> list[Entry]:
                                "sweep.json or cells/)")
 
 
-def _curves(entry: Entry) -> tuple[dict[str, np.ndarray], list[dict]]:
+def load(entry: Entry) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """(curves {metric: (runs, episodes)}, summaries) of an entry's runs, pooled."""
     from pgexplore.report.reproduce import load_curves
 
     parts = [load_curves(d) for d in entry.dirs]
@@ -101,11 +102,11 @@ def _solve_on_grid(error: np.ndarray, calls: np.ndarray, v_star: float) -> tuple
     return measures.calls_to_solve(error[seen], at, v_star), resolution
 
 
-def measure(entry: Entry) -> dict:
+def measure(entry: Entry, loaded: tuple | None = None) -> dict:
     """The table row of ``entry``: runs, solved share, median calls to solve and mean regret,
     each with its 95% interval, and the calls-to-solve resolution (0: exact). The regret is the
     runs' own (their summaries'): ``regret`` names it, truncated (5.2) or full (1.30)."""
-    curves, summaries = _curves(entry)
+    curves, summaries = load(entry) if loaded is None else loaded
     v_star = summaries[0]["v_star"]
     solved = np.concatenate([np.asarray(s["solved"], bool) for s in summaries])
     regret = np.concatenate([np.asarray([np.nan if r is None else r for r in s["regret"]], float)
@@ -143,30 +144,26 @@ def compare(dirs: list[str | Path], allow_different_mdps: bool = False) -> list[
     return found
 
 
-def plot(found: list[Entry], metric: str, path: str | Path) -> Path:
-    """Mean and 95% band (pointwise Student t over runs) of ``metric`` against the calls, one
-    line per entry, labelled with its method and MDP; a .png (and the plot of an .html)."""
-    from scipy import stats
-
+def plot(found: list[Entry], metric: str, path: str | Path, loaded: list | None = None) -> Path:
+    """Mean and 95% band (``measures.mean_band``) of ``metric`` against the calls, one line
+    per entry, labelled with its method and MDP; a .png (and the plot of an .html).
+    ``loaded``: each entry's ``load``, when the caller has them."""
     from pgexplore.plots.figures import METHOD_COLORS, plt
 
     if metric not in METRICS:
         raise InvalidArgumentError(f"--metric {metric!r} must be one of {', '.join(METRICS)}")
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, entry in enumerate(found):
-        curves, _ = _curves(entry)
+        curves, _ = load(entry) if loaded is None else loaded[i]
         if metric not in curves:
             continue
         y, x = curves[metric], curves["calls"].mean(axis=0)
         cols = np.isfinite(y).all(axis=0)  # the grid's episodes
-        y, x = y[:, cols], x[cols]
-        mean = y.mean(axis=0)
-        n = y.shape[0]
+        mean, lo, hi = measures.mean_band(y[:, cols])
         color = METHOD_COLORS[i % len(METHOD_COLORS)]
-        ax.plot(x, mean, color=color, label=entry.label)
-        if n > 1:
-            half = stats.t.ppf(0.975, n - 1) * y.std(axis=0, ddof=1) / np.sqrt(n)
-            ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
+        ax.plot(x[cols], mean, color=color, label=entry.label)
+        if y.shape[0] > 1:
+            ax.fill_between(x[cols], lo, hi, color=color, alpha=0.2, lw=0)
     ax.set_xlabel("calls to the sampling model")
     ax.set_ylabel({"error": "err(pi_k) (1.29)", "regret": "regret (the run's)",
                    "value": "V^{pi_k}(rho)"}[metric])

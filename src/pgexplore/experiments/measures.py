@@ -74,18 +74,24 @@ def log_points(episodes: int, points: int = 48) -> np.ndarray:
     return np.unique(np.geomspace(1, episodes, points).round().astype(int))
 
 
+def mean_band(x: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.ndarray, ...]:
+    """(mean, lo, hi) over runs of x (R, K): the pointwise Student-t interval of the mean
+    (NaN bounds for one run)."""
+    mean = x.mean(axis=0)
+    n = x.shape[0]
+    half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * x.std(axis=0, ddof=1) / np.sqrt(n)
+            if n > 1 else np.full(mean.shape, np.nan))
+    return mean, mean - half, mean + half
+
+
 def regret_band(regret: np.ndarray, calls: np.ndarray, confidence: float = CONFIDENCE) -> dict:
     """The regret curve of a cell's runs at ``log_points``: calls (the runs' mean
     calls after that many episodes), the mean regret (1.30) over runs and its pointwise
-    Student-t interval (NaN bounds for one run). regret, calls: (R, K)."""
+    Student-t interval (``mean_band``). regret, calls: (R, K)."""
     idx = log_points(regret.shape[1]) - 1
-    at = regret[:, idx]
-    mean = at.mean(axis=0)
-    n = at.shape[0]
-    half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * at.std(axis=0, ddof=1) / np.sqrt(n)
-            if n > 1 else np.full(mean.shape, np.nan))
+    mean, lo, hi = mean_band(regret[:, idx], confidence)
     return {"calls": calls[:, idx].mean(axis=0).tolist(), "mean": mean.tolist(),
-            "lo": (mean - half).tolist(), "hi": (mean + half).tolist()}
+            "lo": lo.tolist(), "hi": hi.tolist()}
 
 
 def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> list[float]:
