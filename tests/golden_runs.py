@@ -3,15 +3,17 @@
 ``CASES`` are small runs of each method with its default options, plus the variants that take
 the engine's other branches (R = 1, the sparse metrics, each estimator, the pool, ...).
 ``digest`` hashes what a user sees of a run: the final theta, every curve and the summary.
-``python tests/golden_runs.py`` rewrites ``tests/data/golden_runs.json``; do that only for a
-change that is meant to change numbers, and say so in the commit.
+``python tests/golden_runs.py`` records this machine's hashes in ``tests/data/golden_runs.json``
+(one recording per jaxlib release and CPU: XLA's CPU code and NumPy's BLAS kernels are chosen
+for the CPU they run on, so another CPU rounds otherwise). Run it on main before a change, to
+record a new machine, or for a change that is meant to change numbers, and say so in the commit.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import sys
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -73,13 +75,42 @@ def versions() -> dict:
     return {"jax": jax.__version__, "jaxlib": jaxlib.__version__, "numpy": np.__version__}
 
 
+def machine() -> dict:
+    """The CPU a recording is for: the architecture, the model name and a hash of the feature
+    flags (from /proc/cpuinfo where there is one)."""
+    model, flags = platform.processor(), ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and not model:
+                model = value.strip()
+            if key.strip() in ("flags", "Features") and not flags:
+                flags = " ".join(sorted(value.split()))
+    except OSError:
+        pass
+    return {"arch": platform.machine(), "cpu": model,
+            "flags": hashlib.sha256(flags.encode()).hexdigest()[:12]}
+
+
+def recording(data: dict) -> dict | None:
+    """The recording made with this jaxlib on this machine, else one made with this jaxlib
+    whose machine was not recorded (the first recording's), else None."""
+    same = [r for r in data["recordings"] if r["versions"]["jaxlib"] == versions()["jaxlib"]]
+    here = machine()
+    return (next((r for r in same if r.get("machine") == here), None)
+            or next((r for r in same if "machine" not in r), None))
+
+
 def main() -> None:
     from pgexplore import runtime
 
     runtime.configure(host_devices=max(2, runtime.host_device_count()))  # as tests/conftest.py
-    only = set(sys.argv[1:])
-    data = {"versions": versions(), "cases": {name: digest(case) for name, case in CASES.items()
-                                              if not only or name in only}}
+    data = json.loads(DATA.read_text()) if DATA.exists() else {"recordings": []}
+    new = {"versions": versions(), "machine": machine(),
+           "cases": {name: digest(case) for name, case in CASES.items()}}
+    data["recordings"] = [r for r in data["recordings"]
+                          if (r["versions"], r.get("machine")) != (new["versions"], new["machine"])]
+    data["recordings"].append(new)
     DATA.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 

@@ -110,7 +110,9 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
                         "npg_barrier": 0.01}),
     ("psrl", {}), ("rlsvi", {}), ("psrl", {"psrl_resample_every": 3}),
     # reward noise: the learned rewards and the Normal posterior
-    *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi"))])
+    *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi", "optimistic-npg")),
+    # optimistic-npg's posterior critic (its model drawn from the plan stream) and entropy step
+    ("optimistic-npg", {"npg_critic": "posterior", "npg_entropy": 1e-3})])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
     options = {"mdp": "riverswim", **options}
     cfg = RunConfig(algorithm=algorithm, runs=3, episodes=300,

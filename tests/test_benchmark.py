@@ -210,7 +210,7 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     import subprocess
     import sys
 
-    from tests.test_sweep import _can_isolate, ray_prelude
+    from tests.test_sweep import _can_isolate, isolated, ray_prelude
 
     pytest.importorskip("ray")
     if not _can_isolate():
@@ -224,7 +224,7 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
 {sys.executable} -m pgexplore benchmark {' '.join(only)} --backend ray --address 127.0.0.1:6392 \\
     --out {out} 2>/dev/null
 """
-    proc = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
+    proc = subprocess.run(isolated(script), capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     remote = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -230,7 +230,7 @@ def _chaos(tmp_path, cells_mdps, seeds, episodes, kill_every, max_kills, driver_
     running a cell every ``kill_every`` seconds (at most ``max_kills``, so that the sweep
     progresses) and the driver once after ``driver_kill_after`` finished cells; then
     ``sweep --resume``. Returns (ref dir, ray dir, kills, driver kills)."""
-    from tests.test_sweep import _can_isolate, ray_prelude
+    from tests.test_sweep import _can_isolate, isolated, ray_prelude
 
     pytest.importorskip("ray")
     if not _can_isolate():
@@ -265,7 +265,7 @@ wait $DRIVER || true
 {sweep} --resume >/dev/null 2>&1
 echo "kills=$KILLS driver_kills=$DRIVER_KILLS"
 """
-    proc = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
+    proc = subprocess.run(isolated(script), capture_output=True,
                           text=True, timeout=3000)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = proc.stdout.strip().splitlines()[-1]

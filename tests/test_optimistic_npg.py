@@ -137,6 +137,29 @@ def test_optimism_holds_on_sampled_counts_at_the_stated_confidence():
     assert held[0.0] <= 60
 
 
+def _numpy_backups(env, trans, visits, v_max, value, bonus, sweeps):
+    """The optimistic backup as a plain loop: Q = min(V_max, r + bonus + gamma sum P-hat V),
+    V = value(Q) zeroed on terminal states, V_max on unvisited pairs; bonus(s, a, n, p, nxt,
+    mean) the pair's width."""
+    succ, r, g = np.asarray(env.succ), np.asarray(env.r, np.float64), float(env.gamma)
+    S, A = visits.shape
+    Q = np.full((S, A), v_max)
+    for _ in range(sweeps):
+        V = np.where(np.asarray(env.terminal), 0.0, value(Q))
+        new = np.full_like(Q, v_max)
+        for s in range(S):
+            for a in range(A):
+                n = visits[s, a]
+                if n == 0:
+                    continue
+                p = trans[s, a] / n
+                nxt = V[succ[s, a]]
+                mean = float(p @ nxt)
+                new[s, a] = min(v_max, r[s, a] + bonus(s, a, n, p, nxt, mean) + g * mean)
+        Q = new
+    return Q
+
+
 def test_bernstein_plan_matches_a_numpy_loop():
     """UCBVI-BF's plan (ucbvi_bonus = bernstein) against a plain loop of
     Q = min(V_max, r + c (sqrt(8 L Var/n) + 14 V_max L/(3 n)) + gamma sum P-hat V)."""
@@ -147,23 +170,12 @@ def test_bernstein_plan_matches_a_numpy_loop():
     visits = trans.sum(-1)
     c, r_max, L, g = 0.01, float(np.abs(mdp.r).max()), 7.0, mdp.gamma
     v_max = r_max / (1 - g)
-    succ, r = np.asarray(env.succ), np.asarray(env.r, np.float64)
-    Q = np.full((5, 3), v_max)
-    for _ in range(60):
-        V = Q.max(-1)
-        new = np.full_like(Q, v_max)
-        for s in range(5):
-            for a in range(3):
-                n = visits[s, a]
-                if n == 0:
-                    continue
-                p = trans[s, a] / n
-                nxt = V[succ[s, a]]
-                mean = float(p @ nxt)
-                var = max(float(p @ nxt ** 2) - mean ** 2, 0.0)
-                b = c * (math.sqrt(8 * L * var / n) + 14 * v_max * L / (3 * n))
-                new[s, a] = min(v_max, r[s, a] + b + g * mean)
-        Q = new
+
+    def bonus(s, a, n, p, nxt, mean):
+        var = max(float(p @ nxt ** 2) - mean ** 2, 0.0)
+        return c * (math.sqrt(8 * L * var / n) + 14 * v_max * L / (3 * n))
+
+    Q = _numpy_backups(env, trans, visits, v_max, lambda Q: Q.max(-1), bonus, 60)
     got = ucbvi_plan(np.full((5, 3), v_max, np.float32), trans, visits, env, c, r_max, L, 60,
                      "bernstein")
     np.testing.assert_allclose(np.asarray(got), Q, rtol=1e-5)
@@ -201,3 +213,133 @@ def test_the_theory_step_and_bad_options():
         OptimisticNpgConfig(npg_bonus="bennett")
     with pytest.raises(Exception, match="npg_step"):
         OptimisticNpgConfig(npg_step=0.0)
+
+
+def test_variance_width_matches_a_numpy_loop():
+    """The evaluation with the target's variance width (npg_variance_bonus) against a plain loop
+    of Q = min(V_max, r + c V_max sqrt(L/n) + c_v sqrt(2 L (Var_r + gamma^2 Var V)/n)
+    + gamma sum P-hat V), V = sum_a pi Q, on a stochastic MDP with random counts."""
+    mdp, env, _ = _model(RANDOM)
+    rng = np.random.default_rng(3)
+    trans = rng.integers(0, 5, size=env.succ.shape).astype(np.float64)
+    trans[2, 0] = 0
+    visits = trans.sum(-1)
+    var_r = rng.uniform(0.0, 0.5, size=(5, 3))
+    pi = _softmax(rng.normal(size=(5, 3)))
+    c, c_v, r_max, L, g = 0.01, 0.3, float(np.abs(mdp.r).max()), 6.0, mdp.gamma
+    v_max = r_max / (1 - g)
+
+    def bonus(s, a, n, p, nxt, mean):
+        var_v = float(p @ (nxt - mean) ** 2)
+        return (c * v_max * math.sqrt(L / n)
+                + c_v * math.sqrt(2 * L * (var_r[s, a] + g * g * var_v) / n))
+
+    Q = _numpy_backups(env, trans, visits, v_max, lambda Q: (pi * Q).sum(-1), bonus, 80)
+    got = jax.jit(_optimistic_q, static_argnames=("sweeps", "bonus"))(
+        np.full((5, 3), v_max, np.float32), pi.astype(np.float32), trans, visits, env, c, r_max,
+        L, 80, variance=(c_v, var_r.astype(np.float32)))
+    np.testing.assert_allclose(np.asarray(got), Q, rtol=1e-5)
+
+
+def test_variance_width_is_zero_on_a_deterministic_mdp():
+    """On a deterministic MDP with known rewards every pair has one successor and Var V = 0, so
+    the evaluation with the width is the evaluation without it (to float32 rounding: the two
+    are compiled as different programs)."""
+    mdp, env, prob = _model("deepsea:size=6,layout_seed=1")
+    S, A = mdp.n_states, mdp.n_actions
+    rng = np.random.default_rng(0)
+    trans = (prob > 0) * rng.integers(0, 4, size=(S, A, 1)).astype(np.float32)
+    pi = _softmax(rng.normal(size=(S, A))).astype(np.float32)
+    r_max = float(np.abs(mdp.r).max())
+    q0 = np.full((S, A), r_max / (1 - mdp.gamma), np.float32)
+    args = (q0, pi, trans, trans.sum(-1), env, 1e-4, r_max, 9.0)
+    plain = optimistic_q(*args, 30)
+    wide = jax.jit(_optimistic_q, static_argnames=("sweeps", "bonus"))(*args, 30,
+                                                                       variance=(0.3, 0.0))
+    np.testing.assert_allclose(np.asarray(wide), np.asarray(plain), rtol=1e-6, atol=0)
+    # ... and the width is not 0 where a successor is random (so the test can fail).
+    _, env2, prob2 = _model(RANDOM)
+    trans2 = (prob2 * 7).round().astype(np.float32)
+    pi2 = np.full((5, 3), 1 / 3, np.float32)
+    base = (np.zeros((5, 3), np.float32), pi2, trans2, trans2.sum(-1), env2, 0.0, 1.0, 9.0)
+    assert np.any(np.asarray(jax.jit(_optimistic_q, static_argnames=("sweeps", "bonus"))(
+        *base, 30, variance=(0.3, 0.0))) > np.asarray(optimistic_q(*base, 30)) + 1e-3)
+
+
+def test_reward_variance_is_the_sample_variance_with_one_pseudo_draw():
+    """(sum (x - mean)^2 + v0)/(n + 1) against NumPy on random draws; v0/1 where n = 0."""
+    from pgexplore.algorithms.methods.optimistic_npg import reward_variance
+
+    rng = np.random.default_rng(4)
+    draws = [rng.normal(0.3, 1.5, size=n) for n in (0, 1, 2, 7, 40)]
+    sums = np.array([d.sum() for d in draws], np.float32)
+    sq = np.array([(d * d).sum() for d in draws], np.float32)
+    n = np.array([len(d) for d in draws], np.float32)
+    got = np.asarray(reward_variance(sums, sq, n, 2.0))
+    want = [((d - d.mean()) ** 2).sum() / (len(d) + 1) + 2.0 / (len(d) + 1) if len(d) else 2.0
+            for d in draws]
+    np.testing.assert_allclose(got, want, rtol=1e-4)
+
+
+def test_posterior_critic_on_a_concentrated_posterior_takes_the_exact_step():
+    """With counts 1e6 P (the posterior concentrated on the true model; known rewards) the
+    posterior critic's Q is pgexplore.exact's Q^pi and its step the exact mirror-descent step."""
+    from pgexplore.algorithms.methods.configs import OptimisticNpgConfig
+    from pgexplore.algorithms.methods.optimistic_npg import posterior_q
+    from pgexplore.algorithms.methods.psrl import PsrlParams
+    from pgexplore.algorithms.methods.value_based import ValueStatic
+
+    mdp, env, prob = _model(RANDOM)
+    rng = np.random.default_rng(5)
+    theta = rng.normal(size=(5, 3)).astype(np.float32)
+    pi = _softmax(theta.astype(np.float64))
+    trans = (prob * 1e6).astype(np.float32)
+
+    class St:  # the fields posterior_q reads
+        visits = trans.sum(-1)
+        extra = type("T", (), {"trans": trans, "reward_sum": np.zeros((5, 3), np.float32)})
+
+    class Static:
+        n_states = 5
+        own = ValueStatic(int(env.succ.shape[2]), None, "known")
+
+    prior = PsrlParams(*(np.float32(x) for x in (OptimisticNpgConfig().npg_prior_mass / 5, 0, 1, 1)))
+    q = posterior_q(jax.random.PRNGKey(0), np.zeros((5, 3), np.float32), pi.astype(np.float32),
+                    St, env, Static, prior, 600)
+    want = evaluate_policy(mdp, pi).Q
+    np.testing.assert_allclose((1 - mdp.gamma) * np.asarray(q), want, atol=2e-3)
+    new = np.asarray(npg_step(theta, ((1 - mdp.gamma) * q).astype(np.float32), 3.0))
+    step = pi * np.exp(3.0 * want)
+    np.testing.assert_allclose(_softmax(new.astype(np.float64)), step / step.sum(-1, keepdims=True),
+                               atol=1e-2)
+
+
+def test_entropy_contraction_is_the_regularized_step_in_logits():
+    """npg_entropy tau: pi_{k+1} ∝ pi_k^{1 - eta tau} exp(eta Q) (Cen et al. 2021's update with
+    the plain Q), against that formula in NumPy; and a contraction factor >= 1 is refused."""
+    from pgexplore.algorithms.methods.configs import OptimisticNpgConfig
+
+    rng = np.random.default_rng(6)
+    theta = rng.normal(size=(4, 3)).astype(np.float32)
+    q = rng.uniform(size=(4, 3)).astype(np.float32)
+    eta, tau = 5.0, 0.05
+    new = np.asarray(npg_step(theta, q, eta, tau=tau))
+    pi = _softmax(theta.astype(np.float64))
+    want = pi ** (1 - eta * tau) * np.exp(eta * q)
+    np.testing.assert_allclose(_softmax(new.astype(np.float64)), want / want.sum(-1, keepdims=True),
+                               atol=1e-5)
+    with pytest.raises(Exception, match="npg_entropy"):
+        OptimisticNpgConfig(npg_step=40.0, npg_entropy=0.03)
+
+
+def test_the_variance_width_keeps_the_stochastic_chain_solved():
+    """The stochastic chain 10 (drawn rewards, slipping moves), 20 runs, 2,000 calls, seed 0:
+    with the width (the default c_v = 0.3) every run ends solved; without it (c_v = 0, the
+    2026-12-21 method) 2 runs end stuck going left, so the test can fail."""
+    solved = {}
+    for c_v in (0.3, 0.0):
+        cfg = RunConfig(mdp="stochastic-chain:n_states=10", algorithm="optimistic-npg", runs=20,
+                        episodes=2000, seed=0, metrics=False, npg_variance_bonus=c_v)
+        program, states, _ = run(cfg)
+        solved[c_v] = sum(summarize(program, states)["solved"])
+    assert solved == {0.3: 20, 0.0: 18}

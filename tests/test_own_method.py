@@ -123,3 +123,37 @@ def test_a_method_of_ones_own_resumes_to_the_same_bytes(tmp_path):
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("ref", "cut"))
     assert {k: v for k, v in a.items() if k != "out"} == {k: v for k, v in b.items() if k != "out"}
     assert "lr = 0.5" in (tmp_path / "ref" / "config.toml").read_text()
+
+
+def test_the_registry_line_puts_it_in_the_benchmark_the_help_and_the_toml_tables(tmp_path):
+    """With no other edit the registered method is a benchmark column (``--only chase``; the
+    grid's default columns are the registry's, less ``methods.NOT_BENCHMARKED``), has its
+    option panel in ``run --help`` and its table in a written config.toml."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from pgexplore.algorithms.config import build, load_toml
+    from pgexplore.experiments.benchmark import QUICK_ROWS, select
+
+    _, algorithms = select(QUICK_ROWS, ["chase"])
+    assert algorithms == ("chase",)
+    _, every = select(QUICK_ROWS, None)
+    assert "chase" in every and "phased" not in every
+    assert set(every) == set(methods.names()) - methods.NOT_BENCHMARKED
+    # run's option panels are made when its module is imported: a fresh process, as a user's
+    # code that registers its method before the command line starts
+    script = ("import sys; sys.path.insert(0, 'tests'); import test_own_method as t; "
+              "from pgexplore.algorithms import methods; methods.register('chase', t.CHASE); "
+              "from pgexplore.cli import main; sys.exit(main(['run', '--help']))")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=Path(__file__).parents[1], env={**os.environ, "COLUMNS": "200"},
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "chase" in proc.stdout and "--lr" in proc.stdout
+    from pgexplore.experiments.runner import run_experiment
+
+    run_experiment(RunConfig(**{**CFG, "episodes": 10, "checkpoint_every": 10}), tmp_path / "r")
+    text = (tmp_path / "r" / "config.toml").read_text()
+    assert "[chase]" in text and build(load_toml(tmp_path / "r" / "config.toml")).lr == 0.5

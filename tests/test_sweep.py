@@ -66,21 +66,74 @@ def test_local_sweep_and_summary(tmp_path, capsys):
 
 
 def ray_prelude(port: int) -> str:
-    """The start of a bash script run under ``unshare --net``: loopback up, a one-CPU Ray head
-    on 127.0.0.1:``port``, stopped on exit."""
+    """The start of a bash script run by ``isolated``: loopback up, a one-CPU Ray head on
+    127.0.0.1:``port`` with its own temp dir, stopped on exit. The script runs in its own
+    network and PID namespaces, so ``ray stop --force`` sees (and stops) only this cluster, not
+    a Ray cluster the user runs beside the suite."""
     return f"""
 set -e
 ip link set lo up
 export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
+RAY_TMP=$(mktemp -d /tmp/pgx-ray.XXXXXX)
 ray start --head --node-ip-address=127.0.0.1 --port={port} --include-dashboard=false \\
-    --num-cpus=1 --disable-usage-stats >/dev/null 2>&1
-trap 'ray stop --force >/dev/null 2>&1 || true' EXIT
+    --num-cpus=1 --disable-usage-stats --temp-dir="$RAY_TMP" >/dev/null 2>&1
+trap 'ray stop --force >/dev/null 2>&1 || true; rm -rf "$RAY_TMP"' EXIT
 """
+
+
+def isolated(script: str) -> list[str]:
+    """The argv that runs ``script`` in new network and PID namespaces (loopback only; /proc
+    remounted, so the script's processes are the only ones it can see or signal)."""
+    return ["unshare", "--net", "--pid", "--fork", "--mount-proc", "bash", "-c", script]
 
 
 def _can_isolate():
     return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
             and shutil.which("ray"))
+
+
+def test_a_ray_cluster_started_before_the_ray_tests_still_runs_after_them(tmp_path):
+    """A user's Ray head (its own temp dir and port, in this machine's namespaces) is started;
+    then the Ray tests' isolated cluster starts, runs and stops with ``ray stop --force``; the
+    user's head still answers ``ray status``. Without the PID namespace ``ray stop --force``
+    kills every Ray process on the machine, so the test can fail."""
+    import contextlib
+    import signal
+    import subprocess
+    import time
+
+    if not _can_isolate():
+        pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in an isolated namespace")
+    import tempfile
+
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+    # a short temp dir: Ray's socket paths under it must fit AF_UNIX's 107 characters
+    ray_tmp = tempfile.mkdtemp(prefix="pgx-user-ray.", dir="/tmp")
+    user = subprocess.Popen(["ray", "start", "--head", "--block", "--port=6395",
+                             "--node-ip-address=127.0.0.1", "--num-cpus=1",
+                             "--include-dashboard=false", "--disable-usage-stats",
+                             f"--temp-dir={ray_tmp}"],
+                            env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+    def status():
+        return subprocess.run(["ray", "status", "--address", "127.0.0.1:6395"], env=env,
+                              capture_output=True, timeout=60).returncode
+
+    try:
+        deadline = time.time() + 120
+        while status() != 0:
+            assert user.poll() is None and time.time() < deadline, "the user's Ray head did not start"
+            time.sleep(1)
+        proc = subprocess.run(isolated(ray_prelude(6396) + "ray status --address 127.0.0.1:6396"),
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        assert user.poll() is None and status() == 0
+    finally:  # the user's head and every process it started share its process group
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(user.pid, signal.SIGKILL)
+        user.wait(timeout=30)
+        shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
 def test_the_readme_sweep_file_runs_and_its_summary_says_what_was_solved(tmp_path, capsys):

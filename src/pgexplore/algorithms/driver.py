@@ -63,6 +63,17 @@ def advance(program: Program, states: RunState, keys: jax.Array, start: int, siz
     return states, out
 
 
+def chunks(program: Program, states: RunState, keys: jax.Array, done: int, every: int):
+    """The one chunk loop: from episode ``done``, run ``every`` rows at a time to the end of
+    the schedule, yielding (start, stop, states, records) after each chunk (``run`` collects
+    the records; the runner writes a checkpoint after each)."""
+    total = program.schedule.episodes
+    while done < total:
+        states, rec = advance(program, states, keys, done, every)
+        start, done = done, min(done + every, total)
+        yield start, done, states, rec
+
+
 def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunState, dict]:
     """Run ``config`` start to finish in memory: (program, final states, curves (R, K)).
     ``value`` and ``error`` are NaN off the metric grid; ``regret`` is every episode's."""
@@ -70,13 +81,13 @@ def run(config: RunConfig, mdp: FiniteMDP | None = None) -> tuple[Program, RunSt
     states = initial_states(program, config.runs)
     keys = run_keys(config.seed, range(config.runs))
     curves: dict[str, list] = {}
-    for start in range(0, program.schedule.episodes, config.checkpoint_every):
-        states, rec = advance(program, states, keys, start, config.checkpoint_every)
+    for _, _, chunk_states, rec in chunks(program, states, keys, 0, config.checkpoint_every):
+        states_out = chunk_states
         for k, v in rec.items():
             curves.setdefault(k, []).append(v)
-    return program, states, finish_curves({k: np.concatenate(v, axis=1) for k, v in curves.items()})
+    return program, states_out, finish_curves({k: np.concatenate(v, axis=1) for k, v in curves.items()})
 
 
 # What ``pgexplore.algorithms.driver`` offered before the split, still importable from here.
-__all__ = ["SOLVED_SHARE", "advance", "chunk_rows", "finish_curves", "initial_states", "prepare",
+__all__ = ["SOLVED_SHARE", "advance", "chunk_rows", "chunks", "finish_curves", "initial_states", "prepare",
            "prepare_tables", "run", "run_keys", "summarize"]

@@ -18,19 +18,15 @@ from pgexplore import __version__
 from pgexplore.cli.common import app, fmt_default
 from pgexplore.errors import EXIT_STORAGE, PgexploreError, StorageError
 
-# Commands that do not need ``run``'s options (whose panels read every method's config, and
-# so import JAX: about 1.7 s of a start on 2 cores).
-WITHOUT_RUN = frozenset({"list", "solve", "graph", "gradcheck", "reproduce", "sweep", "benchmark", "compare",
-                         "bench"})
-
 
 def _register(argv: list[str]) -> None:
-    """Import the command modules (each registers its commands), ``run`` unless the command
-    line names another command."""
+    """Import the command modules (each registers its commands); ``run``, whose option panels
+    read every method's options, only when the command line names it or no command (the
+    top-level help lists it), so that every other command starts without it."""
     from pgexplore.cli import exact  # noqa: F401
 
     first = next((a for a in argv if not a.startswith("-")), None)
-    if first not in WITHOUT_RUN:
+    if first in (None, "run"):
         from pgexplore.cli import run  # noqa: F401
     from pgexplore.cli import experiments  # noqa: F401
 

@@ -42,9 +42,6 @@ from pgexplore.experiments.provenance import differing, provenance
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
 
-ALGORITHMS = ("pg-bonus", "explore", "maxent", "pcpg", "pg", "random", "qlearning", "ucb-q", "ucbvi",
-              "optimistic-npg", "psrl", "rlsvi")
-
 
 @dataclass(frozen=True)
 class Row:
@@ -138,16 +135,21 @@ def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups:
 
 
 def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ...], tuple[str, ...]]:
-    """``--only`` names algorithms, MDP families or specs (any mix); none: everything."""
+    """``--only`` names algorithms, MDP families or specs (any mix); none: everything. The
+    algorithms are the registry's (``methods.benchmarked``), a method registered at run time
+    among them."""
+    from pgexplore.algorithms import methods
+
+    algorithms = methods.benchmarked()
     if not only:
-        return rows, ALGORITHMS
-    known = set(ALGORITHMS) | {r.family for r in rows} | {r.spec for r in rows}
+        return rows, algorithms
+    known = set(algorithms) | {r.family for r in rows} | {r.spec for r in rows}
     unknown = [o for o in only if o not in known]
     if unknown:
         raise InvalidArgumentError(
-            f"--only {unknown[0]!r} is not an algorithm ({', '.join(ALGORITHMS)}), an MDP family "
+            f"--only {unknown[0]!r} is not an algorithm ({', '.join(algorithms)}), an MDP family "
             f"({', '.join(sorted({r.family for r in rows}))}) or a row of this grid")
-    algs = tuple(a for a in ALGORITHMS if a in only) or ALGORITHMS
+    algs = tuple(a for a in algorithms if a in only) or algorithms
     picked = tuple(r for r in rows if r.family in only or r.spec in only) or rows
     return picked, algs
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from pgexplore import __version__
 from pgexplore.algorithms.config import RunConfig, build, load_toml, to_toml
-from pgexplore.algorithms.driver import advance, initial_states
+from pgexplore.algorithms.driver import chunks, initial_states
 from pgexplore.algorithms.placement import place, run_keys
 from pgexplore.algorithms.program import prepare
 from pgexplore.algorithms.protocol import RunState
@@ -192,14 +192,14 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
     atomic_write_json(out / "manifest.json", manifest)
     t0 = time.time()
     parts = [curves] if curves else []
-    while done < total:
-        states, rec = advance(program, states, keys, done, config.checkpoint_every)
+    last = states
+    for start, stop, last, rec in chunks(program, states, keys, done, config.checkpoint_every):
         parts.append(rec)
-        start, done = done, min(done + config.checkpoint_every, total)
-        _save_checkpoint(out, states, rec, start, done)
-        atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done})
+        _save_checkpoint(out, last, rec, start, stop)
+        atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": stop})
         if progress is not None:
-            progress(done, total)
+            progress(stop, total)
+    states = last
     curves = finish_curves({k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]})
     summary = summarize(program, states)
     more, arrays = program.method.results(program, states.own, curves, summary)
@@ -219,7 +219,7 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
     atomic_write_npz(out / "final.npz", final)
     summary = strict_json(summary)  # what summary.json holds, NaN as None: a resume returns it
     atomic_write_json(out / "summary.json", summary)
-    atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": done,
+    atomic_write_json(out / "manifest.json", {**manifest, "episodes_done": total,
                                               "status": "finished", "seconds": time.time() - t0})
     _drop_checkpoint(out)
     return summary
@@ -229,11 +229,11 @@ def _drop_checkpoint(out: Path) -> None:
     """Remove a finished run's checkpoint (its states and chunks: two thirds of a results
     directory): summary.json, written first, is what a resume of a finished run reads."""
     (out / "checkpoint.npz").unlink(missing_ok=True)
-    chunks = out / CHUNKS
-    if chunks.is_dir():
-        for part in chunks.iterdir():
+    folder = out / CHUNKS
+    if folder.is_dir():
+        for part in folder.iterdir():
             part.unlink()
-        chunks.rmdir()
+        folder.rmdir()
 
 
 def read_results(out: str | Path, as_pandas: bool = False):

@@ -16,12 +16,12 @@ if TYPE_CHECKING:  # the protocol imports JAX; the registry and the options do n
 _HERE = __name__
 # --algorithm name -> "module:attribute" of its Method, imported on first use.
 REGISTRY: dict[str, str | Method] = {
-    "pg": f"{_HERE}.pg:PG",
-    "phased": f"{_HERE}.pg:PHASED",
     "pg-bonus": f"{_HERE}.pg_bonus:METHOD",
     "explore": f"{_HERE}.explore:METHOD",
     "maxent": f"{_HERE}.maxent:METHOD",
     "pcpg": f"{_HERE}.pcpg:METHOD",
+    "pg": f"{_HERE}.pg:PG",
+    "phased": f"{_HERE}.pg:PHASED",
     "random": f"{_HERE}.random:METHOD",
     "qlearning": f"{_HERE}.qlearning:METHOD",
     "ucb-q": f"{_HERE}.ucb_q:METHOD",
@@ -30,6 +30,11 @@ REGISTRY: dict[str, str | Method] = {
     "psrl": f"{_HERE}.psrl:METHOD",
     "rlsvi": f"{_HERE}.rlsvi:METHOD",
 }
+
+# The methods ``pgexplore benchmark`` leaves out (its columns are every other registered
+# method, in the registry's order): ``phased`` is Algorithm 2, the phased doubling schedule of
+# Algorithm 1 with restarts, a variant of ``pg``, which the grid measures itself.
+NOT_BENCHMARKED = frozenset({"phased"})
 
 
 # --algorithm name -> its options class in ``configs`` (no JAX: the command line's option table
@@ -70,3 +75,8 @@ def register(name: str, method: Method | str) -> None:
 
 def names() -> tuple[str, ...]:
     return tuple(REGISTRY)
+
+
+def benchmarked() -> tuple[str, ...]:
+    """The benchmark's methods: every registered one not in ``NOT_BENCHMARKED``."""
+    return tuple(n for n in REGISTRY if n not in NOT_BENCHMARKED)

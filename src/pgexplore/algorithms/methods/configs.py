@@ -348,15 +348,12 @@ class UcbviConfig(ValueConfig):
 
 
 NPG_STEP = 30.0
-
-
 NPG_DELTA = 0.1
-
-
 NPG_BONUS_SCALE = 1e-4
-
-
 NPG_LOGIT_FLOOR = 30.0
+NPG_VARIANCE_BONUS = 0.3
+NPG_ENTROPY = 0.0
+PSRL_PRIOR_MASS = 0.01
 
 
 BARRIER_FLOOR = 1e-6
@@ -377,6 +374,15 @@ class OptimisticNpgConfig(ValueConfig):
     npg_sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started")
     npg_barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)")
     npg_logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best")
+    npg_entropy: float = option(NPG_ENTROPY, "tau: logits contracted by 1 - eta tau each step "
+                                     "(entropy-regularized NPG; 0: off)")
+    npg_critic: str = option("optimistic", "optimistic: Q-hat on the counts' model with the "
+                                           "bonuses | posterior: Q on a model drawn from "
+                                           "PSRL's posterior, no bonus")
+    npg_prior_mass: float = option(PSRL_PRIOR_MASS, "the posterior critic's Dirichlet prior mass per "
+                                         "(s, a), as psrl_prior_mass")
+    npg_variance_bonus: float = option(NPG_VARIANCE_BONUS, "c_v of the target's variance width c_v sqrt(2 L "
+                                            "(Var_r + gamma^2 Var V)/n) (0: off)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -389,9 +395,14 @@ class OptimisticNpgConfig(ValueConfig):
         positive_int("npg_sweeps", self.npg_sweeps)
         number("npg_barrier", self.npg_barrier, 0)
         number("npg_logit_floor", self.npg_logit_floor, 0, lo_open=True)
+        number("npg_variance_bonus", self.npg_variance_bonus, 0)
+        one_of("npg_critic", self.npg_critic, ("optimistic", "posterior"))
+        number("npg_entropy", self.npg_entropy, 0)
+        if self.npg_entropy * self.npg_step >= 1:
+            raise InvalidArgumentError(f"npg_entropy * npg_step must be below 1 (the logits' "
+                                       f"contraction), got {self.npg_entropy} * {self.npg_step}")
+        number("npg_prior_mass", self.npg_prior_mass, 0, lo_open=True)
 
-
-PSRL_PRIOR_MASS = 0.01
 
 
 @dataclass(frozen=True)

@@ -35,10 +35,13 @@ from pgexplore.policies import sample_from_cdf
 
 def optimistic_sweeps(Q0: jax.Array, value: Callable, trans: jax.Array, visits: jax.Array, env,
                       c, r_max, log_term, sweeps: int, bonus: str = "hoeffding",
-                      r: jax.Array | None = None) -> jax.Array:
+                      r: jax.Array | None = None, variance: tuple | None = None) -> jax.Array:
     """``sweeps`` sweeps of the optimistic backup (module docstring) from Q0 (S, A): value(Q)
     -> V (S,) before terminal states are zeroed; trans (S, A, K) and visits (S, A) the counts;
-    r (S, A) the rewards (default env.r, the known ones). Returns Q (S, A), unnormalized."""
+    r (S, A) the rewards (default env.r, the known ones); ``variance`` (c_v, Var_r): adds the
+    empirical-Bernstein width of the one-step target, c_v sqrt(2 L (Var_r + gamma^2
+    Var_{P-hat} V)/n), Var_r (S, A) the rewards' variance (``target_width``). Returns Q (S, A),
+    unnormalized."""
     gamma = env.gamma
     v_max = r_max / (1.0 - gamma)
     n = jnp.maximum(visits, 1.0)
@@ -55,10 +58,22 @@ def optimistic_sweeps(Q0: jax.Array, value: Callable, trans: jax.Array, visits: 
         else:
             var = jnp.maximum(jnp.sum(p_hat * nxt * nxt, axis=-1) - mean * mean, 0.0)
             b = c * (jnp.sqrt(8.0 * log_term * var / n) + 14.0 * v_max * log_term / (3.0 * n))
+        if variance is not None:
+            b = b + target_width(variance[0], variance[1], p_hat, nxt, mean, n, gamma, log_term)
         Q = rewards + b + gamma * mean
         return jnp.where(visits > 0, jnp.minimum(Q, v_max), v_max), None
 
     return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
+
+
+def target_width(c_v, reward_var, p_hat, nxt, mean, n, gamma, log_term) -> jax.Array:
+    """c_v sqrt(2 L (Var_r + gamma^2 Var_{P-hat} V)/n) (S, A): the leading term of the
+    empirical-Bernstein width (Maurer and Pontil 2009) of the one-step target r + gamma V(s'),
+    whose variance is Var_r + gamma^2 Var V when reward and next state are drawn independently.
+    It is 0 where the pair's reward and successor are deterministic, so a deterministic MDP
+    plans as without it."""
+    var_v = jnp.sum(p_hat * jnp.square(nxt - mean[..., None]), axis=-1)  # exactly 0 if one successor
+    return c_v * jnp.sqrt(2.0 * log_term * (reward_var + gamma * gamma * var_v) / n)
 
 
 def successor_slot(static, env, s, a, u_s):

@@ -24,8 +24,8 @@ The episode is then sampled with pi_{k+1} from the s0-reset model (each call cou
 every method); its pairs' counts n(s, a) and n(s, a, s') enter the next evaluation.
 Rewards (``npg_rewards``, as ``ucbvi_rewards``): ``auto`` (the default) takes the table's
 r(s, a) on an MDP without reward noise and the mean reward drawn at (s, a) on one with noise
-(``reward_noise``), with no separate reward bonus (the bonus c V_max sqrt(L/n) covers the
-reward's Hoeffding width at the same c); ``known`` or ``empirical`` force either.
+(``reward_noise``), whose noise enters the variance width below through Var_r; ``known`` or
+``empirical`` force either.
 
 **eta.** ``npg_step_schedule = "theory"``: the papers' constant eta = sqrt(2 ln A / U)/r_max for
 U updates in the budget (POMD's sqrt(2 ln A/(H^2 K)) with Q in [0, H], here Q in [0, r_max]).
@@ -40,6 +40,31 @@ the last one; each row's logits are re-centred and clipped from below at -``npg_
 (default 30: pi(a|s) >= e^-30 times the row's best), so a once-bad action comes back within a
 bounded number of steps when it turns better (a large floor, 1e9, is the papers' plain step;
 docs/optimistic_npg.md measures both).
+
+**The target's variance width** (``npg_variance_bonus`` c_v, default 0.3): the evaluation adds
+c_v sqrt(2 L (Var_r + gamma^2 Var_{P-hat} V)/n), the leading term of the empirical-Bernstein
+bound (Maurer and Pontil 2009) on the one-step target r + gamma V(s')
+(``optimism.target_width``). Var_r is the drawn rewards' sample variance with one pseudo-draw of
+variance r_max^2 (``reward_variance``; 0 where rewards are known). Where a pair's reward and
+successor are deterministic the width is 0, so the tiny Hoeffding scale c keeps the
+deterministic rows' fast exploration while a noisy reward or a random successor gets a sound
+confidence width: with c alone a few unlucky draws of the stochastic chain's far reward stop
+the run going right (docs/optimistic_npg.md).
+
+**Entropy contraction** (``npg_entropy`` tau, default 0: off): theta_{k+1} = (1 - eta tau)
+theta_k + eta Q-hat_k, the logit form of entropy-regularized NPG (Cen, Cheng, Chen, Wei and Chi
+2021: pi_{k+1} ∝ pi_k^{1 - eta tau} exp(eta Q)), with the unregularized Q-hat in place of the
+soft Q_tau (the entropy's own value is left out of the evaluation). Old steps fade at rate
+1 - eta tau, so a commitment made on an early, wrong model is forgotten in about 1/(eta tau)
+updates; it also leaves every row soft at logit gaps Q-gap/tau, which on long chains costs
+more than it saves (benchmarks/exploration/LOG.md: at eta 40, crossroads 50's regret 0.74
+without it, 35.8 with tau 2e-4).
+
+**Posterior critic** (``npg_critic = "posterior"``; default ``optimistic``): the step is taken
+against Q^{pi_k} evaluated, with no bonus, on one model drawn from PSRL's posterior of the
+run's counts (``psrl.posterior``; Dirichlet prior mass ``npg_prior_mass``, PSRL's Normal reward
+prior), a fresh draw each update from the plan stream: Thompson-sampled policy optimization.
+Measured against the optimistic critic in docs/optimistic_npg.md and not the default.
 
 **Log barrier** (``npg_barrier`` lambda, default 0): the log barrier of (4.1),
 lambda/(S A) sum log pi, in each state's step as its gradient in pi, lambda/(A pi_k(a|s)),
@@ -62,23 +87,37 @@ from pgexplore.algorithms.methods.configs import (
     NPG_DELTA,
     NPG_LOGIT_FLOOR,
     OptimisticNpgConfig,
+    PsrlConfig,
 )
 from pgexplore.algorithms.methods.optimism import (
     count_successor,
-    learn_reward,
     model_rewards,
     optimistic_sweeps,
+)
+from pgexplore.algorithms.methods.psrl import (
+    PsrlParams,
+    plan_model,
+    posterior,
+    real_slots,
+    sample_model,
 )
 from pgexplore.exact import softmax
 from pgexplore.policies import softmax_policy
 from pgexplore.sampling.tables import reward_scale
 
+# The posterior critic's reward prior and assumed noise: PSRL's defaults, in PsrlParams' order.
+PSRL_REWARD_PRIOR = ("psrl_reward_prior_mean", "psrl_reward_prior_precision",
+                     "psrl_noise_precision")
+
 
 class NpgStatic(NamedTuple):
+    critic: str      # optimistic | posterior
     bonus: str
     sweeps: int
     every: int
     barrier: bool
+    variance: bool   # the target's variance width in the evaluation (npg_variance_bonus > 0)
+    entropy: bool    # the entropy contraction of the logits (npg_entropy > 0)
 
 
 class NpgParams(NamedTuple):
@@ -87,33 +126,57 @@ class NpgParams(NamedTuple):
     log_term: jax.Array  # L = ln(5 S A T/delta)
     barrier: jax.Array   # lambda
     floor: jax.Array     # the logit floor
+    variance: jax.Array  # c_v of the variance width
+    reward_prior: jax.Array  # v0: the rewards' prior variance, one pseudo-draw (r_max^2)
+    posterior: PsrlParams    # the posterior critic's priors (psrl's)
+    entropy: jax.Array       # tau
 
 
 class NpgTables(NamedTuple):
     """One run's own tables: successor counts n(s, a, k) (S, A, K), the last optimistic
-    evaluation Q-hat (S, A, unnormalized; the next one's warm start), the reward sums (S, A)."""
+    evaluation Q-hat (S, A, unnormalized; the next one's warm start), the sums of the rewards
+    drawn and of their squares (S, A)."""
 
     trans: jax.Array
     q: jax.Array
     reward_sum: jax.Array
+    reward_sq: jax.Array
 
 
 def optimistic_q(Q0, pi, trans, visits, env, c, r_max, log_term, sweeps: int,
-                 bonus: str = "hoeffding", r=None) -> jax.Array:
+                 bonus: str = "hoeffding", r=None, variance=None) -> jax.Array:
     """Q-hat^{pi} (S, A), unnormalized: ``sweeps`` optimistic policy-evaluation sweeps of pi
     (S, A) from Q0 (module docstring, step 1)."""
     return optimistic_sweeps(Q0, lambda Q: jnp.sum(pi * Q, axis=-1), trans, visits, env, c,
-                             r_max, log_term, sweeps, bonus, r)
+                             r_max, log_term, sweeps, bonus, r, variance)
 
 
-def npg_step(theta, q_norm, eta, barrier=None, floor=NPG_LOGIT_FLOOR) -> jax.Array:
-    """theta + eta (Q-hat_norm + lambda/(A pi_theta)), re-centred per row and clipped at
-    -floor (module docstring, step 2); barrier None: no barrier term; (S, A)."""
+def reward_variance(reward_sum, reward_sq, visits, prior) -> jax.Array:
+    """Var_r (S, A): the drawn rewards' sum of squared deviations plus one pseudo-draw of
+    variance ``prior``, over n + 1 (a single draw's variance is then prior/2, not 0)."""
+    n = jnp.maximum(visits, 1.0)
+    m2 = jnp.maximum(reward_sq - reward_sum * reward_sum / n, 0.0)
+    return (m2 + prior) / (visits + 1.0)
+
+
+def learn_reward_moments(static, params, st, s, a, r, nxt, alive):
+    """The value-based ``learn``: where rewards are learned, add r and r^2 to the sums."""
+    if static.own.rewards == "known":
+        return st
+    t, r = st.extra, jnp.where(alive, r, 0.0)
+    return st._replace(extra=t._replace(reward_sum=t.reward_sum.at[s, a].add(r),
+                                        reward_sq=t.reward_sq.at[s, a].add(r * r)))
+
+
+def npg_step(theta, q_norm, eta, barrier=None, floor=NPG_LOGIT_FLOOR, tau=None) -> jax.Array:
+    """(1 - eta tau) theta + eta (Q-hat_norm + lambda/(A pi_theta)), re-centred per row and
+    clipped at -floor (module docstring, step 2); barrier None: no barrier term; tau None: no
+    entropy contraction; (S, A)."""
     step = q_norm
     if barrier is not None:
         pi = softmax_policy(theta)
         step = step + barrier / (theta.shape[-1] * jnp.maximum(pi, BARRIER_FLOOR))
-    new = theta + eta * step
+    new = (theta if tau is None else (1.0 - eta * tau) * theta) + eta * step
     return jnp.maximum(new - jnp.max(new, axis=-1, keepdims=True), -floor)
 
 
@@ -125,18 +188,44 @@ def _plan(static, params, states, n, keys):
     """Every K-th episode: optimistic evaluation of pi_k, then the NPG step, for the R runs."""
     opts, own, env = static.own.options, params.own, params.env
 
-    def one(st):
+    def one(st, key):
         pi = softmax_policy(st.theta)
+        if opts.critic == "posterior":
+            q = posterior_q(key, st.extra.q, pi, st, env, static, own.extra.posterior,
+                            opts.sweeps)
+            return stepped(st, q)
+        variance = None
+        if opts.variance:
+            var_r = (0.0 if static.own.rewards == "known" else
+                     reward_variance(st.extra.reward_sum, st.extra.reward_sq, st.visits,
+                                     own.extra.reward_prior))
+            variance = (own.extra.variance, var_r)
         q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
                          own.r_max, own.extra.log_term, opts.sweeps, opts.bonus,
-                         model_rewards(static, st))
+                         model_rewards(static, st), variance)
+        return stepped(st, q)
+
+    def stepped(st, q):
         theta = npg_step(st.theta, (1.0 - env.gamma) * q, own.extra.step,
-                         own.extra.barrier if opts.barrier else None, own.extra.floor)
+                         own.extra.barrier if opts.barrier else None, own.extra.floor,
+                         own.extra.entropy if opts.entropy else None)
         return st._replace(theta=theta, extra=st.extra._replace(q=q))
 
     if opts.every == 1:
-        return jax.vmap(one)(states)
-    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s: s, states)
+        return jax.vmap(one)(states, keys)
+    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s, k: s, states, keys)
+
+
+def posterior_q(key, Q0, pi, st, env, static, prior: PsrlParams, sweeps: int) -> jax.Array:
+    """Q^{pi} (S, A), unnormalized, on one model drawn from PSRL's posterior of the run's counts
+    (``psrl.posterior``, ``psrl.sample_model``; the table's r where rewards are known):
+    ``sweeps`` policy-evaluation sweeps from Q0, no bonus."""
+    post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real_slots(env),
+                     static.n_states, prior)
+    weights, elsewhere, r = sample_model(key, post, static.n_states)
+    r = env.r if static.own.rewards == "known" else r
+    return plan_model(Q0, weights, elsewhere, r, env, sweeps,
+                      lambda Q: jnp.sum(pi * Q, axis=-1))
 
 
 def _step_size(config, ctx, schedule) -> float:
@@ -152,22 +241,29 @@ def _build_extra(config, ctx, schedule) -> NpgParams:
     return NpgParams(jnp.float32(_step_size(config, ctx, schedule)),
                      jnp.float32(config.npg_bonus_scale),
                      jnp.float32(math.log(5 * S * A * steps / NPG_DELTA)),
-                     jnp.float32(config.npg_barrier), jnp.float32(config.npg_logit_floor))
+                     jnp.float32(config.npg_barrier), jnp.float32(config.npg_logit_floor),
+                     jnp.float32(config.npg_variance_bonus),
+                     jnp.float32(reward_scale(ctx.env) ** 2),
+                     PsrlParams(jnp.float32(config.npg_prior_mass / ctx.n_states),
+                                *(jnp.float32(getattr(PsrlConfig, k)) for k in PSRL_REWARD_PRIOR)),
+                     jnp.float32(config.npg_entropy))
 
 
 def _tables(static, start) -> NpgTables:
     S, A = static.n_states, static.n_actions
     return NpgTables(np.zeros((S, A, static.own.successors), np.float32),
-                     np.full((S, A), start, np.float32), np.zeros((S, A), np.float32))
+                     np.full((S, A), start, np.float32), np.zeros((S, A), np.float32),
+                     np.zeros((S, A), np.float32))
 
 
 def _static(config) -> NpgStatic:
-    return NpgStatic(config.npg_bonus, config.npg_sweeps,
-                     config.npg_update_every, config.npg_barrier > 0)
+    return NpgStatic(config.npg_critic, config.npg_bonus, config.npg_sweeps,
+                     config.npg_update_every, config.npg_barrier > 0, config.npg_variance_bonus > 0,
+                     config.npg_entropy > 0)
 
 
 _method = value_based.make_method(
-    "optimistic-npg", OptimisticNpgConfig, _act, learn_reward, moves=count_successor, plan=_plan,
+    "optimistic-npg", OptimisticNpgConfig, _act, learn_reward_moments, moves=count_successor, plan=_plan,
     build_extra=_build_extra, static_options=_static, extra=_tables, optimistic=True,
     rewards=lambda config: config.npg_rewards,
     policy=(softmax_policy, softmax))

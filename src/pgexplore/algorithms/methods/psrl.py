@@ -129,14 +129,15 @@ def sample_model(key, post: Posterior, n_states: int):
     return weights, elsewhere, r
 
 
-def plan_model(Q0, weights, elsewhere, r, env, sweeps: int):
+def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.max(Q, axis=-1)):
     """The sampled model's optimal Q (S, A), unnormalized, by ``sweeps`` sweeps from Q0 (the
-    optimistic backup with no bonus over the K slots plus the elsewhere state)."""
+    optimistic backup with no bonus over the K slots plus the elsewhere state); ``value(Q)``
+    -> V (S,) (default the greedy max; a policy's sum_a pi Q evaluates that policy)."""
     model_env = env._replace(succ=jnp.concatenate([env.succ, elsewhere[..., None]], axis=-1))
     ones = jnp.ones(r.shape, r.dtype)
     r_max = jnp.maximum(jnp.max(jnp.abs(r)), 1e-30)
-    return optimistic_sweeps(Q0, lambda Q: jnp.max(Q, axis=-1), weights, ones, model_env,
-                             0.0, r_max, 0.0, sweeps, "hoeffding", r)
+    return optimistic_sweeps(Q0, value, weights, ones, model_env, 0.0, r_max, 0.0, sweeps,
+                             "hoeffding", r)
 
 
 def _plan(static, params, states, n, keys):
