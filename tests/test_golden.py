@@ -1,7 +1,8 @@
 """Every method's bits are those recorded before the one-module-per-method redesign.
 
-The recorded hashes (tests/data/golden_runs.json, from ``tests/golden_runs.py`` on the main
-branch before the redesign) pin the final theta, each curve and the summary of a small run of
+The recorded hashes (tests/data/golden_runs.json, from ``tests/golden_runs.py``: the first on
+the main branch before the redesign, on a machine not recorded; the AMD EPYC one on main at
+fff3a26, whose bits matched the first on that machine) pin the final theta, each curve and the summary of a small run of
 each method and of the variants that reach the engine's other branches. XLA's kernels can
 round otherwise in another jaxlib release or on another CPU, so the test compares with the
 recording of this jaxlib on this machine (``golden_runs.recording``; one whose machine was not
