@@ -2,8 +2,9 @@
 
 The recorded hashes (tests/data/golden_runs.json, from ``tests/golden_runs.py``: the first on
 the main branch before the redesign, on a machine not recorded; the AMD EPYC one on main at
-fff3a26, whose bits matched the first on that machine) pin the final theta, each curve and the summary of a small run of
-each method and of the variants that reach the engine's other branches. XLA's kernels can
+fff3a26, whose bits matched the first recording on the first machine) pin the final theta,
+each curve and the summary of a small run of each method and of the variants that reach the
+engine's other branches. XLA's kernels can
 round otherwise in another jaxlib release or on another CPU, so the test compares with the
 recording of this jaxlib on this machine (``golden_runs.recording``; one whose machine was not
 recorded stands for any), and skips, saying why, where there is none.
