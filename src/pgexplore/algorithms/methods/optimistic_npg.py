@@ -91,6 +91,7 @@ from pgexplore.algorithms.methods.configs import (
 )
 from pgexplore.algorithms.methods.optimism import (
     count_successor,
+    learn_reward,
     model_rewards,
     optimistic_sweeps,
 )
@@ -98,16 +99,13 @@ from pgexplore.algorithms.methods.psrl import (
     PsrlParams,
     plan_model,
     posterior,
+    prior_params,
     real_slots,
     sample_model,
 )
 from pgexplore.exact import softmax
 from pgexplore.policies import softmax_policy
 from pgexplore.sampling.tables import reward_scale
-
-# The posterior critic's reward prior and assumed noise: PSRL's defaults, in PsrlParams' order.
-PSRL_REWARD_PRIOR = ("psrl_reward_prior_mean", "psrl_reward_prior_precision",
-                     "psrl_noise_precision")
 
 
 class NpgStatic(NamedTuple):
@@ -160,12 +158,14 @@ def reward_variance(reward_sum, reward_sq, visits, prior) -> jax.Array:
 
 
 def learn_reward_moments(static, params, st, s, a, r, nxt, alive):
-    """The value-based ``learn``: where rewards are learned, add r and r^2 to the sums."""
+    """The value-based ``learn``: ``optimism.learn_reward`` (the sum of the drawn rewards), and
+    where rewards are learned the sum of their squares."""
+    st = learn_reward(static, params, st, s, a, r, nxt, alive)
     if static.own.rewards == "known":
         return st
-    t, r = st.extra, jnp.where(alive, r, 0.0)
-    return st._replace(extra=t._replace(reward_sum=t.reward_sum.at[s, a].add(r),
-                                        reward_sq=t.reward_sq.at[s, a].add(r * r)))
+    t = st.extra
+    return st._replace(extra=t._replace(
+        reward_sq=t.reward_sq.at[s, a].add(jnp.where(alive, r * r, 0.0))))
 
 
 def npg_step(theta, q_norm, eta, barrier=None, floor=NPG_LOGIT_FLOOR, tau=None) -> jax.Array:
@@ -244,8 +244,7 @@ def _build_extra(config, ctx, schedule) -> NpgParams:
                      jnp.float32(config.npg_barrier), jnp.float32(config.npg_logit_floor),
                      jnp.float32(config.npg_variance_bonus),
                      jnp.float32(reward_scale(ctx.env) ** 2),
-                     PsrlParams(jnp.float32(config.npg_prior_mass / ctx.n_states),
-                                *(jnp.float32(getattr(PsrlConfig, k)) for k in PSRL_REWARD_PRIOR)),
+                     prior_params(PsrlConfig(psrl_prior_mass=config.npg_prior_mass), S),
                      jnp.float32(config.npg_entropy))
 
 

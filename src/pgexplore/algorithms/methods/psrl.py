@@ -158,11 +158,16 @@ def _plan(static, params, states, n, keys):
     return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys)
 
 
-def _build_extra(config, ctx, schedule) -> PsrlParams:
-    return PsrlParams(jnp.float32(config.psrl_prior_mass / ctx.n_states),
+def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
+    """The priors of ``config`` (a PsrlConfig) as the posterior's numbers."""
+    return PsrlParams(jnp.float32(config.psrl_prior_mass / n_states),
                       jnp.float32(config.psrl_reward_prior_mean),
                       jnp.float32(config.psrl_reward_prior_precision),
                       jnp.float32(config.psrl_noise_precision))
+
+
+def _build_extra(config, ctx, schedule) -> PsrlParams:
+    return prior_params(config, ctx.n_states)
 
 
 METHOD = value_based.make_method(
