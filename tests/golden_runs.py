@@ -60,7 +60,7 @@ def digest(case: dict) -> dict:
     from pgexplore.algorithms import RunConfig, run, summarize
 
     program, states, curves = run(RunConfig(**case))
-    out = {"theta": _hash(getattr(states, "own", states).theta)}  # the method's own state
+    out = {"theta": _hash(program.static.method.table(states.own))}  # the method's own table
     out.update({f"curve:{k}": _hash(v) for k, v in sorted(curves.items())})
     summary = summarize(program, states)
     out["summary"] = hashlib.sha256(json.dumps(summary, sort_keys=True, default=str).encode()

@@ -38,7 +38,7 @@ def test_qlearning_reaches_the_fixed_point_on_a_deterministic_mdp():
     cfg = RunConfig(mdp=DET3, algorithm="qlearning", sampling="generative", runs=2,
                     episodes=3000, epsilon_greedy=1.0, learning_rate=0.5, metrics=False, seed=3)
     program, states, _ = run(cfg)
-    q = np.asarray(states.own.theta, np.float64)
+    q = np.asarray(states.own.table, np.float64)
     want = _q_star(from_spec(DET3))
     np.testing.assert_allclose(q, np.broadcast_to(want, q.shape), rtol=1e-4, atol=1e-4)
     assert all(summarize(program, states)["greedy_optimal"])
@@ -65,7 +65,7 @@ def test_ucb_q_stays_optimistic_and_learns_without_a_bonus():
         cfg = RunConfig(mdp=DET3, algorithm="ucb-q", runs=2, episodes=1500, bonus_scale=c,
                         sampling="uniform", metrics=False, seed=1)
         program, states, _ = run(cfg)
-        q_hat = np.asarray(states.own.theta, np.float64)
+        q_hat = np.asarray(states.own.table, np.float64)
         assert np.all(q_hat >= want - 1e-3) and np.all(q_hat <= cap + 1e-4)
         assert all(summarize(program, states)["greedy_optimal"]) or c > 0
 
@@ -112,7 +112,7 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
     # reward noise: the learned rewards and the Normal posterior
     *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi", "optimistic-npg")),
     # optimistic-npg's posterior critic (its model drawn from the plan stream) and entropy step
-    ("optimistic-npg", {"npg_critic": "posterior", "npg_entropy": 1e-3})])
+    ("optimistic-npg", {"npg_critic": "posterior", "npg_entropy": 1e-3, "npg_step_growth": 1.0})])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
     options = {"mdp": "riverswim", **options}
     cfg = RunConfig(algorithm=algorithm, runs=3, episodes=300,
@@ -131,9 +131,10 @@ def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, option
     resumed = run_experiment(cfg, tmp_path / "b", resume=True)
     whole.pop("out"), resumed.pop("out")
     assert json.dumps(whole) == json.dumps(resumed)
-    _, one, _ = run(cfg.replace(runs=1))
+    program, one, _ = run(cfg.replace(runs=1))
     _, three, _ = run(cfg)
-    np.testing.assert_array_equal(np.asarray(one.own.theta)[0], np.asarray(three.own.theta)[0])
+    table = program.method.table
+    np.testing.assert_array_equal(np.asarray(table(one.own))[0], np.asarray(table(three.own))[0])
 
 
 def test_riverswim_is_the_sources_table():

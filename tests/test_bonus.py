@@ -45,7 +45,7 @@ def test_counts_are_the_visits_of_the_earlier_episodes_and_returns_the_mdps(tmp_
 def test_pg_bonus_learns_crossroads_from_s0_where_plain_pg_does_not():
     cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="pg-bonus", runs=4,
                     episodes=2000, seed=3, metrics=False)
-    assert cfg.resolved().step_rule == "rms" and cfg.resolved().minibatch == 4
+    assert cfg.resolved().options.step_rule == "rms" and cfg.resolved().options.minibatch == 4
     program, states, _ = run(cfg)
     assert sum(summarize(program, states)["solved"]) == 4
     program, states, _ = run(cfg.replace(algorithm="pg"))

@@ -1,16 +1,18 @@
 """The run configuration after the per-method split: each method's options in its own class,
 flat and table TOML files, the errors a user meets first."""
 
+import math
 import re
+from dataclasses import fields
 
 import pytest
 
 from pgexplore.algorithms import RunConfig
-from pgexplore.algorithms.config import build, config_from_mapping, load_toml, to_toml
+from pgexplore.algorithms.config import all_configs, build, config_from_mapping, load_toml, to_toml
 from pgexplore.algorithms.methods.configs import ExploreConfig, PcpgConfig
 from pgexplore.algorithms.methods.pg import PGConfig
 from pgexplore.algorithms.methods.ucbvi import UcbviConfig
-from pgexplore.algorithms.options import MAX_MESSAGE
+from pgexplore.algorithms.options import MAX_MESSAGE, Int, Num, OneOf, toml_name
 from pgexplore.algorithms.schedules import explore_shape, smallest_explore_budget
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
@@ -24,11 +26,12 @@ def test_each_method_holds_only_its_own_options():
     assert type(RunConfig(algorithm="pcpg").options) is PcpgConfig
     # resolved() fills the method's own open choices from its preset, and only those
     res = RunConfig(algorithm="explore").resolved()
-    assert (res.estimator, res.explore_counts, res.final_lambda) == ("reinforce-baseline",
-                                                                     "cumulative", 1e-3)
+    assert (res.options.estimator, res.options.explore_counts,
+            res.options.final_lambda) == ("reinforce-baseline", "cumulative", 1e-3)
     assert "explore_counts" not in repr(RunConfig(algorithm="pg").resolved())
-    assert RunConfig(algorithm="explore", lambda_=0.01).resolved().final_lambda is None
-    assert RunConfig(algorithm="explore", preset="theory").resolved().estimator == "reinforce"
+    assert RunConfig(algorithm="explore", lambda_=0.01).resolved().options.final_lambda is None
+    assert (RunConfig(algorithm="explore", preset="theory").resolved().options.estimator
+            == "reinforce")
 
 
 def test_flat_keys_go_to_the_method_and_other_methods_keys_are_ignored_or_refused():
@@ -39,8 +42,8 @@ def test_flat_keys_go_to_the_method_and_other_methods_keys_are_ignored_or_refuse
         RunConfig(algorithm="pg", final_lambda=1e-3)
     # replace() keeps the options two methods share when the algorithm changes
     ex = RunConfig(algorithm="explore", step_size=0.2, explore_steps=4)
-    assert ex.replace(algorithm="pg").step_size == 0.2
-    assert ex.replace(runs=3).explore_steps == 4
+    assert ex.replace(algorithm="pg").options.step_size == 0.2
+    assert ex.replace(runs=3).options.explore_steps == 4
 
 
 @pytest.mark.parametrize(("text", "near"), [
@@ -65,10 +68,10 @@ def test_table_and_flat_files_give_the_same_config_and_to_toml_reads_back(tmp_pa
     tables.write_text('[run]\nmdp = "crossroads:depth=4"\nalgorithm = "explore"\nruns = 3\n\n'
                       '[explore]\nexplore_steps = 4\n\n[pcpg]\nexplore_steps = 9\n')
     a, b = build(load_toml(flat)), build(load_toml(tables))
-    assert a == b and a.explore_steps == 4
+    assert a == b and a.options.explore_steps == 4
     # the run's algorithm picks its own table; a later layer (the command line) wins
-    assert build(load_toml(tables), {"algorithm": "pcpg"}).explore_steps == 9
-    assert build(load_toml(tables), config_from_mapping({"explore_steps": 2})).explore_steps == 2
+    assert build(load_toml(tables), {"algorithm": "pcpg"}).options.explore_steps == 9
+    assert build(load_toml(tables), config_from_mapping({"explore_steps": 2})).options.explore_steps == 2
     back = tmp_path / "back.toml"
     back.write_text(to_toml(a))
     assert build(load_toml(back)) == a
@@ -105,3 +108,56 @@ def test_cli_misspelt_flag_and_gradcheck_gamma(capsys):
     import json
 
     assert json.loads(capsys.readouterr().out)["gamma"] == 0.5
+
+
+def _checked_fields():
+    for cls in (RunConfig, *all_configs().values()):
+        for f in fields(cls):
+            yield cls, f
+
+
+def test_every_number_and_name_option_declares_its_range_once():
+    """Each int, float or str option (bar the free-form mdp and algorithm, checked by the
+    registries) carries its check in its metadata, and a value outside it is refused naming the
+    key; the check is the field's, not a method's __post_init__."""
+    free = {"mdp", "algorithm", "options"}
+    for cls, f in _checked_fields():
+        if f.name in free or f.type in ("bool", "bool | None"):
+            continue
+        check = f.metadata.get("check")
+        assert check is not None, f"{cls.__name__}.{f.name} declares no range"
+        if isinstance(check, OneOf):
+            bad = "no-such-choice"
+        elif isinstance(check, Int):
+            bad = check.low - 1
+        else:
+            bad = (check.lo - (0 if check.lo_open else 1) if check.lo is not None
+                   else math.nan)
+        with pytest.raises(InvalidArgumentError, match=re.escape(toml_name(f.name)) + " = "):
+            cls(**{f.name: bad}) if cls is not RunConfig else RunConfig(**{f.name: bad})
+
+
+@pytest.mark.parametrize("check, good, bad, text", [
+    (Num(0, 1), [0, 0.5, 1], [-1e-9, 1.0000001, math.inf, True, "1"], "out of range [0, 1]"),
+    (Num(0, 1, lo_open=True, hi_open=True), [1e-9, 0.999], [0, 1], "out of range (0, 1)"),
+    (Num(0, lo_open=True, finite=False), [1e-9, math.inf], [0, -math.inf, math.nan], ""),
+    (Int(2), [2, 10**9], [1, 2.0, True, None], "must be an integer >= 2"),
+    (OneOf(("a", "b")), ["a", "b"], ["c", None, 1], "must be one of a, b"),
+])
+def test_declared_checks_take_and_refuse_what_they_say(check, good, bad, text):
+    for value in good:
+        check("k", value)
+    for value in bad:
+        with pytest.raises(InvalidArgumentError, match=r"^k = "):
+            check("k", value)
+    if text:
+        with pytest.raises(InvalidArgumentError, match=re.escape(text)):
+            check("k", bad[0])
+
+
+def test_no_config_inherits_more_than_one_level_deep():
+    """Each method's config derives from its bases directly (Algorithm 5's three compose
+    ``ExploreOptions`` with ``PGConfig``), and every base derives from nothing."""
+    for name, cls in all_configs().items():
+        for base in set(cls.__bases__) - {object}:
+            assert base.__bases__ == (object,), (name, base.__name__, base.__bases__)

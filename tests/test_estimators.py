@@ -21,7 +21,8 @@ from pgexplore.estimators import (
     regularizer_gradient,
 )
 from pgexplore.estimators.diagnostics import gradcheck
-from pgexplore.estimators.estimators import _update_critic, scatter_add
+from pgexplore.estimators.estimators import REGISTRY, _update_critic, scatter_add
+from pgexplore.estimators.names import ESTIMATORS
 from pgexplore.estimators.returns import (
     discounted_returns,
     lambda_returns,
@@ -362,3 +363,18 @@ def test_gradcheck_refuses_npg_which_has_no_exact_gradient():
 
     with pytest.raises(InvalidArgumentError, match="natural gradient"):
         gradcheck(crossroads(depth=2), EstimatorSpec("npg"), EstimatorParams(), episodes=10)
+
+
+def test_every_estimator_name_is_one_registry_entry():
+    """The options check the names without JAX (names.ESTIMATORS); each is one entry of the
+    registry, and a spec's critic and baseline come from it."""
+    assert tuple(REGISTRY) == ESTIMATORS
+    kinds = {(n, b): EstimatorSpec(name=n, baseline=b).baseline_kind
+             for n in ESTIMATORS for b in ("constant", "running", "critic")}
+    assert {kinds[("reinforce-baseline", b)] for b in ("constant", "running", "critic")} == {
+        "constant", "running", "critic"}
+    assert {kinds[("reinforce", b)] for b in ("constant", "critic")} == {"none"}
+    assert {kinds[("npg", b)] for b in ("constant", "critic")} == {"running"}
+    assert not EstimatorSpec(name="reinforce-baseline", baseline="constant").uses_critic
+    assert EstimatorSpec(name="td-lambda").uses_critic
+    assert not EstimatorSpec(name="nstep").running_baseline

@@ -66,7 +66,7 @@ def test_inner_ratio_matches_a_brute_force_evaluation():
     ens = np.asarray(states.own.ensemble, np.float64)
     checked = 0
     for r in range(cfg.runs):
-        for n in range(cfg.explore_steps):
+        for n in range(cfg.options.explore_steps):
             got = ex["inner_ratio"][r][n]
             if got is None or not np.isfinite(got):
                 continue
@@ -230,8 +230,8 @@ def test_k_is_the_counts_threshold_and_shrinks():
     program, states, _ = run(cfg)
     K = np.asarray(states.own.k_hist)
     dhat = np.asarray(states.own.dhat_hist)
-    beta, D = float(program.params.own.explore_beta), cfg.estimate_episodes
-    for n in range(cfg.explore_steps):
+    beta, D = float(program.params.own.explore_beta), cfg.options.estimate_episodes
+    for n in range(cfg.options.explore_steps):
         counts = dhat[:, n] * D * (n + 1)
         want = (counts <= beta * D + 1e-6) & ~program.mdp.terminal
         np.testing.assert_array_equal(K[:, n], want)
@@ -287,13 +287,13 @@ def test_the_final_stage_resets_from_the_last_ensemble():
     last step's member too: the final stage Visits every stored member."""
     cfg = RunConfig(**SMALL).replace(preset="theory")
     _, states, _ = run(cfg)
-    assert np.asarray(states.own.members).tolist() == [cfg.explore_steps + 1] * cfg.runs
+    assert np.asarray(states.own.members).tolist() == [cfg.options.explore_steps + 1] * cfg.runs
 
 
 # One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
 # layouts and seeds that were not used to choose the defaults; ``-m slow`` runs the rows as
 # stated (10 runs).
-# The target rows of docs/exploration.md ("Targets, measured"), with the defaults.
+# The rows of docs/exploration.md ("Measured"), with the defaults.
 TARGETS = [
     ("crossroads:depth=10,layout_seed=3", 4000, 0.9, {}),
     ("crossroads:depth=20,layout_seed=3", 20000, 0.9, {}),
@@ -528,7 +528,7 @@ def test_pcpg_learns_crossroads_from_s0_and_keeps_its_policy():
 
     cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="pcpg", runs=4,
                     episodes=4000, seed=3, metrics=False)
-    assert not cfg.resolved().explore_reuse
+    assert not cfg.resolved().options.explore_reuse
     program, states, curves = run(cfg)
     assert sum(summarize(program, states)["solved"]) >= 3
     first_final = int(np.flatnonzero(program.schedule.final_start)[0])

@@ -6,7 +6,7 @@ import pytest
 from pgexplore.errors import InvalidMDPError
 from pgexplore.exact import evaluate_policy, policy_value
 from pgexplore.mdp import FiniteMDP, normalize_rewards, restrict_to_reachable
-from pgexplore.mdp.finite import row_sum_tolerance
+from pgexplore.mdp.checks import row_sum_tolerance
 
 
 def chain(S=3, A=2):

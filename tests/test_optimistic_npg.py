@@ -209,6 +209,8 @@ def test_the_theory_step_and_bad_options():
     # U = 8/2 = 4 updates, A = 4, r_max = 1: eta = sqrt(2 ln 4 / 4)
     assert float(program.params.own.extra.step) == pytest.approx(math.sqrt(2 * math.log(4) / 4),
                                                                  rel=1e-6)
+    assert not program.static.own.options.growth   # the papers' step is constant
+    assert RunConfig(algorithm="optimistic-npg").options.npg_step_growth > 1
     with pytest.raises(Exception, match="npg_bonus"):
         OptimisticNpgConfig(npg_bonus="bennett")
     with pytest.raises(Exception, match="npg_step"):
@@ -329,17 +331,59 @@ def test_entropy_contraction_is_the_regularized_step_in_logits():
     np.testing.assert_allclose(_softmax(new.astype(np.float64)), want / want.sum(-1, keepdims=True),
                                atol=1e-5)
     with pytest.raises(Exception, match="npg_entropy"):
-        OptimisticNpgConfig(npg_step=40.0, npg_entropy=0.03)
+        OptimisticNpgConfig(npg_step=40.0, npg_entropy=0.03, npg_step_growth=1.0)
+    with pytest.raises(Exception, match=r"npg_step_growth = 1, not 1\.02"):
+        OptimisticNpgConfig(npg_entropy=1e-4)
 
 
 def test_the_variance_width_keeps_the_stochastic_chain_solved():
     """The stochastic chain 10 (drawn rewards, slipping moves), 20 runs, 2,000 calls, seed 0:
-    with the width (the default c_v = 0.3) every run ends solved; without it (c_v = 0, the
-    2026-12-21 method) 2 runs end stuck going left, so the test can fail."""
+    with the width (the default c_v = 0.3) every run ends solved; without it (c_v = 0) a run
+    ends stuck going left, so the test can fail."""
     solved = {}
     for c_v in (0.3, 0.0):
         cfg = RunConfig(mdp="stochastic-chain:n_states=10", algorithm="optimistic-npg", runs=20,
                         episodes=2000, seed=0, metrics=False, npg_variance_bonus=c_v)
         program, states, _ = run(cfg)
         solved[c_v] = sum(summarize(program, states)["solved"])
-    assert solved == {0.3: 20, 0.0: 18}
+    assert solved == {0.3: 20, 0.0: 19}
+
+
+def test_growing_step_is_geometric_and_capped():
+    from pgexplore.algorithms.methods.configs import NPG_STEP_CAP
+    from pgexplore.algorithms.methods.optimistic_npg import growing_step
+
+    for k in (0, 1, 10, 200):
+        assert float(growing_step(30.0, 1.02, k)) == pytest.approx(30 * 1.02**k, rel=1e-5)
+    # past the cap, and past float32's range (1.02^5000 overflows): the cap, finite
+    assert float(growing_step(30.0, 1.02, 1000)) == NPG_STEP_CAP
+    assert float(growing_step(30.0, 1.02, 5000)) == NPG_STEP_CAP
+
+
+def test_each_update_takes_the_growing_step(tmp_path):
+    """A one-step MDP (s0, two actions to a terminal state; r = 1 and 0.5, gamma = 0.5) with no
+    bonus: the normalized Q-hat is r (1 - gamma) on a tried action and 1 on an untried one, so
+    the logit gap log(pi(a0)/pi(a1)) moves at update k by eta_k times one of the three gaps
+    -0.5, 0.75 (one action tried) or 0.25 (both). pi_k is read back from the exact value curve
+    (V(s0) = (1 - gamma)(pi_0 + 0.5 pi_1)); every update's move is eta g^k times one of them,
+    and with the constant step's eta the grown moves fit none, so the test can fail."""
+    from pgexplore.mdp import io
+
+    P = np.zeros((2, 2, 2))
+    P[:, :, 1] = 1.0
+    path = io.save(FiniteMDP(P, np.array([[1.0, 0.5], [0.0, 0.0]]), start=[1.0, 0.0],
+                             gamma=0.5, terminal=[1]), tmp_path / "bandit.json")
+    eta, g = 0.05, 1.3
+    cfg = RunConfig(mdp=str(path), algorithm="optimistic-npg", runs=4, episodes=12, seed=3,
+                    npg_step=eta, npg_step_growth=g, npg_bonus_scale=0.0, regret="full",
+                    npg_logit_floor=1e9)
+    _, _, curves = run(cfg)
+    pi0 = np.asarray(curves["value"], np.float64) / 0.5 * 2 - 1    # V = 0.5 (0.5 + 0.5 pi_0)
+    gap = np.log(pi0 / (1 - pi0))
+    moves = np.diff(gap, axis=1)                                   # update k = 1 .. 11
+    gaps = np.array([-0.5, 0.75, 0.25, 0.0])
+    steps = eta * g ** np.arange(1, 12)
+    err_grown = np.abs(moves[..., None] - steps[None, :, None] * gaps).min(-1)
+    err_const = np.abs(moves[..., None] - eta * gaps).min(-1)
+    assert err_grown.max() < 1e-3 * steps.max()
+    assert err_const.max() > 0.1

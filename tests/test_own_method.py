@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, methods, run
-from pgexplore.algorithms.options import number, option
+from pgexplore.algorithms.options import Num, check_fields, option
 from pgexplore.algorithms.protocol import Built, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
 from pgexplore.algorithms.schedules import StepRule, pg_schedule
@@ -29,10 +29,10 @@ from pgexplore.sampling.rollout import rollout_from_uniforms
 class ChaseConfig:
     """theta(s, a) += lr r(s, a) at every visited (s, a): a softmax that chases rewards."""
 
-    lr: float = option(0.5, "step of theta toward the rewards seen")
+    lr: float = option(0.5, "step of theta toward the rewards seen", Num(0, lo_open=True))
 
     def __post_init__(self):
-        number("lr", self.lr, 0, lo_open=True)
+        check_fields(self)
 
     def resolved(self):
         return self
@@ -66,9 +66,9 @@ def _episode(static, params, states, row, noise, n):
     return states, EpisodeOut(ret, length, pi)
 
 
-def _build(config, ctx):
+def _build(config, run, ctx):
     rule = StepRule(preset="practical", gamma=ctx.gamma, n_states=ctx.n_states, mismatch=ctx.mismatch)
-    return Built(pg_schedule(config.episodes, rule), None, jnp.float32(config.lr))
+    return Built(pg_schedule(run.episodes, rule), None, jnp.float32(config.lr))
 
 
 CHASE = Method(name="chase", config=ChaseConfig, init=_init, episode=_episode, build=_build,
@@ -88,7 +88,7 @@ CFG = dict(mdp="crossroads:depth=3", algorithm="chase", runs=3, episodes=120, ch
 
 def test_a_method_of_ones_own_runs_with_metrics_and_counters():
     program, states, curves = run(RunConfig(**CFG, lr=0.5))
-    assert program.static.method is CHASE and program.config.lr == 0.5
+    assert program.static.method is CHASE and program.config.options.lr == 0.5
     assert (np.asarray(states.own.counters.resets) == 120).all()
     assert curves["calls"][:, -1].tolist() == [120] * 3
     # the loop's metrics evaluate the method's pi_k: at the last episode, against float64
@@ -156,4 +156,4 @@ def test_the_registry_line_puts_it_in_the_benchmark_the_help_and_the_toml_tables
 
     run_experiment(RunConfig(**{**CFG, "episodes": 10, "checkpoint_every": 10}), tmp_path / "r")
     text = (tmp_path / "r" / "config.toml").read_text()
-    assert "[chase]" in text and build(load_toml(tmp_path / "r" / "config.toml")).lr == 0.5
+    assert "[chase]" in text and build(load_toml(tmp_path / "r" / "config.toml")).options.lr == 0.5

@@ -115,7 +115,7 @@ def test_run_and_summarize_never_solve_densely_above_the_limit(spec, algorithm, 
     # the summary's errors against an independent evaluation on the lists
     mdp = program.mdp
     lists = control.as_lists(mdp)
-    pi = program.method.final_policy(np.asarray(states.own.theta, np.float64)[0])
+    pi = program.method.final_policy(np.asarray(program.method.table(states.own), np.float64)[0])
     v = program.rho @ sparse_exact.policy_values(lists, pi, program.gamma, tol=1e-13)
     v_star = program.rho @ sparse_exact.optimal_values(lists, program.gamma, tol=1e-13)[0]
     assert summary["final_error"][0] == pytest.approx(v_star - v, abs=1e-10)

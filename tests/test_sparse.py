@@ -108,7 +108,7 @@ def test_explore_on_successor_lists_is_refused_naming_why():
 def test_memory_refusal_still_names_the_size():
     """A dense MDP that does not fit is refused naming the bytes; successor lists have a size
     limit of their own, named too."""
-    from pgexplore.mdp.finite import check_dense_size
+    from pgexplore.mdp.checks import check_dense_size
 
     with pytest.raises(PgexploreError, match=r"needs a dense P of 7\.5 GiB"):
         check_dense_size(10_000, 10)

@@ -24,7 +24,7 @@ SOURCES = (("2026-12-21-full-every-episode.json", None),
            ("2026-12-21-psrl.json", None),
            ("2026-12-21-stochastic-rows.json", None),
            ("2026-12-21-rlsvi.json", None),
-           ("2026-12-22-optimistic-npg.json", ("optimistic-npg",)))
+           ("2026-12-22-optimistic-npg-growing-step.json", ("optimistic-npg",)))
 
 
 def merge(sources, allow_mixed: bool) -> list[dict]:

@@ -3,12 +3,13 @@ theory step beside the constants: the plot of docs/optimistic_npg.md, "The step"
 
 Every point is a benchmark cell (``experiments.benchmark``: 20 runs in 2 groups, layouts 1 and
 2, seeds 0 and 1, from s0, the row's budget, the error of every episode), run with ``--set
-npg_step=ETA`` (or ``npg_step_schedule=theory``) and every other option at its default; the
+npg_step=ETA`` (the first update's step; later ones grow by the default ``npg_step_growth``)
+or ``npg_step_schedule=theory`` (the papers' constant step), every other option at its default; the
 cells are resumable under OUT/eta-*/cells. Writes OUT/npg_step.json (each row's mean regret and
 bootstrap 95% interval per step) and OUT/npg_step.png/.svg (log-log, the interval as a bar, the
 theory step as a dashed line).
 
-    python benchmarks/exploration/npg_step.py OUT [--jobs 2]
+    python benchmarks/exploration/npg_step.py OUT [--jobs 2] [--constant CONSTANT.json]
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from pgexplore.algorithms.methods.configs import NPG_STEP
+from pgexplore.algorithms.methods.configs import NPG_STEP, NPG_STEP_GROWTH
 from pgexplore.experiments.benchmark import run_benchmark
 from pgexplore.experiments.store import atomic_write_json
 
@@ -47,7 +48,7 @@ def sweep(out: Path, jobs: int) -> dict:
     return points
 
 
-def plot(points: dict, out: Path) -> None:
+def plot(points: dict, out: Path, constant: dict | None = None) -> None:
     import matplotlib.pyplot as plt
 
     from pgexplore.plots.figures import save
@@ -57,14 +58,18 @@ def plot(points: dict, out: Path) -> None:
         lo = [m - c[0] for m, c in zip(p["regret"], p["ci95"], strict=True)]
         hi = [c[1] - m for m, c in zip(p["regret"], p["ci95"], strict=True)]
         ax.errorbar(p["steps"], p["regret"], yerr=[lo, hi], marker="o", capsize=3,
-                    label="constant eta")
+                    label=f"eta_0, growing x{NPG_STEP_GROWTH:g} an update (default)")
+        if constant is not None and row in constant:
+            c = constant[row]
+            ax.plot(c["steps"], c["regret"], marker="s", ls="-", color="C1", alpha=0.7,
+                    label="constant eta (npg_step_growth = 1)")
         if "theory" in p:
             ax.axhline(p["theory"][0], ls="--", color="gray",
                        label=f"theory step: {p['theory'][0]:.3g}")
         ax.axvline(NPG_STEP, ls=":", color="C2", label=f"default eta {NPG_STEP:g}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("eta (npg_step)")
+        ax.set_xlabel("eta_0 (npg_step)")
         ax.set_title(row, fontsize=9)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22))
     axes[0].set_ylabel("regret (1.30), mean of 20 runs")
@@ -77,6 +82,8 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--plot-only", action="store_true", help="redraw OUT/npg_step.json")
+    parser.add_argument("--constant", type=Path, help="an earlier npg_step.json measured with "
+                                                      "npg_step_growth = 1, drawn beside")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.plot_only:
@@ -84,7 +91,7 @@ def main() -> None:
     else:
         points = sweep(args.out, args.jobs)
         atomic_write_json(args.out / "npg_step.json", points)
-    plot(points, args.out)
+    plot(points, args.out, json.loads(args.constant.read_text()) if args.constant else None)
     for row, p in points.items():
         cells = ", ".join(f"{s:g}: {m:.3g}" for s, m in zip(p["steps"], p["regret"], strict=True))
         print(f"{row}: {cells}; theory {p['theory'][0]:.3g}")

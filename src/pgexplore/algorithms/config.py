@@ -18,13 +18,14 @@ from pathlib import Path
 
 from pgexplore.algorithms import methods
 from pgexplore.algorithms.options import (
+    Int,
+    Num,
+    OneOf,
+    check_fields,
     coerce,
     defaults,
     field_name,
-    number,
-    one_of,
     option,
-    positive_int,
     read_toml,
     toml_name,
     toml_value,
@@ -39,25 +40,28 @@ SAMPLINGS = ("start", "uniform", "generative")
 class RunConfig:
     """What ``pgexplore run`` runs. Sizes: runs, episodes (the budget in calls to the real
     sampling model, exploration included). ``options``: the method's own config; any of its
-    fields can also be given here by name (``RunConfig(algorithm="explore", explore_steps=5)``)
-    and is read back the same way (``config.explore_steps``)."""
+    fields can also be given here by name (``RunConfig(algorithm="explore", explore_steps=5)``);
+    it is read back from the options (``config.options.explore_steps``): no attribute of the
+    run stands for an option."""
 
     mdp: str = option("crossroads:depth=10", "built-in spec (e.g. crossroads:depth=20) or "
                                              ".json/.npz file")
     algorithm: str = option("pg", "the method: each has its panel of options below")
-    sampling: str = option("start", "start (s0-reset) | uniform | generative")
-    rho: str = option("start", "error distribution: start | uniform")
-    gamma: float | None = option(None, "discount in [0, 1) (default: the MDP's)")
-    runs: int = option(10, "independent runs R (one batch)")
-    episodes: int = option(1000, "budget: calls to the real sampling model")
-    seed: int = option(0, "root seed; run i uses fold_in(seed, i)")
+    sampling: str = option("start", "start (s0-reset) | uniform | generative", OneOf(SAMPLINGS))
+    rho: str = option("start", "error distribution: start | uniform", OneOf(("start", "uniform")))
+    gamma: float | None = option(None, "discount in [0, 1) (default: the MDP's)",
+                                 Num(0, 1, hi_open=True))
+    runs: int = option(10, "independent runs R (one batch)", Int())
+    episodes: int = option(1000, "budget: calls to the real sampling model", Int())
+    seed: int = option(0, "root seed; run i uses fold_in(seed, i)", Int(0))
     metrics: bool = option(True, "exact V^pi_k(rho), err and regret on a grid of episodes")
     metrics_every: int | None = option(None, "metric grid: every K-th episode and the last (default: "
-                                             "at most ~500 points and about 20% of the run's time)")
+                                             "at most ~500 points and about 20% of the run's time)",
+                                       Int())
     regret: str = option("truncated", "regret terms: truncated, V* - V_H (5.2) | full, V* - V "
-                                      "(1.30), no H-step evaluation")
-    checkpoint_every: int = option(1000, "episodes between checkpoints (and jit chunk size)")
-    record_every: int = option(1, "keep every k-th episode in curves")
+                                      "(1.30), no H-step evaluation", OneOf(("truncated", "full")))
+    checkpoint_every: int = option(1000, "episodes between checkpoints (and jit chunk size)", Int())
+    record_every: int = option(1, "keep every k-th episode in curves", Int())
     options: object = None
 
     def __init__(self, *, options=None, **given) -> None:
@@ -65,34 +69,19 @@ class RunConfig:
         values = {**defaults(RunConfig), **{k: v for k, v in given.items() if k in shared}}
         for key, value in values.items():
             object.__setattr__(self, key, value)
-        one_of("algorithm", self.algorithm, methods.names())
+        OneOf(methods.names())("algorithm", self.algorithm)
         cls = methods.config_of(self.algorithm)
         own = {k: v for k, v in given.items() if k not in shared}
         object.__setattr__(self, "options", _method_options(self.algorithm, cls, options, own))
         self._check()
 
     def _check(self) -> None:
-        one_of("sampling", self.sampling, SAMPLINGS)
-        one_of("rho", self.rho, ("start", "uniform"))
-        one_of("regret", self.regret, ("truncated", "full"))
+        check_fields(self)
         if not isinstance(self.mdp, str) or not self.mdp:
             raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
-        for key in ("runs", "episodes", "checkpoint_every", "record_every"):
-            positive_int(key, getattr(self, key))
-        positive_int("seed", self.seed, 0)
-        positive_int("metrics_every", self.metrics_every, optional=True)
-        number("gamma", self.gamma, 0, 1, hi_open=True, optional=True)
         check = getattr(self.options, "check_run", None)
         if check is not None:
             check(self)
-
-    def __getattr__(self, name: str):
-        # Only called when the normal lookup fails: the method's options by name.
-        options = self.__dict__.get("options")
-        if options is not None and name in {f.name for f in fields(options)}:
-            return getattr(options, name)
-        raise AttributeError(f"{type(self).__name__!s} of algorithm "
-                             f"{self.__dict__.get('algorithm')!r} has no option {name!r}")
 
     def resolved(self) -> RunConfig:
         """The same config with the method's open choices (None) filled in by its preset."""

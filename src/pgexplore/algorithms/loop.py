@@ -109,7 +109,7 @@ def run_chunk(static: Static, params: Params, states: RunState, run_keys: jax.Ar
         keep = row["active"]
         own = hold(static, keep, own, carry.own)
         new = RunState(own, jnp.where(keep, metric_v, carry.metric_v))
-        finite = jnp.all(jnp.isfinite(own.theta), axis=(1, 2))
+        finite = jnp.all(jnp.isfinite(method.table(own)), axis=(1, 2))
         return new, PackedRecords(
             jnp.stack([out.ret, value, regret_term]),
             jnp.stack([out.length, own.counters.resets, own.counters.steps,

@@ -1,5 +1,5 @@
-"""The pieces every config is made of: an option with its help text, the checks that name the
-offending key, the type check of a TOML value, the nearest valid key, and reading TOML."""
+"""The pieces every config is made of: an option with its help text and declared range check
+(naming the offending key), the type check of a TOML value, the nearest valid key, and reading TOML."""
 
 from __future__ import annotations
 
@@ -10,17 +10,19 @@ import types
 import typing
 from dataclasses import MISSING, field, fields
 from pathlib import Path
+from typing import NamedTuple
 
 from pgexplore.errors import InvalidArgumentError
 
 MAX_MESSAGE = 300  # a first error a user meets fits on one line
 
 
-def option(default, help: str, strict: bool = False):
-    """A config field with its ``--help`` text. ``strict``: given (not at its default) to a
-    method that lacks it, it is an error rather than ignored (a user who gives it means the
-    method it belongs to)."""
-    return field(default=default, metadata={"help": help, "strict": strict})
+def option(default, help: str, check=None, strict: bool = False):
+    """A config field with its ``--help`` text and its range check (``OneOf``, ``Int``, ``Num``;
+    run by ``check_fields``). ``strict``: given (not at its default) to a method that lacks
+    it, it is an error rather than ignored (a user who gives it means the method it belongs
+    to)."""
+    return field(default=default, metadata={"help": help, "check": check, "strict": strict})
 
 
 def help_of(cls, name: str) -> str:
@@ -40,27 +42,61 @@ def field_name(key: str) -> str:
     return "lambda_" if key == "lambda" else key
 
 
-def one_of(key: str, value, allowed) -> None:
-    if value not in allowed:
-        raise InvalidArgumentError(f"{key} = {value!r} must be one of {', '.join(allowed)}")
+class OneOf(NamedTuple):
+    """The names a string option may take."""
+
+    allowed: tuple
+
+    def __call__(self, key: str, value) -> None:
+        if value not in self.allowed:
+            raise InvalidArgumentError(f"{key} = {value!r} must be one of {', '.join(self.allowed)}")
 
 
-def positive_int(key: str, value, low: int = 1, optional: bool = False) -> None:
-    if value is None and optional:
-        return
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise InvalidArgumentError(f"{key} = {value!r} must be an integer >= {low}")
+class Int(NamedTuple):
+    """An integer option's least value."""
+
+    low: int = 1
+
+    def __call__(self, key: str, value) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or value < self.low:
+            raise InvalidArgumentError(f"{key} = {value!r} must be an integer >= {self.low}")
 
 
-def number(key: str, value, lo=None, hi=None, lo_open=False, hi_open=False, optional=False) -> None:
-    if value is None and optional:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InvalidArgumentError(f"{key} = {value!r} must be a finite number")
-    if lo is not None and (value <= lo if lo_open else value < lo):
-        raise InvalidArgumentError(f"{key} = {value!r} is out of range")
-    if hi is not None and (value >= hi if hi_open else value > hi):
-        raise InvalidArgumentError(f"{key} = {value!r} is out of range")
+class Num(NamedTuple):
+    """A number option's range: lo and hi (None: unbounded), each closed or open; ``finite``
+    False lets +inf through (a bound that means "none")."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    finite: bool = True
+
+    def __call__(self, key: str, value) -> None:
+        if (isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
+                or (self.finite and not math.isfinite(value))):
+            raise InvalidArgumentError(f"{key} = {value!r} must be a finite number")
+        if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
+            raise InvalidArgumentError(f"{key} = {value!r} is out of range {self._range()}")
+        if self.hi is not None and (value >= self.hi if self.hi_open else value > self.hi):
+            raise InvalidArgumentError(f"{key} = {value!r} is out of range {self._range()}")
+
+    def _range(self) -> str:
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}" \
+               f"{')' if self.hi_open or self.hi is None else ']'}"
+
+
+def check_fields(config) -> None:
+    """Each field's declared check (``option(check=...)``), in declaration order; a None passes
+    where the field's default is None (left to a preset or a formula)."""
+    for f in fields(config):
+        check = f.metadata.get("check")
+        value = getattr(config, f.name)
+        if check is None or (value is None and f.default is None):
+            continue
+        check(toml_name(f.name), value)
 
 
 def unknown(kind: str, name: str, known, source: str = "") -> InvalidArgumentError:

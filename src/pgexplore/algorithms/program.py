@@ -146,7 +146,7 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
               optimum: Optimum | None, exact: bool) -> Program:
     """The method's build, the metric plan on its schedule, and the program."""
     method = methods.get(config.algorithm)
-    built = method.build(config, ctx)
+    built = method.build(config.options, config, ctx)
     env, g = ctx.env, ctx.gamma
     plan = metric_plan(config, env, built.schedule, g, exact=exact,
                        dense_ok=isinstance(ctx.mdp, FiniteMDP))

@@ -31,9 +31,8 @@ class EpisodeOut(NamedTuple):
 class Method(NamedTuple):
     """A method, as the loop and the driver call it (one module under ``algorithms.methods``
     builds one). ``config``: the frozen dataclass of its options (``RunConfig.options``). Its
-    state is a NamedTuple of arrays, one run's leaves without the run axis, with at least
-    ``theta`` (the table whose finiteness is checked; the final policy's parameters) and
-    ``counters`` (``sampling.models.Counters``: calls and steps so far).
+    state is a NamedTuple of arrays, one run's leaves without the run axis, naming its own
+    tables, with at least ``counters`` (``sampling.models.Counters``: calls and steps so far).
 
     init(static, params) -> state: one run's start, as NumPy arrays.
     episode(static, params, states, row, noise, n) -> (states, EpisodeOut): one schedule row
@@ -45,9 +44,14 @@ class Method(NamedTuple):
       (XLA compiles a batch of one differently, and some reductions then round otherwise).
     hold(static, keep, new, old) -> states: the states after a row, ``old`` on padding rows
       (``keep`` false); ``select`` leaf by leaf unless the method guards its own writes.
-    build(config, context) -> Built: the host side, a config into schedule, static and params
-      (``algorithms.program``).
-    final_policy(theta) -> pi: the policy a summary evaluates (float64, NumPy).
+    build(config, run, context) -> Built: the host side, the method's own options ``config``
+      (an instance of ``Method.config``) and the run's shared keys ``run`` (the ``RunConfig``:
+      episodes, sampling, ...; the options are not read through it) into schedule, static and
+      params (``algorithms.program``).
+    final_policy(table) -> pi: the policy a summary evaluates (float64, NumPy) from the table.
+    table(state) -> (..., S, A): the table the final policy is read from, whose finiteness the
+      loop checks after every row and which final.npz keeps as ``theta`` (default
+      ``state.theta``, the policy-gradient methods' logits; the value methods' ``table``).
     summary(program, states) -> dict: entries the method adds to a run's summary.
     results(program, states, curves, summary) -> (summary entries, final.npz arrays): what a
       results directory adds (``experiments.runner``).
@@ -66,6 +70,7 @@ class Method(NamedTuple):
     summary: Callable = lambda program, states: {}
     results: Callable = lambda program, states, curves, summary: ({}, {})
     compiler_options: tuple = ()
+    table: Callable = lambda state: state.theta
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ update per M episodes, the M estimates averaged:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -347,13 +348,15 @@ def smallest_explore_budget(steps: int, explore_fraction: float, estimate_episod
 
 
 def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
-                     final_algorithm: str = "pg", t0: int = 1, keep: str = "spaced",
+                     final: Callable | None = None, keep: str = "spaced",
                      final_lambda: float | None = None) -> Schedule:
     """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
     iterates, thinned to ``ensemble_size`` (``ExploreShape.kept_iterates``), form pi^{n+1};
-    then Algorithm 1 (or 2). ``final_lambda``: the final stage's log-barrier lambda (4.1)
-    annealed linearly to 0, lambda_k = final_lambda (1 - k/K) for its episodes k = 0..K-1
-    (``final_annealed_lambda``); None: ``final_rule``'s lambda, as in Algorithms 1 and 2."""
+    then the final stage, ``final(episodes, rule) -> Schedule`` (default ``pg_schedule``,
+    Algorithm 1; Algorithm 2 is ``phased_schedule`` with its T_0). ``final_lambda``: the final
+    stage's log-barrier lambda (4.1) annealed linearly to 0, lambda_k = final_lambda (1 - k/K)
+    for its episodes k = 0..K-1 (``final_annealed_lambda``); None: ``final_rule``'s lambda, as
+    in Algorithms 1 and 2."""
     parts = []
     K = shape.inner_episodes
     kept = shape.kept_iterates(keep)
@@ -367,9 +370,7 @@ def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: Step
         inner["step_end"][-1] = True
         inner["slot"][kept] = np.arange(kept.size)
         parts += [est, inner]
-    final = (pg_schedule(shape.final_episodes, final_rule) if final_algorithm == "pg"
-             else phased_schedule(shape.final_episodes, final_rule, t0))
-    final_rows = final.as_arrays()
+    final_rows = (final or pg_schedule)(shape.final_episodes, final_rule).as_arrays()
     if final_lambda is not None:
         final_rows["lambda_"] = final_annealed_lambda(final_lambda, shape.final_episodes)
     final_rows["final_start"][0] = True

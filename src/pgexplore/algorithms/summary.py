@@ -28,7 +28,7 @@ def summarize(program, states) -> dict:
     SOLVED_SHARE V*(rho)), the counters, and the method's own entries (``Method.summary``)."""
     own = states.own
     mdp, g, method = program.mdp, program.gamma, program.static.method
-    thetas = np.asarray(own.theta, np.float64)
+    thetas = np.asarray(method.table(own), np.float64)
     pis = [method.final_policy(t) for t in thetas]
     V, Q, d_star = program.optimum  # computed once, in ``prepare``
     values = [float(program.rho @ control.policy_values(mdp, pi, g, V0=V)) for pi in pis]

@@ -52,7 +52,7 @@ def _timed_engine(program, runs: int, episodes: int) -> tuple[float, float, floa
     def once() -> tuple[float, object]:
         t0 = time.perf_counter()
         states, _ = advance(program, start, keys, 0, episodes)
-        states.own.theta.block_until_ready()
+        jax.block_until_ready(states.own)
         return time.perf_counter() - t0, states
 
     first, _ = once()       # compiles the chunk (same shapes as the timed calls)

@@ -6,7 +6,8 @@ import numpy as np
 
 from pgexplore.envs._checks import require_gamma, require_int
 from pgexplore.mdp.builder import Transitions
-from pgexplore.mdp.finite import FiniteMDP, check_dense_size
+from pgexplore.mdp.checks import check_dense_size
+from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.sparse import SparseMDP, sparse_mdp
 
 

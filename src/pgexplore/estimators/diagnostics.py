@@ -97,8 +97,8 @@ def gradcheck(
         mdp = dataclasses.replace(mdp, gamma=mdp.resolve_gamma(gamma))
     if episodes < 2:
         raise InvalidArgumentError(f"episodes = {episodes} must be at least 2")
-    if spec.name == "npg":
-        raise InvalidArgumentError("estimator 'npg' estimates the natural gradient's direction "
+    if not spec.estimator.gradient:
+        raise InvalidArgumentError(f"estimator {spec.name!r} estimates the natural gradient's direction "
                                    "N(s) A(s, .), not grad V: gradcheck has no exact value for it")
     g = mdp.resolve_gamma(None)
     theta = np.zeros((mdp.n_states, mdp.n_actions)) if theta is None else np.asarray(theta, float)

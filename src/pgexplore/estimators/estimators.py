@@ -23,13 +23,18 @@ grad V(mu) = E[sum_t gamma^t Q(s_t, a_t) grad log pi(a_t|s_t)] (policy gradient 
 literal form, which is biased (it weights late steps as much as early ones). Q-hat and the
 critic are normalized (a (1 - gamma) factor), also in (4.12).
 
-An estimator is a pair of pure functions in the optax manner: ``init_critic(S)`` and
-``estimate(...) -> (gradient, new critic)``. The critic (or running baseline) is updated only
-after the gradient is computed, so the baseline never depends on the trajectory it scores.
+Each estimator is one entry of ``REGISTRY`` (an ``Estimator``): a pure target function (rlax's
+shape: the trajectory and the critic in, per-step targets and their mask out), the baseline it
+subtracts, whether its weights carry gamma^t, and its direction (the score sum or the natural
+one). ``estimate(...) -> (gradient, new critic)`` and ``init_critic(S)`` serve them all, in the
+optax manner; the critic (or running baseline) is updated only after the gradient is computed,
+so the baseline never depends on the trajectory it scores. Adding an estimator is one entry
+(and its name in ``names.ESTIMATORS``, which the options check without JAX).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -84,16 +89,23 @@ class EstimatorSpec:
             raise InvalidArgumentError(f"n = {self.n!r} must be an integer >= 1")
 
     @property
+    def estimator(self) -> Estimator:
+        return REGISTRY[self.name]
+
+    @property
+    def baseline_kind(self) -> str:
+        """What is subtracted from the target: none | constant | running | critic."""
+        kind = self.estimator.baseline
+        return self.baseline if kind == "chosen" else kind
+
+    @property
     def uses_critic(self) -> bool:
-        return self.name in ("actor-critic", "nstep", "td-lambda", "npg") or (
-            self.name == "reinforce-baseline" and self.baseline != "constant"
-        )
+        return self.baseline_kind in ("running", "critic")
 
     @property
     def running_baseline(self) -> bool:
         """The critic is the running per-state mean of Q-hat (npg always uses it)."""
-        return self.name == "npg" or (self.name == "reinforce-baseline"
-                                      and self.baseline == "running")
+        return self.baseline_kind == "running"
 
 
 class EstimatorParams(NamedTuple):
@@ -237,36 +249,62 @@ def barrier_mask(reg: jax.Array, V: jax.Array, barrier_states: str) -> jax.Array
     return jnp.where(V[:, None] <= 0.0, reg, 0.0)
 
 
+def monte_carlo_targets(traj: Trajectory, V, terminal, gamma, horizon: int, spec, params):
+    """Q-hat_t, the normalized discounted return from step t, on the steps t <= floor(beta H)
+    of (4.10) (beta = 0 is (4.9))."""
+    t = jnp.arange(traj.rewards.shape[0])
+    return discounted_returns(traj, gamma), traj.valid & (t <= jnp.floor(params.beta * horizon))
+
+
+def td_targets_of(traj: Trajectory, V, terminal, gamma, horizon: int, spec, params):
+    """(1 - gamma) r_t + gamma V(s_{t+1}) (4.3.3), on every valid step."""
+    return td_targets(traj, V, terminal, gamma), traj.valid
+
+
+def nstep_targets_of(traj: Trajectory, V, terminal, gamma, horizon: int, spec, params):
+    """The n-step target (4.3.4), n = spec.n, on every valid step."""
+    return nstep_targets(traj, V, terminal, gamma, spec.n), traj.valid
+
+
+def lambda_targets_of(traj: Trajectory, V, terminal, gamma, horizon: int, spec, params):
+    """The lambda-return (4.3.4), lambda = params.td_lambda, on every valid step."""
+    return lambda_returns(traj, V, terminal, gamma, params.td_lambda), traj.valid
+
+
+class Estimator(NamedTuple):
+    """One estimator of section 4.3. targets(traj, V, terminal, gamma, horizon, spec, params)
+    -> (target (H,), mask (H,)); baseline: none | constant | running | critic, or ``chosen``
+    (the spec's ``baseline``); discounted: its weights carry gamma^t (with
+    ``spec.discount_weight``); direction(traj, pi, w) -> (S, A): ``score_sum`` or ``npg_sum``;
+    gradient: it estimates grad V (False: the natural direction, which gradcheck cannot
+    compare); return_is_first_target: the episode's return is its target at t = 0 (computed
+    once)."""
+
+    targets: Callable
+    baseline: str
+    discounted: bool = True
+    direction: Callable = score_sum
+    gradient: bool = True
+    return_is_first_target: bool = False
+
+
 def _targets_and_weights(
     traj: Trajectory, critic: CriticState, terminal: jax.Array, gamma: jax.Array, horizon: int,
     spec: EstimatorSpec, params: EstimatorParams,
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Per-step (weight w_t, critic target, mask of steps that enter the gradient)."""
+    est = spec.estimator
     H = traj.rewards.shape[0]
-    t = jnp.arange(H)
-    # npg weighs every visit alike: its step is per state, not discounted from the start.
-    discounted = spec.discount_weight and spec.name != "npg"
-    disc = gamma ** t.astype(gamma.dtype) if discounted else jnp.ones(H, gamma.dtype)
-    V_s = critic.V[traj.states]
-    if spec.name in ("reinforce", "reinforce-baseline", "npg"):
-        target = discounted_returns(traj, gamma)
-        cutoff = jnp.floor(params.beta * horizon)
-        mask = traj.valid & (t <= cutoff)
-        if spec.name == "reinforce":
-            adv = target
-        elif spec.name == "reinforce-baseline" and spec.baseline == "constant":
-            adv = target - params.baseline
-        else:  # the running mean or critic (npg: always the running mean)
-            adv = target - V_s
-    else:
-        if spec.name == "actor-critic":
-            target = td_targets(traj, critic.V, terminal, gamma)
-        elif spec.name == "nstep":
-            target = nstep_targets(traj, critic.V, terminal, gamma, spec.n)
-        else:
-            target = lambda_returns(traj, critic.V, terminal, gamma, params.td_lambda)
-        mask = traj.valid
-        adv = target - V_s
+    discounted = spec.discount_weight and est.discounted
+    disc = gamma ** jnp.arange(H).astype(gamma.dtype) if discounted else jnp.ones(H, gamma.dtype)
+    target, mask = est.targets(traj, critic.V, terminal, gamma, horizon, spec, params)
+    kind = spec.baseline_kind
+    if kind == "none":
+        adv = target
+    elif kind == "constant":
+        adv = target - params.baseline
+    else:  # the running mean or the critic
+        adv = target - critic.V[traj.states]
     return jnp.where(mask, disc * adv, 0.0), target, mask
 
 
@@ -318,7 +356,7 @@ def estimate(
 
 
 def _direction(traj: Trajectory, pi: jax.Array, w: jax.Array, spec: EstimatorSpec) -> jax.Array:
-    return npg_sum(traj, pi, w) if spec.name == "npg" else score_sum(traj, pi, w)
+    return spec.estimator.direction(traj, pi, w)
 
 
 def estimate_minibatch(
@@ -341,3 +379,15 @@ def estimate_minibatch(
     new = _update_critic(critic, trajs.states.reshape(-1), targets.reshape(-1),
                          masks.reshape(-1), spec, params)
     return grad, new
+
+
+# npg weighs every visit alike: its step is per state, not discounted from the start.
+REGISTRY: dict[str, Estimator] = {
+    "reinforce": Estimator(monte_carlo_targets, "none", return_is_first_target=True),
+    "reinforce-baseline": Estimator(monte_carlo_targets, "chosen", return_is_first_target=True),
+    "actor-critic": Estimator(td_targets_of, "critic"),
+    "nstep": Estimator(nstep_targets_of, "critic"),
+    "td-lambda": Estimator(lambda_targets_of, "critic"),
+    "npg": Estimator(monte_carlo_targets, "running", discounted=False, direction=npg_sum,
+                     gradient=False),
+}

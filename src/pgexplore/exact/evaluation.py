@@ -10,7 +10,8 @@ from typing import NamedTuple
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError
-from pgexplore.mdp.finite import FiniteMDP, check_distribution, check_gamma, row_sum_tolerance
+from pgexplore.mdp.checks import check_distribution, check_gamma, row_sum_tolerance
+from pgexplore.mdp.finite import FiniteMDP
 
 
 class PolicyValues(NamedTuple):

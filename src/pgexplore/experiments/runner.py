@@ -214,7 +214,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
                     if np.isfinite(program.mismatch) else None})
     write_curves(out / "curves.parquet", curves, config.record_every)
     own = states.own
-    final = {"theta": np.asarray(own.theta), "resets": np.asarray(own.counters.resets),
+    # "theta" for every method: the table its final policy is read from (``Method.table``)
+    final = {"theta": np.asarray(program.method.table(own)), "resets": np.asarray(own.counters.resets),
              "steps": np.asarray(own.counters.steps), **arrays}
     atomic_write_npz(out / "final.npz", final)
     summary = strict_json(summary)  # what summary.json holds, NaN as None: a resume returns it

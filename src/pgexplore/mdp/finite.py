@@ -1,4 +1,5 @@
-"""The finite MDP value (thesis Definition 1.2) and its validation.
+"""The finite MDP value (thesis Definition 1.2) and its validation (the checks of its parts
+shared with the sparse MDP are ``mdp.checks``).
 
 A :class:`FiniteMDP` holds dense float64 arrays ``P[s, a, s']`` (S x A x S) and ``r[s, a]``
 (S x A), a start distribution, an optional default discount, the terminal states and names.
@@ -16,105 +17,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
-
-# Dense P needs S * A * S float64 entries; above this the MDP is refused before allocating.
-MAX_DENSE_BYTES = 4 * 2**30
-
-
-def row_sum_tolerance(n_states: int, dtype: np.dtype | type = np.float64) -> float:
-    """Tolerance for a probability row of ``n_states`` entries of ``dtype`` to sum to 1.
-
-    Summing n numbers in floating point can be off by about n * eps; the factor 16 leaves room
-    for rows that were themselves computed (divided, accumulated) before they reached us.
-    """
-    eps = float(np.finfo(np.dtype(dtype) if np.issubdtype(dtype, np.floating) else np.float64).eps)
-    return 16.0 * max(n_states, 1) * eps
-
-
-def check_dense_size(n_states: int, n_actions: int) -> None:
-    """Refuse sizes whose dense transition array would not fit, naming the bytes needed."""
-    need = n_states * n_actions * n_states * 8
-    if need > MAX_DENSE_BYTES:
-        raise InvalidMDPError(
-            f"an MDP with n_states={n_states} and n_actions={n_actions} needs a dense P of "
-            f"{need / 2**30:.1f} GiB, above the limit of {MAX_DENSE_BYTES / 2**30:.0f} GiB"
-        )
-
-
-def check_gamma(gamma: float, name: str = "gamma") -> float:
-    """Return ``gamma`` as a float after checking it lies in [0, 1)."""
-    if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating, np.integer)):
-        raise InvalidArgumentError(f"{name} must be a number in [0, 1), got {gamma!r}")
-    g = float(gamma)
-    if not (0.0 <= g < 1.0):  # also catches NaN
-        raise InvalidArgumentError(f"{name} = {g!r} is outside [0, 1)")
-    return g
-
-
-def check_distribution(x: object, n: int, name: str) -> np.ndarray:
-    """Return ``x`` as a float64 probability vector of length ``n``, or raise naming ``name``."""
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(f"{name} must be a vector of numbers: {exc}") from None
-    if arr.shape != (n,):
-        raise InvalidArgumentError(f"{name} has shape {arr.shape}, expected ({n},)")
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        raise InvalidArgumentError(f"{name}[{bad[0]}] = {arr[bad[0]]} is not finite")
-    neg = np.flatnonzero(arr < 0)
-    if neg.size:
-        raise InvalidArgumentError(f"{name}[{neg[0]}] = {arr[neg[0]]} is negative")
-    total = float(arr.sum())
-    tol = row_sum_tolerance(n, np.asarray(x).dtype if hasattr(x, "dtype") else np.float64)
-    if abs(total - 1.0) > tol:
-        raise InvalidArgumentError(
-            f"{name} sums to {total:.12g}, expected 1 (tolerance {tol:.1e})"
-        )
-    return arr / total
-
-
-def check_reward_noise(noise: object, n_states: int, n_actions: int,
-                       terminal: np.ndarray) -> np.ndarray | None:
-    """The Gaussian reward noise sigma(s, a) >= 0 of an MDP: a number for every pair or an
-    (S, A) array; returned (S, A) float64 read-only with zeros at terminal states, or None
-    when it is absent or zero everywhere (the sampler then draws no noise). Errors name the
-    offending (state, action)."""
-    if noise is None:
-        return None
-    if isinstance(noise, bool):
-        raise InvalidMDPError(f"reward_noise must be a number or an (S, A) array, got {noise!r}")
-    arr = _as_float_array(noise, "reward_noise").astype(np.float64)
-    if arr.ndim == 0:
-        arr = np.full((n_states, n_actions), float(arr))
-    if arr.shape != (n_states, n_actions):
-        raise InvalidMDPError(f"reward_noise has shape {arr.shape}, expected ({n_states}, {n_actions})")
-    bad = np.argwhere(~(arr >= 0))  # negative or NaN
-    if bad.size:
-        s, a = bad[0]
-        raise InvalidMDPError(f"reward_noise[{s}, {a}] = {arr[s, a]} must be a number >= 0 "
-                              f"(the standard deviation of r({s}, {a}))")
-    bad = np.argwhere(~np.isfinite(arr))
-    if bad.size:
-        s, a = bad[0]
-        raise InvalidMDPError(f"reward_noise[{s}, {a}] = {arr[s, a]} is not finite")
-    arr = np.where(np.asarray(terminal, bool)[:, None], 0.0, arr)
-    if not arr.any():
-        return None
-    arr.setflags(write=False)
-    return arr
-
-
-def _as_float_array(x: object, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(x)
-    except (TypeError, ValueError) as exc:  # ragged nested lists
-        raise InvalidMDPError(f"{name} is not a rectangular array of numbers: {exc}") from None
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ) or arr.dtype == np.bool_:
-        raise InvalidMDPError(f"{name} must hold numbers, got dtype {arr.dtype}")
-    return arr
+from pgexplore.mdp.checks import (
+    as_float_array,
+    check_dense_size,
+    check_distribution,
+    check_gamma,
+    check_reward_noise,
+    row_sum_tolerance,
+)
 
 
 def _check_names(names: Sequence[str] | None, n: int, what: str, key: str) -> tuple[str, ...]:
@@ -166,7 +76,7 @@ class FiniteMDP:
     reward_noise: object = None
 
     def __post_init__(self) -> None:
-        P = _as_float_array(self.P, "P")
+        P = as_float_array(self.P, "P")
         if P.ndim != 3:
             raise InvalidMDPError(f"P must have rank 3 (S x A x S), got shape {P.shape}")
         S, A, S2 = P.shape
@@ -177,7 +87,7 @@ class FiniteMDP:
         if S2 != S:
             raise InvalidMDPError(f"P has shape {P.shape}: its last axis must equal S = {S}")
         check_dense_size(S, A)
-        r = _as_float_array(self.r, "r")
+        r = as_float_array(self.r, "r")
         if r.shape != (S, A):
             raise InvalidMDPError(f"r has shape {r.shape}, expected ({S}, {A})")
         tol = row_sum_tolerance(S, P.dtype)

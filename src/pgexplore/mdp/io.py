@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.errors import InvalidMDPError, MDPFileError
-from pgexplore.mdp.finite import MAX_DENSE_BYTES, FiniteMDP, check_dense_size
+from pgexplore.mdp.checks import MAX_DENSE_BYTES, check_dense_size
+from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.sparse import SPARSE_FROM_BYTES, SparseMDP, sparse_mdp
 
 KEYS = ("P", "transitions", "r", "rewards", "reward_noise", "start", "terminal", "gamma", "states",

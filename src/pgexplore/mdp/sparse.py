@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
-from pgexplore.mdp.finite import check_distribution, check_gamma, check_reward_noise, row_sum_tolerance
+from pgexplore.mdp.checks import check_distribution, check_gamma, check_reward_noise, row_sum_tolerance
 
 # A transitions file is loaded as a SparseMDP when its dense kernel would take more than this.
 SPARSE_FROM_BYTES = 256 * 2**20

@@ -24,8 +24,8 @@ def entropy_reward(dhat, K, terminal, params):
 INNER = explore.InnerReward(entropy_reward)
 
 
-def build(config, ctx):
-    return explore_build.build(config, ctx, inner_step_for_budget=False)
+def build(config, run, ctx):
+    return explore_build.build(config, run, ctx, inner_step_for_budget=False)
 
 
 METHOD = explore.make_method("maxent", INNER, MaxentConfig, build)

@@ -35,8 +35,18 @@ optimistic model, softened: an action whose normalized Q-hat is 0.1 below its st
 loses a factor e^-3 of probability in one step, and one 1 below (an unvisited pair's V_max
 against a visited one's value near 0) a factor e^-30: a frontier pair is taken at once, small
 differences only over several steps.
-Because theta adds up every step, pi_{k+1} is greedy in the *sum* of the optimistic Q-hats, not
-the last one; each row's logits are re-centred and clipped from below at -``npg_logit_floor``
+**Increasing steps** (``npg_step_growth`` g, default 1.02): the k-th update's step is eta_k =
+eta g^k, capped at 1e6 (``growing_step``). Policy mirror descent with geometrically increasing
+steps (Lan 2022; Xiao 2022, Theorem 10, with g = 1/gamma; Johnson, Pike-Burke and Rebeschini
+2023) converges linearly where a constant step converges sublinearly; here the later steps,
+taken on a model whose counts have grown, weigh more than the early ones, so the policy commits
+to what the optimistic model says once it has explored (at g = 1.02 the step doubles every 35
+updates) instead of averaging the early models' Q-hats into its logits. g is one constant
+rather than each MDP's 1/gamma (1.02 to 1.2 on the benchmark's rows): docs/optimistic_npg.md
+measures both. ``npg_step_growth = 1`` is the constant step; the ``theory`` schedule is the
+papers' constant step and does not grow.
+Because theta adds up every step, pi_{k+1} is greedy in the weighted *sum* of the optimistic
+Q-hats, not the last one; each row's logits are re-centred and clipped from below at -``npg_logit_floor``
 (default 30: pi(a|s) >= e^-30 times the row's best), so a once-bad action comes back within a
 bounded number of steps when it turns better (a large floor, 1e9, is the papers' plain step;
 docs/optimistic_npg.md measures both).
@@ -86,6 +96,7 @@ from pgexplore.algorithms.methods.configs import (
     BARRIER_FLOOR,
     NPG_DELTA,
     NPG_LOGIT_FLOOR,
+    NPG_STEP_CAP,
     OptimisticNpgConfig,
     PsrlConfig,
 )
@@ -116,6 +127,7 @@ class NpgStatic(NamedTuple):
     barrier: bool
     variance: bool   # the target's variance width in the evaluation (npg_variance_bonus > 0)
     entropy: bool    # the entropy contraction of the logits (npg_entropy > 0)
+    growth: bool     # eta_k = eta g^k (npg_step_growth > 1, the constant schedule's eta)
 
 
 class NpgParams(NamedTuple):
@@ -128,6 +140,7 @@ class NpgParams(NamedTuple):
     reward_prior: jax.Array  # v0: the rewards' prior variance, one pseudo-draw (r_max^2)
     posterior: PsrlParams    # the posterior critic's priors (psrl's)
     entropy: jax.Array       # tau
+    growth: jax.Array        # g
 
 
 class NpgTables(NamedTuple):
@@ -180,6 +193,11 @@ def npg_step(theta, q_norm, eta, barrier=None, floor=NPG_LOGIT_FLOOR, tau=None) 
     return jnp.maximum(new - jnp.max(new, axis=-1, keepdims=True), -floor)
 
 
+def growing_step(eta, growth, k) -> jax.Array:
+    """eta_k = min(eta g^k, NPG_STEP_CAP) at the k-th update (module docstring, **eta**)."""
+    return jnp.minimum(eta * growth ** jnp.asarray(k, jnp.float32), NPG_STEP_CAP)
+
+
 def _act(params, logits):
     return softmax_policy(logits)
 
@@ -189,7 +207,7 @@ def _plan(static, params, states, n, keys):
     opts, own, env = static.own.options, params.own, params.env
 
     def one(st, key):
-        pi = softmax_policy(st.theta)
+        pi = softmax_policy(st.table)
         if opts.critic == "posterior":
             q = posterior_q(key, st.extra.q, pi, st, env, static, own.extra.posterior,
                             opts.sweeps)
@@ -205,11 +223,14 @@ def _plan(static, params, states, n, keys):
                          model_rewards(static, st), variance)
         return stepped(st, q)
 
+    eta = growing_step(own.extra.step, own.extra.growth, n // opts.every) if opts.growth else \
+        own.extra.step
+
     def stepped(st, q):
-        theta = npg_step(st.theta, (1.0 - env.gamma) * q, own.extra.step,
-                         own.extra.barrier if opts.barrier else None, own.extra.floor,
-                         own.extra.entropy if opts.entropy else None)
-        return st._replace(theta=theta, extra=st.extra._replace(q=q))
+        logits = npg_step(st.table, (1.0 - env.gamma) * q, eta,
+                          own.extra.barrier if opts.barrier else None, own.extra.floor,
+                          own.extra.entropy if opts.entropy else None)
+        return st._replace(table=logits, extra=st.extra._replace(q=q))
 
     if opts.every == 1:
         return jax.vmap(one)(states, keys)
@@ -245,7 +266,7 @@ def _build_extra(config, ctx, schedule) -> NpgParams:
                      jnp.float32(config.npg_variance_bonus),
                      jnp.float32(reward_scale(ctx.env) ** 2),
                      prior_params(PsrlConfig(psrl_prior_mass=config.npg_prior_mass), S),
-                     jnp.float32(config.npg_entropy))
+                     jnp.float32(config.npg_entropy), jnp.float32(config.npg_step_growth))
 
 
 def _tables(static, start) -> NpgTables:
@@ -258,7 +279,8 @@ def _tables(static, start) -> NpgTables:
 def _static(config) -> NpgStatic:
     return NpgStatic(config.npg_critic, config.npg_bonus, config.npg_sweeps,
                      config.npg_update_every, config.npg_barrier > 0, config.npg_variance_bonus > 0,
-                     config.npg_entropy > 0)
+                     config.npg_entropy > 0,
+                     config.npg_step_growth > 1 and config.npg_step_schedule == "constant")
 
 
 _method = value_based.make_method(
@@ -266,6 +288,7 @@ _method = value_based.make_method(
     build_extra=_build_extra, static_options=_static, extra=_tables, optimistic=True,
     rewards=lambda config: config.npg_rewards,
     policy=(softmax_policy, softmax))
-# theta starts at 0 (the uniform policy), not at the optimistic start the value tables take.
+# The logits (the state's ``table``) start at 0, the uniform policy, not at the optimistic start
+# the value tables take.
 METHOD = _method._replace(init=lambda static, params: _method.init(static, params)._replace(
-    theta=np.zeros((static.n_states, static.n_actions), np.float32)))
+    table=np.zeros((static.n_states, static.n_actions), np.float32)))

@@ -23,9 +23,9 @@ def _bonus_on_k(dhat, K, terminal, params):
 INNER = explore.InnerReward(_bonus_on_k, adds_reward=True, continues=True)
 
 
-def build(config, ctx):
+def build(config, run, ctx):
     bonus = config.pcpg_bonus_scale * reward_scale(ctx.env) / (1.0 - float(ctx.env.gamma))
-    return explore_build.build(config, ctx, inner_step_for_budget=False, visit_prob=1.0,
+    return explore_build.build(config, run, ctx, inner_step_for_budget=False, visit_prob=1.0,
                                bonus=bonus)
 
 

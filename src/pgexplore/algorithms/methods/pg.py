@@ -94,7 +94,7 @@ def discounted_return(traj: Trajectory, gamma: jax.Array, spec: EstimatorSpec) -
     XLA then computes once (measured: the separate sum over t cost about 1.8 ns per step of
     REINFORCE at R = 100); the others sum over t.
     """
-    if spec.name in ("reinforce", "reinforce-baseline"):
+    if spec.estimator.return_is_first_target:
         return discounted_returns(traj, gamma)[0]
     t = jnp.arange(traj.rewards.shape[0], dtype=traj.rewards.dtype)
     return (1.0 - gamma) * jnp.sum(gamma**t * traj.rewards)
@@ -120,7 +120,7 @@ def init(static, params) -> PGState:
 
 def make_method(name: str, schedule: Callable, config: type, task: TaskReward | None = None
                 ) -> Method:
-    """Policy gradient on the schedule ``schedule(config, rule)`` learning from the MDP's
+    """Policy gradient on the schedule ``schedule(config, episodes, rule)`` learning from the MDP's
     reward, or from ``task``'s (its return is still recorded under the MDP's reward)."""
 
     def start(static, params) -> PGState:
@@ -163,7 +163,7 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
         return None if static.own.restarts else jax.vmap(softmax_policy)(states.theta)
 
     return Method(name=name, config=config, init=start, episode=episode, policy=policy,
-                  build=lambda config, ctx: build(config, ctx, schedule),
+                  build=lambda config, run, ctx: build(config, run, ctx, schedule),
                   final_policy=softmax, two_copies=lambda static: static.own.normalizes)
 
 
@@ -228,17 +228,17 @@ def pg_static(config, schedule: Schedule, **extra: Any) -> PGStatic:
                     normalizes=bool(schedule.normalize.any()), **extra)
 
 
-def algorithm_1(config, rule: StepRule) -> Schedule:
-    return pg_schedule(config.episodes, rule)
+def algorithm_1(config, episodes: int, rule: StepRule) -> Schedule:
+    return pg_schedule(episodes, rule)
 
 
-def algorithm_2(config, rule: StepRule) -> Schedule:
-    return phased_schedule(config.episodes, rule, config.t0)
+def algorithm_2(config, episodes: int, rule: StepRule) -> Schedule:
+    return phased_schedule(episodes, rule, config.t0)
 
 
-def build(config, ctx: Context, schedule: Callable, step_size: float | None = None,
+def build(config, run, ctx: Context, schedule: Callable, step_size: float | None = None,
           reward_scale: float = 0.0) -> Built:
-    sched = schedule(config, step_rule(config, ctx, step_size))
+    sched = schedule(config, run.episodes, step_rule(config, ctx, step_size))
     return Built(sched, pg_static(config, sched),
                  PGParams(estimator_params(config), jnp.float32(reward_scale)))
 

@@ -36,9 +36,9 @@ TASK = pg.TaskReward(init=lambda n_states: np.zeros(n_states, np.float32),
                      reward=count_bonus_reward, observe=_observe)
 
 
-def build(config, ctx):
+def build(config, run, ctx):
     c = COUNT_BONUS if config.count_bonus is None else config.count_bonus
-    return pg.build(config, ctx, pg.algorithm_1, step_size=BONUS_STEP_SIZE,
+    return pg.build(config, run, ctx, pg.algorithm_1, step_size=BONUS_STEP_SIZE,
                     reward_scale=c * reward_scale(ctx.env))
 
 

@@ -150,7 +150,7 @@ def _plan(static, params, states, n, keys):
                          own)
         weights, elsewhere, r = sample_model(key, post, static.n_states)
         r = env.r if static.own.rewards == "known" else r
-        return st._replace(theta=plan_model(st.theta, weights, elsewhere, r, env, sweeps))
+        return st._replace(table=plan_model(st.table, weights, elsewhere, r, env, sweeps))
 
     plan_all = jax.vmap(one)
     if opts.every == 1:

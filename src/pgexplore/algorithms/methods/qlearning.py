@@ -30,10 +30,10 @@ def _act(params, values):
 
 
 def _learn(static, params, st, s, a, r, nxt, alive):
-    env, theta = params.env, st.theta
-    v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(theta[nxt]))
-    new = theta[s, a] + params.own.extra.alpha * (r + env.gamma * v_next - theta[s, a])
-    return st._replace(theta=theta.at[s, a].set(jnp.where(alive, new, theta[s, a])))
+    env, q = params.env, st.table
+    v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(q[nxt]))
+    new = q[s, a] + params.own.extra.alpha * (r + env.gamma * v_next - q[s, a])
+    return st._replace(table=q.at[s, a].set(jnp.where(alive, new, q[s, a])))
 
 
 METHOD = value_based.make_method(

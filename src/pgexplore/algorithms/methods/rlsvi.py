@@ -68,9 +68,9 @@ def _plan(static, params, states, n, keys):
     sweeps = static.own.options or static.max_horizon
 
     def one(st, key):
-        eps = jax.random.normal(key, st.theta.shape, st.theta.dtype)
+        eps = jax.random.normal(key, st.table.shape, st.table.dtype)
         r = model_rewards(static, st)
-        return st._replace(theta=rlsvi_plan(st.theta, eps, st.extra.trans, st.visits, env,
+        return st._replace(table=rlsvi_plan(st.table, eps, st.extra.trans, st.visits, env,
                                             env.r if r is None else r, own, sweeps))
 
     return jax.vmap(one)(states, keys)

@@ -46,8 +46,8 @@ def ucb_bonus(k, n_states: int, n_actions: int, gamma, H, c, r_max=1.0):
 
 def _learn(static, params, st, s, a, r, nxt, alive):
     env, own = params.env, params.own
-    theta, q = st.theta, st.extra
-    v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(theta[nxt]))
+    low, q = st.table, st.extra  # the running minimum of Q acted on, and Q
+    v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(low[nxt]))
     k = st.visits[s, a] + 1.0
     H = own.extra.ucb_horizon
     lr = (H + 1.0) / (H + k)
@@ -55,7 +55,7 @@ def _learn(static, params, st, s, a, r, nxt, alive):
     new_q = (1.0 - lr) * q[s, a] + lr * (r + b + env.gamma * v_next)
     return st._replace(
         extra=q.at[s, a].set(jnp.where(alive, new_q, q[s, a])),
-        theta=theta.at[s, a].set(jnp.where(alive, jnp.minimum(theta[s, a], new_q), theta[s, a])))
+        table=low.at[s, a].set(jnp.where(alive, jnp.minimum(low[s, a], new_q), low[s, a])))
 
 
 METHOD = value_based.make_method(

@@ -55,7 +55,7 @@ def _plan(static, params, states, n, keys):
     own = params.own
 
     def one(st):
-        return st._replace(theta=ucbvi_plan(st.theta, st.extra.trans, st.visits, params.env,
+        return st._replace(table=ucbvi_plan(st.table, st.extra.trans, st.visits, params.env,
                                             own.extra.bonus, own.r_max, own.extra.log_term,
                                             UCBVI_SWEEPS, static.own.options,
                                             model_rewards(static, st)))

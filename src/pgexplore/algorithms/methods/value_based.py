@@ -58,10 +58,11 @@ class ValueParams(NamedTuple):
 
 
 class ValueState(NamedTuple):
-    """One run: theta (S, A) the action values acted on and evaluated, visits n(s, a), the
-    counters, and the method's own table ``extra`` (ucb-q's Q, ucbvi's successor counts)."""
+    """One run: ``table`` (S, A), what the policy is read from and evaluated (the action values;
+    optimistic-npg's logits), visits n(s, a), the counters, and the method's own tables
+    ``extra`` (ucb-q's Q, ucbvi's successor counts)."""
 
-    theta: jax.Array
+    table: jax.Array
     visits: jax.Array
     counters: Counters
     extra: Any
@@ -106,13 +107,13 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
     drawn); extra(static, start) -> its own table (NumPy); moves as ``move``;
     plan(static, params, states, n, keys) -> states for the R runs at episode n's start (keys
     (R,) the runs' own, fresh for the plan); rewards(config) -> its ``*_rewards`` option
-    (``resolve_rewards``); ``uniform``: pi_k is uniform, else policy[0](theta) (JAX;
+    (``resolve_rewards``); ``uniform``: pi_k is uniform, else policy[0](table) (JAX;
     policy[1] the float64 NumPy one a summary evaluates; default the greedy policy)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
         start = float(params.own.start) if optimistic else 0.0
-        return ValueState(theta=np.full((S, A), start, np.float32),
+        return ValueState(table=np.full((S, A), start, np.float32),
                           visits=np.zeros((S, A), np.float32),
                           counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
                           extra=extra(static, float(params.own.start)))
@@ -126,7 +127,7 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
             st, s, alive, ret, discount, length = carry
             t, u_a, u_s, e = x
             alive = alive & ~env.terminal[s] & (t < horizon)
-            a = sample_from_cdf(jnp.cumsum(act(params, st.theta[s])), u_a)
+            a = sample_from_cdf(jnp.cumsum(act(params, st.table[s])), u_a)
             nxt, st = moves(static, params, st, s, a, u_s, alive)
             r = env.r[s, a] + env.r_noise[s, a] * e if noisy else env.r[s, a]
             st = learn(static, params, st, s, a, r, nxt, alive)
@@ -150,18 +151,18 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         if plan is not None:  # plan at the episode's start; pi_k acts on the plan
             keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(noise.key, PLAN_STREAM)
             states = plan(static, params, states, n, keys)
-        pis = (jnp.full(states.theta.shape, 1.0 / static.n_actions, states.theta.dtype)
-               if uniform else jax.vmap(policy[0])(states.theta))
+        pis = (jnp.full(states.table.shape, 1.0 / static.n_actions, states.table.dtype)
+               if uniform else jax.vmap(policy[0])(states.table))
         run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
                                         nz.eps, row["horizon"])
         states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
         return states, EpisodeOut(ret, length, pis)
 
-    def build(config, ctx: Context) -> Built:
+    def build(config, run, ctx: Context) -> Built:
         rule = StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
                         mismatch=ctx.mismatch, horizon=config.horizon,
                         lambda_=None if ctx.exact else 0.0)
-        schedule = pg_schedule(config.episodes, rule)
+        schedule = pg_schedule(run.episodes, rule)
         rm = reward_scale(ctx.env)
         start = float(np.float32(rm)) / (1.0 - ctx.gamma)
         static = ValueStatic(int(ctx.env.succ.shape[2]), static_options(config),
@@ -170,9 +171,9 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
                      ValueParams(jnp.float32(start), jnp.float32(rm),
                                  build_extra(config, ctx, schedule)))
 
-    def final_policy(theta: np.ndarray) -> np.ndarray:
-        return np.full(theta.shape, 1.0 / theta.shape[-1]) if uniform else policy[1](theta)
+    def final_policy(table: np.ndarray) -> np.ndarray:
+        return np.full(table.shape, 1.0 / table.shape[-1]) if uniform else policy[1](table)
 
     return Method(name=name, config=config, init=init, episode=episode, build=build,
-                  final_policy=final_policy,
+                  final_policy=final_policy, table=lambda state: state.table,
                   two_copies=lambda static: True)

@@ -18,6 +18,8 @@ from pgexplore.algorithms.schedules import (
     explore_schedule,
     explore_shape,
     inner_rms_step,
+    pg_schedule,
+    phased_schedule,
 )
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import EstimatorParams
@@ -53,7 +55,7 @@ class ExploreParams(NamedTuple):
     bonus: jax.Array
 
 
-def build(config, ctx: Context, *, inner_step_for_budget: bool = True, visit_prob: float | None = None,
+def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visit_prob: float | None = None,
           bonus: float = 0.0) -> Built:
     """The schedule of Algorithm 5 (``schedules.explore_schedule``) and its numbers.
 
@@ -65,14 +67,14 @@ def build(config, ctx: Context, *, inner_step_for_budget: bool = True, visit_pro
     from pgexplore.mdp.sparse import SparseMDP
 
     if ctx.mdp is None:
-        raise InvalidArgumentError(f"algorithm {config.algorithm!r} needs an MDP with a dense kernel")
+        raise InvalidArgumentError(f"algorithm {run.algorithm!r} needs an MDP with a dense kernel")
     if isinstance(ctx.mdp, SparseMDP):
         raise InvalidArgumentError(
-            f"algorithm {config.algorithm!r} needs a dense MDP (its exact records do); "
+            f"algorithm {run.algorithm!r} needs a dense MDP (its exact records do); "
             f"{ctx.mdp.name!r} is stored as successor lists ({ctx.mdp.n_states} states)")
     res = config.resolved()
     rule = pg.step_rule(config, ctx)
-    shape = explore_shape(config.episodes, config.explore_steps, config.explore_fraction,
+    shape = explore_shape(run.episodes, config.explore_steps, config.explore_fraction,
                           config.estimate_episodes, config.ensemble_size)
     inner_step = config.explore_step_size
     if inner_step is None and res.explore_step_rule == "decay":
@@ -84,8 +86,9 @@ def build(config, ctx: Context, *, inner_step_for_budget: bool = True, visit_pro
     inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
                     batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
-    schedule = explore_schedule(shape, inner, rule, config.final_algorithm, config.t0,
-                                res.ensemble_keep, res.final_lambda)
+    final = (pg_schedule if config.final_algorithm == "pg"
+             else lambda episodes, rule: phased_schedule(episodes, rule, config.t0))
+    schedule = explore_schedule(shape, inner, rule, final, res.ensemble_keep, res.final_lambda)
     base = pg.pg_static(config, schedule)
     static = ExploreStatic(
         spec=base.spec, restarts=base.restarts, truncates=base.truncates,
