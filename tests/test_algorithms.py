@@ -255,9 +255,10 @@ def test_config_errors_name_the_key(tmp_path):
 def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
     p = prepare(RunConfig(mdp="crossroads:depth=3", sampling="uniform", episodes=64))
     g = 3 / 4
-    assert p.schedule.lambda_[0] == pytest.approx(64 ** (-1 / 6) * (1 - g) / (2 * p.mismatch), rel=1e-6)
+    want = 64 ** (-1 / 6) * (1 - g) / (2 * p.mismatch)
+    assert p.schedule.own["lambda_"][0] == pytest.approx(want, rel=1e-6)
     p0 = prepare(RunConfig(mdp="crossroads:depth=3", sampling="start", episodes=64))
-    assert p0.mismatch == float("inf") and p0.schedule.lambda_[0] == 0.0
+    assert p0.mismatch == float("inf") and p0.schedule.own["lambda_"][0] == 0.0
 
 
 # 1: one device; 4: two per host device (shard_map); 3: padded to 4 on the host per call.

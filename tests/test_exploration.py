@@ -83,9 +83,9 @@ def test_warm_start_is_the_last_iterate_projected_onto_the_floor():
     pi >= explore_epsilon_pp (Alg 5 line 8), not 0; the thesis' preset starts from 0."""
     for eps in (0.05, 0.2):
         program = prepare(RunConfig(**SMALL).replace(explore_epsilon_pp=eps))
-        sch = program.schedule
-        first = np.flatnonzero((sch.kind == KIND_INNER) & (sch.phase == 1))[0]
-        assert not sch.apply[first]  # a minibatch of 4: theta is still theta^{1,0} after it
+        sch = program.schedule.own
+        first = np.flatnonzero((sch["kind"] == KIND_INNER) & (sch["phase"] == 1))[0]
+        assert not sch["apply"][first]  # a minibatch of 4: theta is still theta^{1,0} after it
         states = initial_states(program, 3)
         keys = run_keys(0, range(3))
         states, _ = advance(program, states, keys, 0, first)
@@ -97,7 +97,8 @@ def test_warm_start_is_the_last_iterate_projected_onto_the_floor():
         np.testing.assert_allclose(softmax(before).argmax(-1), pi.argmax(-1))
     theory = prepare(RunConfig(**SMALL).replace(preset="theory"))
     states = initial_states(theory, 3)
-    first = np.flatnonzero((theory.schedule.kind == KIND_INNER) & (theory.schedule.phase == 1))[0]
+    first = np.flatnonzero((theory.schedule.own["kind"] == KIND_INNER)
+                           & (theory.schedule.own["phase"] == 1))[0]
     states, _ = advance(theory, states, run_keys(0, range(3)), 0, first + 1)
     assert np.isfinite(np.asarray(states.own.theta)).all()
 
@@ -161,10 +162,10 @@ def test_final_barrier_is_annealed_to_zero_in_the_final_stage_only():
     given too."""
     def lambdas(**changes):
         program = prepare(RunConfig(**SMALL).replace(**changes))
-        sched = program.schedule
-        final = np.flatnonzero(sched.final_start)[0]
-        inner = np.asarray(sched.kind[:final]) == KIND_INNER
-        return np.asarray(sched.lambda_[:final])[inner], np.asarray(sched.lambda_[final:])
+        sched = program.schedule.own
+        final = np.flatnonzero(sched["final_start"])[0]
+        inner = np.asarray(sched["kind"][:final]) == KIND_INNER
+        return np.asarray(sched["lambda_"][:final])[inner], np.asarray(sched["lambda_"][final:])
 
     for changes in ({"final_lambda": 0.0}, {"preset": "theory"}, {"algorithm": "pcpg"},
                     {"algorithm": "maxent"}):
@@ -202,9 +203,9 @@ def test_inner_step_lengthens_as_the_inner_problems_shorten():
 
     def inner_alphas(**changes):
         config = dict(mdp="crossroads:depth=10", algorithm="explore", episodes=4000, metrics=False)
-        sched = prepare(RunConfig(**{**config, **changes})).schedule
-        alpha = np.asarray(sched.alpha)[(np.asarray(sched.kind) == KIND_INNER)
-                                        & np.asarray(sched.apply)]
+        sched = prepare(RunConfig(**{**config, **changes})).schedule.own
+        alpha = np.asarray(sched["alpha"])[(np.asarray(sched["kind"]) == KIND_INNER)
+                                        & np.asarray(sched["apply"])]
         return np.unique(alpha)
 
     np.testing.assert_allclose(inner_alphas(), [0.3 * (950 / 4 / 37.5) ** 0.5], rtol=1e-6)
@@ -401,7 +402,7 @@ def test_reuse_learns_during_exploration_and_starts_the_final_stage():
     errors = {}
     for reuse in (False, True):
         program, states, curves = run(RunConfig(**base, explore_reuse=reuse))
-        final = int(np.flatnonzero(program.schedule.final_start)[0])
+        final = int(np.flatnonzero(program.schedule.own["final_start"])[0])
         before = curves["error"][:, :final]
         errors[reuse] = np.nanmin(before, axis=1) / float(program.rho @ program.optimum.V)
         if reuse:
@@ -466,8 +467,8 @@ def test_maxent_inner_reward_is_the_rescaled_entropy_gradient():
     cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="maxent", runs=2,
                     episodes=4000, seed=3, metrics=False)
     program = prepare(cfg)
-    sched = program.schedule
-    stop = int(np.flatnonzero((sched.kind == KIND_INNER) & (sched.phase == 1))[5]) + 1
+    sched = program.schedule.own
+    stop = int(np.flatnonzero((sched["kind"] == KIND_INNER) & (sched["phase"] == 1))[5]) + 1
     states, _ = advance(program, initial_states(program, 2), run_keys(3, range(2)), 0, stop)
     S = program.mdp.n_states
     dhat = np.asarray(states.own.dhat_hist, np.float64)[:, 1]
@@ -502,9 +503,9 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     cfg = RunConfig(mdp=path, algorithm="pcpg", runs=2, episodes=12_000, explore_steps=2,
                     estimate_episodes=2000, explore_threshold=0.12, metrics=False, seed=5)
     program = prepare(cfg)
-    sched = program.schedule
-    assert (sched.kind[:2000] == KIND_ESTIMATE).all()
-    stop = int(np.flatnonzero((sched.kind == KIND_INNER) & (sched.phase == 0))[3]) + 1
+    sched = program.schedule.own
+    assert (sched["kind"][:2000] == KIND_ESTIMATE).all()
+    stop = int(np.flatnonzero((sched["kind"] == KIND_INNER) & (sched["phase"] == 0))[3]) + 1
     states, _ = advance(program, initial_states(program, 2), run_keys(5, range(2)), 0, stop)
     dhat = np.asarray(states.own.dhat_hist, np.float64)[:, 0]
     sd = np.sqrt(d * (1 - d) / 2000)
@@ -531,7 +532,7 @@ def test_pcpg_learns_crossroads_from_s0_and_keeps_its_policy():
     assert not cfg.resolved().options.explore_reuse
     program, states, curves = run(cfg)
     assert sum(summarize(program, states)["solved"]) >= 3
-    first_final = int(np.flatnonzero(program.schedule.final_start)[0])
+    first_final = int(np.flatnonzero(program.schedule.own["final_start"])[0])
     assert (np.nan_to_num(curves["ret"][:, :first_final]) > 0).any(axis=1).all()
     keys = run_keys(3, range(4))
     before, _ = advance(program, initial_states(program, 4), keys, 0, first_final)

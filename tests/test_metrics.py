@@ -143,7 +143,7 @@ def test_grid_spacing_keeps_the_point_count_with_first_and_last():
     # against the grid itself (Schedule.with_metric_grid's mask), every size up to 60
     sched = prepare(RunConfig(mdp="crossroads:depth=2", runs=2, episodes=60)).schedule
     for n in range(1, 61):
-        short = replace(sched, **{k: v[:n] for k, v in sched.as_arrays().items()})
+        short = replace(sched, horizon=sched.horizon[:n], metric=sched.metric[:n])
         for every in range(1, n + 1):
             assert grid_points(n, every) == short.with_metric_grid(every).metric.sum()
         for points in range(2, 12):

@@ -18,7 +18,7 @@ from pgexplore.algorithms import RunConfig, methods, run
 from pgexplore.algorithms.options import Num, check_fields, option
 from pgexplore.algorithms.protocol import Built, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
-from pgexplore.algorithms.schedules import StepRule, pg_schedule
+from pgexplore.algorithms.schedules import Schedule, episode_horizons
 from pgexplore.exact import policy_value, softmax
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling.models import Counters
@@ -67,8 +67,8 @@ def _episode(static, params, states, row, noise, n):
 
 
 def _build(config, run, ctx):
-    rule = StepRule(preset="practical", gamma=ctx.gamma, n_states=ctx.n_states, mismatch=ctx.mismatch)
-    return Built(pg_schedule(run.episodes, rule), None, jnp.float32(config.lr))
+    horizons = episode_horizons("practical", ctx.gamma, np.arange(run.episodes))  # H^n a call
+    return Built(Schedule(horizons), None, jnp.float32(config.lr))
 
 
 CHASE = Method(name="chase", config=ChaseConfig, init=_init, episode=_episode, build=_build,

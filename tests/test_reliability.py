@@ -35,7 +35,8 @@ def test_a_nan_stops_the_run_naming_run_and_episode(how):
     states = initial_states(bad, 2)
     if how == "infinite theta":
         states = states._replace(own=states.own._replace(theta=states.own.theta.at[1, 0, 0].set(jnp.inf)))
-    with pytest.raises(NumericalError, match=r"run \d: theta became NaN or infinite at episode \d+"):
+    with pytest.raises(NumericalError,
+                       match=r"run \d: the method's table became NaN or infinite at episode \d+ \(step"):
         advance(bad, states, run_keys(0, range(2)), 0, 100)
 
 

@@ -57,9 +57,11 @@ def advance(program: Program, states: RunState, keys: jax.Array, start: int, siz
     finite = out.pop("finite")
     if not finite.all():
         run, k = np.argwhere(~finite)[0]
-        raise NumericalError(
-            f"run {int(run)}: theta became NaN or infinite at episode {start + int(k)} "
-            f"(step size {float(program.schedule.alpha[start + int(k)]):.3g}); lower --step-size")
+        alpha = program.schedule.own.get("alpha")  # a policy-gradient schedule's step size
+        hint = ("" if alpha is None else
+                f" (step size {float(alpha[start + int(k)]):.3g}); lower --step-size")
+        raise NumericalError(f"run {int(run)}: the method's table became NaN or infinite at "
+                             f"episode {start + int(k)}{hint}")
     return states, out
 
 

@@ -75,7 +75,7 @@ class Num(NamedTuple):
     def __call__(self, key: str, value) -> None:
         if (isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
                 or (self.finite and not math.isfinite(value))):
-            raise InvalidArgumentError(f"{key} = {value!r} must be a finite number")
+            raise InvalidArgumentError(f"{key} = {value!r} must be a {'finite ' * self.finite}number")
         if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
             raise InvalidArgumentError(f"{key} = {value!r} is out of range {self._range()}")
         if self.hi is not None and (value >= self.hi if self.hi_open else value > self.hi):

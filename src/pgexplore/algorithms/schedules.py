@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -56,7 +56,43 @@ KIND_INNER = 2     # Algorithm 5 lines 9-14: policy gradient on the exploration 
 
 @dataclass(frozen=True)
 class Schedule:
-    """Per-episode arrays (length = budget in calls to the real sampling model).
+    """What the loop reads of a method's schedule, one row per call to the real sampling model:
+    ``horizon`` H^n (episodes,), the trajectory length the loop evaluates the regret term
+    with, the ``metric`` flag (``with_metric_grid``), and the method's own per-episode columns
+    ``own`` (name -> (episodes,) array, e.g. ``PgSchedule``'s), which the loop hands to the
+    method's episode in ``row`` with ``horizon``, ``metric`` and ``active`` and never reads."""
+
+    horizon: np.ndarray
+    own: dict = field(default_factory=dict)
+    metric: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.metric is None:
+            object.__setattr__(self, "metric", np.ones(self.horizon.shape, bool))
+
+    def with_metric_grid(self, every: int) -> Schedule:
+        """The same schedule with the metrics on episodes 0, every, 2 every, ... and the last."""
+        k = np.arange(self.episodes)
+        return replace(self, metric=(k % every == 0) | (k == self.episodes - 1))
+
+    @property
+    def episodes(self) -> int:
+        return int(self.horizon.shape[0])
+
+    @property
+    def max_horizon(self) -> int:
+        return int(self.horizon.max())
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """Every column by name, the loop's and the method's."""
+        return {**self.own, "horizon": self.horizon, "metric": self.metric}
+
+
+
+@dataclass(frozen=True)
+class PgSchedule:
+    """The policy-gradient methods' per-episode arrays (Algorithms 1, 2 and 5; length = budget
+    in calls to the real sampling model); ``rows()`` is the loop's ``Schedule`` of them.
 
     kind: KIND_*.  alpha, lambda_: step size and regularization.  horizon: H^n.
     apply: the episode ends a minibatch: theta moves by alpha times the summed estimates
@@ -82,20 +118,6 @@ class Schedule:
     step_end: np.ndarray
     slot: np.ndarray
     final_start: np.ndarray
-    metric: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.metric is None:
-            object.__setattr__(self, "metric", np.ones(self.kind.shape, bool))
-
-    def with_metric_grid(self, every: int) -> Schedule:
-        """The same schedule with the metrics on episodes 0, every, 2 every, ... and the last."""
-        k = np.arange(self.episodes)
-        return replace(self, metric=(k % every == 0) | (k == self.episodes - 1))
-
-    @property
-    def episodes(self) -> int:
-        return int(self.kind.shape[0])
 
     @property
     def max_horizon(self) -> int:
@@ -103,6 +125,11 @@ class Schedule:
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def rows(self) -> Schedule:
+        """The loop's schedule: the horizon, and every other column as the method's own."""
+        own = self.as_arrays()
+        return Schedule(own.pop("horizon"), own)
 
 
 def theory_step_constant(gamma: float, lambda_: float, n_states: int) -> float:
@@ -127,6 +154,17 @@ def log_horizons(gamma: float, k: np.ndarray, scale: float, min_horizon: int) ->
 def practical_horizon(gamma: float) -> int:
     """ceil(3 / (1 - gamma)): the effective horizon, three times over (gamma^H ~ e^-3)."""
     return max(1, math.ceil(3.0 / (1.0 - gamma)))
+
+
+def episode_horizons(preset: str, gamma: float, k: np.ndarray, horizon: int | None = None,
+                     scale: float = 1.0, min_horizon: int = 1) -> np.ndarray:
+    """H^k of episodes k: a given constant ``horizon``; else the practical preset's
+    ``practical_horizon``, or the theory preset's ``log_horizons``."""
+    if horizon is not None:
+        return np.full(k.shape, horizon, dtype=np.int32)
+    if preset == "practical":
+        return np.full(k.shape, practical_horizon(gamma), dtype=np.int32)
+    return log_horizons(gamma, k, scale, min_horizon)
 
 
 def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
@@ -217,11 +255,8 @@ class StepRule:
         return np.where(apply, alpha / size, 0.0), apply
 
     def horizons(self, k: np.ndarray) -> np.ndarray:
-        if self.horizon is not None:
-            return np.full(k.shape, self.horizon, dtype=np.int32)
-        if self.preset == "practical":
-            return np.full(k.shape, practical_horizon(self.gamma), dtype=np.int32)
-        return log_horizons(self.gamma, k, self.horizon_scale, self.min_horizon)
+        return episode_horizons(self.preset, self.gamma, k, self.horizon, self.horizon_scale,
+                                self.min_horizon)
 
 
 def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = None
@@ -242,11 +277,11 @@ def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = N
             "slot": np.full(n, -1, np.int32), "final_start": z.copy()}
 
 
-def _concat(parts: list[dict[str, np.ndarray]]) -> Schedule:
-    return Schedule(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+def _concat(parts: list[dict[str, np.ndarray]]) -> PgSchedule:
+    return PgSchedule(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
 
 
-def pg_schedule(episodes: int, rule: StepRule) -> Schedule:
+def pg_schedule(episodes: int, rule: StepRule) -> PgSchedule:
     """Algorithm 1 for ``episodes`` episodes; epsilon = K^(-1/6) (Corollary 5.2)."""
     k = np.arange(episodes)
     lam = rule.lam(episodes ** (-1.0 / 6.0))
@@ -265,7 +300,7 @@ def phase_lengths(episodes: int, t0: int) -> list[int]:
     return out
 
 
-def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> Schedule:
+def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> PgSchedule:
     """Algorithm 2 with the doubling trick of Theorem 5.3: T_l = 2^l T_0, eps_l = T_l^(-1/6),
     lambda^l = eps_l lambda-bar, alpha^{l,k} restarting at k = 0; restart at each phase."""
     parts = []
@@ -349,10 +384,10 @@ def smallest_explore_budget(steps: int, explore_fraction: float, estimate_episod
 
 def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
                      final: Callable | None = None, keep: str = "spaced",
-                     final_lambda: float | None = None) -> Schedule:
+                     final_lambda: float | None = None) -> PgSchedule:
     """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
     iterates, thinned to ``ensemble_size`` (``ExploreShape.kept_iterates``), form pi^{n+1};
-    then the final stage, ``final(episodes, rule) -> Schedule`` (default ``pg_schedule``,
+    then the final stage, ``final(episodes, rule) -> PgSchedule`` (default ``pg_schedule``,
     Algorithm 1; Algorithm 2 is ``phased_schedule`` with its T_0). ``final_lambda``: the final
     stage's log-barrier lambda (4.1) annealed linearly to 0, lambda_k = final_lambda (1 - k/K)
     for its episodes k = 0..K-1 (``final_annealed_lambda``); None: ``final_rule``'s lambda, as

@@ -24,7 +24,7 @@ from pgexplore.algorithms.protocol import Built, Context, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
 from pgexplore.algorithms.schedules import (
     KIND_ESTIMATE,
-    Schedule,
+    PgSchedule,
     StepRule,
     pg_schedule,
     phased_schedule,
@@ -200,7 +200,7 @@ def step_rule(config, ctx: Context, step_size: float | None = None) -> StepRule:
                     batch=res.minibatch, floor=epsilon_pp(config, ctx.n_actions))
 
 
-def estimator_spec(config, schedule: Schedule) -> EstimatorSpec:
+def estimator_spec(config, schedule: PgSchedule) -> EstimatorSpec:
     """The estimator of the config; the lambda = 0 test is compiled in only where some row
     has lambda = 0."""
     res = config.resolved()
@@ -215,7 +215,7 @@ def estimator_params(config) -> EstimatorParams:
                            baseline_window=float(config.resolved().baseline_window))
 
 
-def pg_static(config, schedule: Schedule, **extra: Any) -> PGStatic:
+def pg_static(config, schedule: PgSchedule, **extra: Any) -> PGStatic:
     """pg's static choices for ``schedule``: branches the schedule never takes are left out of
     the program (compile time): the restart mixing when only row 0 (where theta = 0, which
     the mixing leaves as it is) restarts, the cut to H^k when every row samples the full
@@ -228,18 +228,18 @@ def pg_static(config, schedule: Schedule, **extra: Any) -> PGStatic:
                     normalizes=bool(schedule.normalize.any()), **extra)
 
 
-def algorithm_1(config, episodes: int, rule: StepRule) -> Schedule:
+def algorithm_1(config, episodes: int, rule: StepRule) -> PgSchedule:
     return pg_schedule(episodes, rule)
 
 
-def algorithm_2(config, episodes: int, rule: StepRule) -> Schedule:
+def algorithm_2(config, episodes: int, rule: StepRule) -> PgSchedule:
     return phased_schedule(episodes, rule, config.t0)
 
 
 def build(config, run, ctx: Context, schedule: Callable, step_size: float | None = None,
           reward_scale: float = 0.0) -> Built:
     sched = schedule(config, run.episodes, step_rule(config, ctx, step_size))
-    return Built(sched, pg_static(config, sched),
+    return Built(sched.rows(), pg_static(config, sched),
                  PGParams(estimator_params(config), jnp.float32(reward_scale)))
 
 

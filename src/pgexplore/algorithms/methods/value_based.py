@@ -3,8 +3,8 @@
 values and learning step by step, and the greedy policy the metrics evaluate.
 
 Each runs on the same sampling models, schedule rows (one row = one call to the real reset;
-the horizon H of Algorithm 1's rows), per-episode keys, exact metrics and results files as
-the policy-gradient methods, so that their curves compare call for call. The evaluated
+the horizon H its preset gives, as Algorithm 1's rows have), per-episode keys, exact metrics
+and results files as the policy-gradient methods, so that their curves compare call for call. The evaluated
 policy pi_k of episode k is the greedy policy of the action values at the start of the
 episode, ties split evenly (``greedy_policy``); ``random``'s is the uniform policy.
 A method gives ``make_method`` how it acts (a probability row from the values of s), how it
@@ -23,7 +23,7 @@ import numpy as np
 
 from pgexplore.algorithms.protocol import Built, Context, EpisodeOut, Method
 from pgexplore.algorithms.resets import NOISE_AXES, real_reset
-from pgexplore.algorithms.schedules import StepRule, pg_schedule
+from pgexplore.algorithms.schedules import Schedule, episode_horizons
 from pgexplore.policies import sample_from_cdf
 from pgexplore.sampling.models import Counters
 from pgexplore.sampling.tables import has_reward_noise, next_state, reward_scale
@@ -159,10 +159,8 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         return states, EpisodeOut(ret, length, pis)
 
     def build(config, run, ctx: Context) -> Built:
-        rule = StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
-                        mismatch=ctx.mismatch, horizon=config.horizon,
-                        lambda_=None if ctx.exact else 0.0)
-        schedule = pg_schedule(run.episodes, rule)
+        schedule = Schedule(episode_horizons(config.preset, ctx.gamma, np.arange(run.episodes),
+                                             config.horizon))
         rm = reward_scale(ctx.env)
         start = float(np.float32(rm)) / (1.0 - ctx.gamma)
         static = ValueStatic(int(ctx.env.succ.shape[2]), static_options(config),

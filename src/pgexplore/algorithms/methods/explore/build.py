@@ -116,4 +116,4 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
         reuse_alpha=jnp.float32(final_alpha if res.step_rule == "rms" else RMS_STEP_SIZE),
         reuse_floor=jnp.float32(pg.epsilon_pp(config, ctx.n_actions)),
         bonus=jnp.float32(bonus))
-    return Built(schedule, static, params)
+    return Built(schedule.rows(), static, params)

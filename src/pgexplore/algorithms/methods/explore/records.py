@@ -23,7 +23,7 @@ def summary(program, states, inner) -> dict:
 def exploration_costs(program, curves: dict) -> dict:
     """Calls to the real model and decision epochs spent in each exploration step of Alg 5
     (Visit estimates plus inner episodes), and in the final optimization, per run."""
-    phase = program.schedule.phase
+    phase = program.schedule.own["phase"]
     N = program.static.own.steps
     ends = [int(np.flatnonzero(phase == n)[-1]) for n in range(N)] + [phase.size - 1]
     calls = curves["calls"][:, ends].astype(np.int64)
