@@ -226,9 +226,11 @@ def test_benchmark_only_unknown_names_get_one_line_and_exit_2(tmp_path, capsys, 
 # Chaos on Ray ------------------------------------------------------------------------------
 
 def _chaos(tmp_path, cells_mdps, seeds, episodes, kill_every, max_kills, driver_kill_after):
-    """A sweep on a loopback-only local Ray cluster; a chaos loop SIGKILLs a random worker
-    running a cell every ``kill_every`` seconds (at most ``max_kills``, so that the sweep
-    progresses) and the driver once after ``driver_kill_after`` finished cells; then
+    """A sweep on a loopback-only local Ray cluster; a chaos loop polling every 0.2 s SIGKILLs a
+    random worker running a cell, the first as soon as one runs and then at most every
+    ``kill_every`` seconds (at most ``max_kills``, so that the sweep progresses; a cell of CI's
+    size can start and end between two ticks of a plain ``kill_every`` sleep, and then no worker
+    is killed), and the driver once after ``driver_kill_after`` finished cells; then
     ``sweep --resume``. Returns (ref dir, ray dir, kills, driver kills)."""
     from tests.test_sweep import _can_isolate, isolated, ray_prelude
 
@@ -242,19 +244,21 @@ def _chaos(tmp_path, cells_mdps, seeds, episodes, kill_every, max_kills, driver_
     script = ray_prelude(6393) + f"""
 {sweep} >/dev/null 2>&1 &
 DRIVER=$!
-KILLS=0; DRIVER_KILLS=0; RANDOM=7
+KILLS=0; DRIVER_KILLS=0; RANDOM=7; TICK=0; LAST=-100000
 while kill -0 $DRIVER 2>/dev/null; do
-  sleep {kill_every}
-  alive=""
-  for d in {out}/*/; do   # the workers running a cell now
-    if [ -f "$d/.worker_pid" ] && [ ! -f "$d/summary.json" ]; then
-      pid=$(cat "$d/.worker_pid"); kill -0 "$pid" 2>/dev/null && alive="$alive $pid"
+  sleep 0.2; TICK=$((TICK+1))   # poll often; kill at most every kill_every s
+  if [ $KILLS -lt {max_kills} ] && [ $((TICK - LAST)) -ge $(({kill_every} * 5)) ]; then
+    alive=""
+    for d in {out}/*/; do   # the workers running a cell now
+      if [ -f "$d/.worker_pid" ] && [ ! -f "$d/summary.json" ]; then
+        pid=$(cat "$d/.worker_pid"); kill -0 "$pid" 2>/dev/null && alive="$alive $pid"
+      fi
+    done
+    set -- $alive
+    if [ $# -gt 0 ]; then
+      eval victim=\\${{$(( RANDOM % $# + 1 ))}}
+      kill -9 "$victim" 2>/dev/null && KILLS=$((KILLS+1)) && LAST=$TICK
     fi
-  done
-  set -- $alive
-  if [ $KILLS -lt {max_kills} ] && [ $# -gt 0 ]; then
-    eval victim=\\${{$(( RANDOM % $# + 1 ))}}
-    kill -9 "$victim" 2>/dev/null && KILLS=$((KILLS+1))
   fi
   done_cells=$(ls {out}/*/summary.json 2>/dev/null | wc -l)
   if [ $DRIVER_KILLS -eq 0 ] && [ "$done_cells" -ge {driver_kill_after} ]; then
