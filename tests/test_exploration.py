@@ -145,10 +145,10 @@ def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_glo
 def test_rms_state_is_for_the_inner_problems_only():
     cfg = RunConfig(**SMALL).replace(explore_step_rule="rms-state")
     program, states, _ = run(cfg)
-    assert program.static.own.state_rms
+    assert program.static.own.update.state_rms
     assert np.asarray(states.own.opt.rms).shape == (3, program.static.n_states + 1, 2)
     assert np.isfinite(np.asarray(states.own.theta)).all()
-    assert not prepare(RunConfig(**SMALL)).static.own.state_rms
+    assert not prepare(RunConfig(**SMALL)).static.own.update.state_rms
     with pytest.raises(InvalidArgumentError, match="step_rule"):
         RunConfig(**SMALL).replace(step_rule="rms-state")
 

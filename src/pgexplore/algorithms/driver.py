@@ -53,15 +53,13 @@ def advance(program: Program, states: RunState, keys: jax.Array, start: int, siz
     rows, episodes = chunk_rows(program, start, size)
     states, rec = run_chunk_placed(program.static, program.params, states, keys, rows, episodes)
     n = min(size, program.schedule.episodes - start)
-    out = {k: v[:, :n] for k, v in unpack_records(rec, program.params.v_star)._asdict().items()}
+    out = {k: v[:, :n] for k, v in unpack_records(rec, program.params.v_star).items()}
     finite = out.pop("finite")
     if not finite.all():
         run, k = np.argwhere(~finite)[0]
-        alpha = program.schedule.own.get("alpha")  # a policy-gradient schedule's step size
-        hint = ("" if alpha is None else
-                f" (step size {float(alpha[start + int(k)]):.3g}); lower --step-size")
+        k = start + int(k)
         raise NumericalError(f"run {int(run)}: the method's table became NaN or infinite at "
-                             f"episode {start + int(k)}{hint}")
+                             f"episode {k}{program.schedule.hint(k)}")
     return states, out
 
 

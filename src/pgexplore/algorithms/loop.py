@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from pgexplore.algorithms.metrics import dense_values, sparse_values
 from pgexplore.algorithms.protocol import Params, RunState, Static
-from pgexplore.algorithms.records import PackedRecords
+from pgexplore.algorithms.records import EpisodeView, PackedRecords, pack_records
 from pgexplore.algorithms.resets import EpisodeNoise, episode_noises
 
 
@@ -109,11 +109,7 @@ def run_chunk(static: Static, params: Params, states: RunState, run_keys: jax.Ar
         keep = row["active"]
         own = hold(static, keep, own, carry.own)
         new = RunState(own, jnp.where(keep, metric_v, carry.metric_v))
-        finite = jnp.all(jnp.isfinite(method.table(own)), axis=(1, 2))
-        return new, PackedRecords(
-            jnp.stack([out.ret, value, regret_term]),
-            jnp.stack([out.length, own.counters.resets, own.counters.steps,
-                       finite.astype(jnp.int32)]))
+        return new, pack_records(EpisodeView(out, value, regret_term, own, method.table(own)))
 
     return jax.lax.scan(episode, states, (rows, episodes))
 

@@ -60,11 +60,14 @@ class Schedule:
     ``horizon`` H^n (episodes,), the trajectory length the loop evaluates the regret term
     with, the ``metric`` flag (``with_metric_grid``), and the method's own per-episode columns
     ``own`` (name -> (episodes,) array, e.g. ``PgSchedule``'s), which the loop hands to the
-    method's episode in ``row`` with ``horizon``, ``metric`` and ``active`` and never reads."""
+    method's episode in ``row`` with ``horizon``, ``metric`` and ``active`` and never reads;
+    ``hint(k)``: what the message of a table that turned NaN at episode k adds (``PgSchedule``:
+    the step size there)."""
 
     horizon: np.ndarray
     own: dict = field(default_factory=dict)
     metric: np.ndarray | None = None
+    hint: Callable[[int], str] = lambda k: ""
 
     def __post_init__(self) -> None:
         if self.metric is None:
@@ -129,7 +132,8 @@ class PgSchedule:
     def rows(self) -> Schedule:
         """The loop's schedule: the horizon, and every other column as the method's own."""
         own = self.as_arrays()
-        return Schedule(own.pop("horizon"), own)
+        return Schedule(own.pop("horizon"), own,
+                        hint=lambda k: f" (step size {float(self.alpha[k]):.3g}); lower --step-size")
 
 
 def theory_step_constant(gamma: float, lambda_: float, n_states: int) -> float:

@@ -24,11 +24,21 @@ class Optimizer(NamedTuple):
     rms: jax.Array
 
 
-def init_optimizer(n_states: int, n_actions: int, accumulates: bool, state_rms: bool) -> Optimizer:
+class UpdateRule(NamedTuple):
+    """What an update compiles in (static; branches a schedule never takes are left out):
+    ``accumulates``, the minibatch sum over episodes (4.13); ``normalizes``, the ``rms``
+    scale; ``state_rms``, the per-state scale (``rms_state_scale``)."""
+
+    accumulates: bool = False
+    normalizes: bool = False
+    state_rms: bool = False
+
+
+def init_optimizer(n_states: int, n_actions: int, rule: UpdateRule) -> Optimizer:
     """A fresh rule's state as NumPy arrays."""
-    return Optimizer(np.zeros((n_states, n_actions) if accumulates else (1, 1), np.float32),
+    return Optimizer(np.zeros((n_states, n_actions) if rule.accumulates else (1, 1), np.float32),
                      np.zeros((), np.int32),
-                     np.zeros((n_states + 1, 2) if state_rms else 2, np.float32))
+                     np.zeros((n_states + 1, 2) if rule.state_rms else 2, np.float32))
 
 
 def fresh(opt: Optimizer) -> Optimizer:
@@ -76,23 +86,22 @@ def rms_state_scale(rms: jax.Array, grad: jax.Array, alpha: jax.Array, apply: ja
 
 
 def update(theta: jax.Array, opt: Optimizer, grad: jax.Array, alpha: jax.Array,
-           apply: jax.Array, normalize: jax.Array, *, accumulates: bool, normalizes: bool,
-           state_rms: bool = False, final: jax.Array | None = None
-           ) -> tuple[jax.Array, Optimizer]:
+           apply: jax.Array, normalize: jax.Array, rule: UpdateRule,
+           final: jax.Array | None = None) -> tuple[jax.Array, Optimizer]:
     """theta after one more estimate: summed into the minibatch, applied when ``apply``
     (theta += alpha sum, ``decay``; or alpha sum / sqrt(v-hat), ``rms``, v the running mean
     of ||sum||^2 with decay RMS_DECAY, bias-corrected; the scale of the sum cancels).
-    ``accumulates``, ``normalizes`` and ``state_rms`` (static) compile in the sum, the rms
-    scale and the per-state scale (``final`` then picks the global one)."""
-    if accumulates:
+    ``rule`` (static) compiles in the sum, the rms scale and the per-state scale (``final``
+    then picks the global one)."""
+    if rule.accumulates:
         grad = opt.grad_sum + grad
     rms = opt.rms
-    if state_rms:
+    if rule.state_rms:
         alpha, rms = rms_state_scale(rms, grad, alpha, apply, normalize, final)
-    elif normalizes:
+    elif rule.normalizes:
         alpha, rms = rms_scale(rms, grad, alpha, apply, normalize)
     step = alpha * grad
-    if accumulates:
+    if rule.accumulates:
         return (jnp.where(apply, theta + step, theta),
                 Optimizer(jnp.where(apply, 0.0, grad), jnp.where(apply, 0, opt.grad_n + 1), rms))
     return theta + step, opt._replace(rms=rms)

@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from pgexplore.algorithms.records import plotted
 from pgexplore.cli.common import Opt, app, parse_settings, progress_log, require, with_config_file
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.jsontext import strict_json
@@ -170,7 +171,7 @@ def _interval(value: float, ci: list, fmt: str = "{:,.4g}") -> str:
 def compare(
     dirs: Annotated[list[Path], typer.Argument(metavar="DIR...", help="results directories: runs, "
                                                "sweeps or benchmarks")],
-    metric: Annotated[str, Opt("--metric", help="the plotted curve: error | regret | value")] = "error",
+    metric: Annotated[str, Opt("--metric", help="the plotted curve: " + " | ".join(plotted()))] = "error",
     out: Annotated[Path | None, Opt("--out", help="write the plot: FILE.png, or FILE.html with "
                                     "the table")] = None,
     allow_different_mdps: Annotated[bool, Opt("--allow-different-mdps",
@@ -185,8 +186,7 @@ def compare(
 
     from pgexplore.experiments import compare as comparing
 
-    require(metric in comparing.METRICS,
-            f"--metric {metric!r} must be one of {', '.join(comparing.METRICS)}")
+    require(metric in plotted(), f"--metric {metric!r} must be one of {', '.join(plotted())}")
     require(out is None or out.suffix.lower() in (".png", ".html"),
             f"--out {out}: write a .png or an .html")
     found = comparing.compare(dirs, allow_different_mdps)

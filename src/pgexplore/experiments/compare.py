@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from pgexplore.algorithms.records import plotted
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
-
-METRICS = ("error", "regret", "value")
 
 
 @dataclass(frozen=True)
@@ -150,8 +149,8 @@ def plot(found: list[Entry], metric: str, path: str | Path, loaded: list | None 
     ``loaded``: each entry's ``load``, when the caller has them."""
     from pgexplore.plots.figures import METHOD_COLORS, plt
 
-    if metric not in METRICS:
-        raise InvalidArgumentError(f"--metric {metric!r} must be one of {', '.join(METRICS)}")
+    if metric not in plotted():
+        raise InvalidArgumentError(f"--metric {metric!r} must be one of {', '.join(plotted())}")
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, entry in enumerate(found):
         curves, _ = load(entry) if loaded is None else loaded[i]
@@ -165,8 +164,7 @@ def plot(found: list[Entry], metric: str, path: str | Path, loaded: list | None 
         if y.shape[0] > 1:
             ax.fill_between(x[cols], lo, hi, color=color, alpha=0.2, lw=0)
     ax.set_xlabel("calls to the sampling model")
-    ax.set_ylabel({"error": "err(pi_k) (1.29)", "regret": "regret (the run's)",
-                   "value": "V^{pi_k}(rho)"}[metric])
+    ax.set_ylabel(plotted()[metric])
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)  # below: no data hidden
     fig.tight_layout()
     path = Path(path)

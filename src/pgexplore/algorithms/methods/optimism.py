@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.algorithms.methods.value_based import Learner
 from pgexplore.policies import sample_from_cdf
 
 
@@ -90,14 +91,14 @@ class ModelCounts(NamedTuple):
 
 
 def model_counts(static, start=None) -> ModelCounts:
-    """Zero counts for one run (``value_based.make_method``'s ``extra``)."""
+    """Zero counts for one run (a ``value_based.Learner``'s ``tables``)."""
     S, A = static.n_states, static.n_actions
     return ModelCounts(np.zeros((S, A, static.own.successors), np.float32),
                        np.zeros((S, A), np.float32))
 
 
 def count_successor(static, params, st, s, a, u_s, alive):
-    """The value-based ``moves``: the next state's successor slot, counted in
+    """A ``value_based.Learner``'s ``moves``: the next state's successor slot, counted in
     ``st.extra.trans`` (n(s, a, s') per slot)."""
     env, tables = params.env, st.extra
     slot = successor_slot(static, env, s, a, u_s)
@@ -106,7 +107,7 @@ def count_successor(static, params, st, s, a, u_s, alive):
 
 
 def learn_reward(static, params, st, s, a, r, nxt, alive):
-    """The value-based ``learn``: where rewards are learned, add the drawn r to
+    """A ``value_based.Learner``'s ``learn``: where rewards are learned, add the drawn r to
     ``st.extra.reward_sum``; else nothing."""
     if static.own.rewards == "known":
         return st
@@ -120,3 +121,7 @@ def model_rewards(static, st) -> jax.Array | None:
     if static.own.rewards == "known":
         return None
     return st.extra.reward_sum / jnp.maximum(st.visits, 1.0)
+
+
+# The model-based methods' learning: successor counts, and the rewards drawn where learned.
+MODEL = Learner(learn_reward, model_counts, count_successor)

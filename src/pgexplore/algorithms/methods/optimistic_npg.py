@@ -256,7 +256,7 @@ def _step_size(config, ctx, schedule) -> float:
     return math.sqrt(2.0 * math.log(ctx.n_actions) / updates) / reward_scale(ctx.env)
 
 
-def _build_extra(config, ctx, schedule) -> NpgParams:
+def _params(config, ctx, schedule) -> NpgParams:
     S, A = ctx.n_states, ctx.n_actions
     steps = schedule.episodes * schedule.max_horizon
     return NpgParams(jnp.float32(_step_size(config, ctx, schedule)),
@@ -283,12 +283,13 @@ def _static(config) -> NpgStatic:
                      config.npg_step_growth > 1 and config.npg_step_schedule == "constant")
 
 
-_method = value_based.make_method(
-    "optimistic-npg", OptimisticNpgConfig, _act, learn_reward_moments, moves=count_successor, plan=_plan,
-    build_extra=_build_extra, static_options=_static, extra=_tables, optimistic=True,
-    rewards=lambda config: config.npg_rewards,
-    policy=(softmax_policy, softmax))
-# The logits (the state's ``table``) start at 0, the uniform policy, not at the optimistic start
-# the value tables take.
-METHOD = _method._replace(init=lambda static, params: _method.init(static, params)._replace(
-    table=np.zeros((static.n_states, static.n_actions), np.float32)))
+def _host(config, ctx, schedule) -> value_based.Host:
+    return value_based.Host(_params(config, ctx, schedule), _static(config), config.npg_rewards)
+
+
+# The logits (the state's ``table``) start at 0, the uniform policy; its Q-hat table (in
+# ``_tables``) starts at V_max.
+METHOD = value_based.make_method(
+    "optimistic-npg", OptimisticNpgConfig, _act,
+    value_based.Learner(learn_reward_moments, _tables, count_successor), host=_host, plan=_plan,
+    policy=value_based.Policy(softmax_policy, softmax))

@@ -29,7 +29,14 @@ from pgexplore.algorithms.schedules import (
     pg_schedule,
     phased_schedule,
 )
-from pgexplore.algorithms.steps import Optimizer, fresh, init_optimizer, safe_theta, update
+from pgexplore.algorithms.steps import (
+    Optimizer,
+    UpdateRule,
+    fresh,
+    init_optimizer,
+    safe_theta,
+    update,
+)
 from pgexplore.estimators.estimators import (
     CriticState,
     EstimatorParams,
@@ -57,14 +64,13 @@ class TaskReward(NamedTuple):
 class PGStatic:
     """pg's compiled choices. spec: the estimator (section 4.3). restarts: the schedule has
     restart rows (the epsilon_pp mixing is compiled in); truncates: some row's H^k is below
-    the maximum (trajectories are cut to it); accumulates: some update sums several episodes
-    (4.13); normalizes: some update follows the ``rms`` rule."""
+    the maximum (trajectories are cut to it); update: what its updates compile in (some sums
+    several episodes (4.13), some follows the ``rms`` rule)."""
 
     spec: EstimatorSpec
-    restarts: bool = True
-    truncates: bool = True
-    accumulates: bool = False
-    normalizes: bool = False
+    restarts: bool
+    truncates: bool
+    update: UpdateRule
 
 
 class PGParams(NamedTuple):
@@ -107,7 +113,7 @@ def init(static, params) -> PGState:
     return PGState(theta=np.zeros((S, A), f32),
                    critic=CriticState(np.zeros(S, f32), np.zeros(S, f32)),
                    counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
-                   opt=init_optimizer(S, A, own.accumulates, False), counts=())
+                   opt=init_optimizer(S, A, own.update), counts=())
 
 
 # ---- options ---------------------------------------------------------------------------
@@ -139,7 +145,7 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
         grad, critic = estimate(traj, st.theta, st.critic, env.terminal, env.gamma,
                                 static.max_horizon, own.spec, est_params)
         theta, opt = update(st.theta, st.opt, grad, row["alpha"], row["apply"], row["normalize"],
-                            accumulates=own.accumulates, normalizes=own.normalizes)
+                            own.update)
         counters = Counters(st.counters.resets + 1, st.counters.steps + traj.length)
         st = PGState(theta, critic, counters, opt, st.counts)
         if task is None:
@@ -164,7 +170,7 @@ def make_method(name: str, schedule: Callable, config: type, task: TaskReward | 
 
     return Method(name=name, config=config, init=start, episode=episode, policy=policy,
                   build=lambda config, run, ctx: build(config, run, ctx, schedule),
-                  final_policy=softmax, two_copies=lambda static: static.own.normalizes)
+                  final_policy=softmax, two_copies=lambda static: static.own.update.normalizes)
 
 
 def true_return(traj: Trajectory, env, eps: jax.Array | None) -> jax.Array:
@@ -215,7 +221,7 @@ def estimator_params(config) -> EstimatorParams:
                            baseline_window=float(config.resolved().baseline_window))
 
 
-def pg_static(config, schedule: PgSchedule, **extra: Any) -> PGStatic:
+def pg_static(config, schedule: PgSchedule) -> PGStatic:
     """pg's static choices for ``schedule``: branches the schedule never takes are left out of
     the program (compile time): the restart mixing when only row 0 (where theta = 0, which
     the mixing leaves as it is) restarts, the cut to H^k when every row samples the full
@@ -224,8 +230,8 @@ def pg_static(config, schedule: PgSchedule, **extra: Any) -> PGStatic:
     return PGStatic(spec=estimator_spec(config, schedule),
                     restarts=bool(schedule.restart[1:].any()),
                     truncates=bool((schedule.horizon < schedule.max_horizon).any()),
-                    accumulates=bool((~schedule.apply & gradient_rows).any()),
-                    normalizes=bool(schedule.normalize.any()), **extra)
+                    update=UpdateRule(accumulates=bool((~schedule.apply & gradient_rows).any()),
+                                      normalizes=bool(schedule.normalize.any())))
 
 
 def algorithm_1(config, episodes: int, rule: StepRule) -> PgSchedule:

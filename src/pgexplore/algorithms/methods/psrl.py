@@ -41,12 +41,7 @@ import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
 from pgexplore.algorithms.methods.configs import PsrlConfig
-from pgexplore.algorithms.methods.optimism import (
-    count_successor,
-    learn_reward,
-    model_counts,
-    optimistic_sweeps,
-)
+from pgexplore.algorithms.methods.optimism import MODEL, optimistic_sweeps
 from pgexplore.algorithms.methods.value_based import act_greedy
 
 # Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
@@ -166,11 +161,10 @@ def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
                       jnp.float32(config.psrl_noise_precision))
 
 
-def _build_extra(config, ctx, schedule) -> PsrlParams:
-    return prior_params(config, ctx.n_states)
+def _host(config, ctx, schedule) -> value_based.Host:
+    return value_based.Host(prior_params(config, ctx.n_states),
+                            PsrlStatic(config.psrl_resample_every, config.psrl_sweeps),
+                            config.psrl_rewards)
 
 
-METHOD = value_based.make_method(
-    "psrl", PsrlConfig, act_greedy, learn_reward, moves=count_successor, plan=_plan,
-    build_extra=_build_extra, rewards=lambda config: config.psrl_rewards, extra=model_counts,
-    static_options=lambda config: PsrlStatic(config.psrl_resample_every, config.psrl_sweeps))
+METHOD = value_based.make_method("psrl", PsrlConfig, act_greedy, MODEL, host=_host, plan=_plan)

@@ -36,7 +36,10 @@ def _learn(static, params, st, s, a, r, nxt, alive):
     return st._replace(table=q.at[s, a].set(jnp.where(alive, new, q[s, a])))
 
 
-METHOD = value_based.make_method(
-    "qlearning", QLearningConfig, _act, _learn, extra=lambda static, start: (),
-    build_extra=lambda config, ctx, schedule: QParams(jnp.float32(config.epsilon_greedy),
-                                                      jnp.float32(config.learning_rate)))
+def _host(config, ctx, schedule) -> value_based.Host:
+    return value_based.Host(QParams(jnp.float32(config.epsilon_greedy),
+                                    jnp.float32(config.learning_rate)))
+
+
+METHOD = value_based.make_method("qlearning", QLearningConfig, _act, value_based.Learner(_learn),
+                                 host=_host)

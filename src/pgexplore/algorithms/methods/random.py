@@ -3,19 +3,17 @@ its curves are those of pi(a|s) = 1/|A| sampled from the same resets."""
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-
 from pgexplore.algorithms.methods import value_based
 from pgexplore.algorithms.methods.configs import ValueConfig
 
 
 def _act(params, values):
-    return jnp.full(values.shape, 1.0 / values.shape[0], values.dtype)
+    return value_based.uniform_policy(values)
 
 
 def _learn(static, params, st, s, a, r, nxt, alive):
     return st
 
 
-METHOD = value_based.make_method("random", ValueConfig, _act, _learn,
-                                 extra=lambda static, start: (), uniform=True)
+METHOD = value_based.make_method("random", ValueConfig, _act, value_based.Learner(_learn),
+                                 policy=value_based.UNIFORM)

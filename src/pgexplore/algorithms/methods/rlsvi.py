@@ -31,12 +31,7 @@ import jax.numpy as jnp
 
 from pgexplore.algorithms.methods import value_based
 from pgexplore.algorithms.methods.configs import RlsviConfig
-from pgexplore.algorithms.methods.optimism import (
-    count_successor,
-    learn_reward,
-    model_counts,
-    model_rewards,
-)
+from pgexplore.algorithms.methods.optimism import MODEL, model_rewards
 from pgexplore.algorithms.methods.value_based import act_greedy
 from pgexplore.sampling.tables import reward_scale
 
@@ -76,14 +71,13 @@ def _plan(static, params, states, n, keys):
     return jax.vmap(one)(states, keys)
 
 
-def _build_extra(config, ctx, schedule) -> RlsviParams:
+def _host(config, ctx, schedule) -> value_based.Host:
     r_max = reward_scale(ctx.env)
-    return RlsviParams(jnp.float32(config.rlsvi_noise_scale * r_max),
-                       jnp.float32(config.rlsvi_prior_count),
-                       jnp.float32(config.rlsvi_prior_mean * r_max / (1.0 - ctx.gamma)))
+    return value_based.Host(
+        RlsviParams(jnp.float32(config.rlsvi_noise_scale * r_max),
+                    jnp.float32(config.rlsvi_prior_count),
+                    jnp.float32(config.rlsvi_prior_mean * r_max / (1.0 - ctx.gamma))),
+        config.rlsvi_sweeps, config.rlsvi_rewards)
 
 
-METHOD = value_based.make_method(
-    "rlsvi", RlsviConfig, act_greedy, learn_reward, moves=count_successor, plan=_plan,
-    build_extra=_build_extra, rewards=lambda config: config.rlsvi_rewards, extra=model_counts,
-    static_options=lambda config: config.rlsvi_sweeps)
+METHOD = value_based.make_method("rlsvi", RlsviConfig, act_greedy, MODEL, host=_host, plan=_plan)

@@ -58,8 +58,14 @@ def _learn(static, params, st, s, a, r, nxt, alive):
         table=low.at[s, a].set(jnp.where(alive, jnp.minimum(low[s, a], new_q), low[s, a])))
 
 
-METHOD = value_based.make_method(
-    "ucb-q", UcbQConfig, act_greedy, _learn, optimistic=True,
-    extra=lambda static, start: np.full((static.n_states, static.n_actions), start, np.float32),
-    build_extra=lambda config, ctx, schedule: UcbQParams(jnp.float32(config.bonus_scale),
-                                                         jnp.float32(ucb_horizon(float(ctx.env.gamma)))))
+def _tables(static, start):
+    return np.full((static.n_states, static.n_actions), start, np.float32)  # Q, from V_max
+
+
+def _host(config, ctx, schedule) -> value_based.Host:
+    return value_based.Host(UcbQParams(jnp.float32(config.bonus_scale),
+                                       jnp.float32(ucb_horizon(float(ctx.env.gamma)))))
+
+
+METHOD = value_based.make_method("ucb-q", UcbQConfig, act_greedy, value_based.Learner(_learn, _tables),
+                                 host=_host, optimistic=True)

@@ -27,9 +27,7 @@ import jax.numpy as jnp
 from pgexplore.algorithms.methods import value_based
 from pgexplore.algorithms.methods.configs import UCBVI_DELTA, UCBVI_SWEEPS, UcbviConfig
 from pgexplore.algorithms.methods.optimism import (
-    count_successor,
-    learn_reward,
-    model_counts,
+    MODEL,
     model_rewards,
     optimistic_sweeps,
 )
@@ -63,14 +61,13 @@ def _plan(static, params, states, n, keys):
     return jax.vmap(one)(states)
 
 
-def _build_extra(config, ctx, schedule) -> UcbviParams:
+def _host(config, ctx, schedule) -> value_based.Host:
     S, A = ctx.n_states, ctx.n_actions
     steps = schedule.episodes * schedule.max_horizon
-    return UcbviParams(jnp.float32(config.ucbvi_bonus_scale),
-                       jnp.float32(math.log(5 * S * A * steps / UCBVI_DELTA)))
+    return value_based.Host(UcbviParams(jnp.float32(config.ucbvi_bonus_scale),
+                                        jnp.float32(math.log(5 * S * A * steps / UCBVI_DELTA))),
+                            config.ucbvi_bonus, config.ucbvi_rewards)
 
 
-METHOD = value_based.make_method(
-    "ucbvi", UcbviConfig, act_greedy, learn_reward, optimistic=True, moves=count_successor, plan=_plan,
-    build_extra=_build_extra, static_options=lambda config: config.ucbvi_bonus,
-    rewards=lambda config: config.ucbvi_rewards, extra=model_counts)
+METHOD = value_based.make_method("ucbvi", UcbviConfig, act_greedy, MODEL, host=_host, plan=_plan,
+                                 optimistic=True)

@@ -8,8 +8,9 @@ and results files as the policy-gradient methods, so that their curves compare c
 policy pi_k of episode k is the greedy policy of the action values at the start of the
 episode, ties split evenly (``greedy_policy``); ``random``'s is the uniform policy.
 A method gives ``make_method`` how it acts (a probability row from the values of s), how it
-learns from a step, and optionally how it moves (``ucbvi`` counts successor slots) and plans
-at an episode's start.
+learns (a ``Learner``: its step update, its own tables, how it moves; the model-based methods
+share ``optimism.MODEL``), what its build reads from its config (a ``Host``), and optionally
+how it plans at an episode's start and the policy it is evaluated by.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from pgexplore.sampling.tables import has_reward_noise, next_state, reward_scale
 
 class ValueStatic(NamedTuple):
     """A value-based method's compiled choices: K, the successor slots of the tables, the
-    method's own (``static_options(config)``: ucbvi's bonus, optimistic-npg's NpgStatic), and
+    method's own (``Host.options``: ucbvi's bonus, optimistic-npg's NpgStatic), and
     where a model-based method takes r(s, a): ``known`` (the table) or ``empirical`` (learned
     from the rewards it draws; ``resolve_rewards``)."""
 
@@ -95,20 +96,63 @@ def move(static, params, st: ValueState, s, a, u_s, alive):
     return next_state(params.env, s, a, u_s), st
 
 
-def make_method(name: str, config: type, act: Callable, learn: Callable, *, extra: Callable,
-                optimistic: bool = False, moves: Callable = move,
-                plan: Callable | None = None, uniform: bool = False,
-                build_extra: Callable = lambda config, ctx, schedule: (),
-                static_options: Callable = lambda config: None,
-                rewards: Callable = lambda config: "known",
-                policy: tuple[Callable, Callable] = (greedy_policy, greedy_np)) -> Method:
-    """A value-based method: act(params, values_s) -> action probabilities (A,);
-    learn(static, params, st, s, a, r, nxt, alive) -> st (before visits count the step; r as
-    drawn); extra(static, start) -> its own table (NumPy); moves as ``move``;
-    plan(static, params, states, n, keys) -> states for the R runs at episode n's start (keys
-    (R,) the runs' own, fresh for the plan); rewards(config) -> its ``*_rewards`` option
-    (``resolve_rewards``); ``uniform``: pi_k is uniform, else policy[0](table) (JAX;
-    policy[1] the float64 NumPy one a summary evaluates; default the greedy policy)."""
+def no_tables(static, start):
+    """A method with no tables of its own beyond the values and visits."""
+    return ()
+
+
+class Learner(NamedTuple):
+    """How a value method learns from its steps. learn(static, params, st, s, a, r, nxt, alive)
+    -> st, before visits count the step (r as drawn); tables(static, start) -> its own tables
+    ``ValueState.extra`` as NumPy (start: V_max = r_max/(1 - gamma)); moves(static, params, st,
+    s, a, u_s, alive) -> (next state, st) (``move``: the kernel's draw; the model-based methods
+    count the successor slot, ``optimism.MODEL``)."""
+
+    learn: Callable
+    tables: Callable = no_tables
+    moves: Callable = move
+
+
+class Host(NamedTuple):
+    """What a value method's build reads from its config: ``extra``, its numbers
+    (``ValueParams.extra``); ``options``, its compiled choices (``ValueStatic.options``);
+    ``rewards``, its ``*_rewards`` option (``resolve_rewards``)."""
+
+    extra: Any = ()
+    options: Any = None
+    rewards: str = "known"
+
+
+class Policy(NamedTuple):
+    """pi_k from the table: ``jax`` on (..., S, A) in the loop, ``numpy`` in float64 for the
+    summary."""
+
+    jax: Callable
+    numpy: Callable
+
+
+def uniform_policy(table):
+    """pi(a|s) = 1/|A| whatever the table."""
+    return jnp.full(table.shape, 1.0 / table.shape[-1], table.dtype)
+
+
+def uniform_np(table: np.ndarray) -> np.ndarray:
+    return np.full(table.shape, 1.0 / table.shape[-1])
+
+
+GREEDY = Policy(greedy_policy, greedy_np)
+UNIFORM = Policy(uniform_policy, uniform_np)
+
+
+def make_method(name: str, config: type, act: Callable, learner: Learner, *,
+                host: Callable = lambda config, ctx, schedule: Host(),
+                plan: Callable | None = None, optimistic: bool = False,
+                policy: Policy = GREEDY) -> Method:
+    """A value-based method: act(params, values_s) -> action probabilities (A,); how it learns
+    (``Learner``); host(config, ctx, schedule) -> ``Host``, what its build reads from its
+    config; plan(static, params, states, n, keys) -> states for the R runs at episode n's start
+    (keys (R,) the runs' own, fresh for the plan); ``optimistic``: the table starts at V_max
+    (else 0); pi_k = policy.jax(table) (``Policy``; default the greedy policy)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
@@ -116,7 +160,7 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         return ValueState(table=np.full((S, A), start, np.float32),
                           visits=np.zeros((S, A), np.float32),
                           counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
-                          extra=extra(static, float(params.own.start)))
+                          extra=learner.tables(static, float(params.own.start)))
 
     def one_run(static, params, st: ValueState, s0, u_action, u_next, eps, horizon):
         env = params.env
@@ -128,9 +172,9 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
             t, u_a, u_s, e = x
             alive = alive & ~env.terminal[s] & (t < horizon)
             a = sample_from_cdf(jnp.cumsum(act(params, st.table[s])), u_a)
-            nxt, st = moves(static, params, st, s, a, u_s, alive)
+            nxt, st = learner.moves(static, params, st, s, a, u_s, alive)
             r = env.r[s, a] + env.r_noise[s, a] * e if noisy else env.r[s, a]
-            st = learn(static, params, st, s, a, r, nxt, alive)
+            st = learner.learn(static, params, st, s, a, r, nxt, alive)
             st = st._replace(visits=st.visits.at[s, a].add(alive.astype(st.visits.dtype)))
             ret = ret + jnp.where(alive, discount * r, 0.0)
             discount = jnp.where(alive, discount * gamma, discount)
@@ -151,8 +195,7 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
         if plan is not None:  # plan at the episode's start; pi_k acts on the plan
             keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(noise.key, PLAN_STREAM)
             states = plan(static, params, states, n, keys)
-        pis = (jnp.full(states.table.shape, 1.0 / static.n_actions, states.table.dtype)
-               if uniform else jax.vmap(policy[0])(states.table))
+        pis = jax.vmap(policy.jax)(states.table)
         run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
                                         nz.eps, row["horizon"])
         states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
@@ -163,15 +206,11 @@ def make_method(name: str, config: type, act: Callable, learn: Callable, *, extr
                                              config.horizon))
         rm = reward_scale(ctx.env)
         start = float(np.float32(rm)) / (1.0 - ctx.gamma)
-        static = ValueStatic(int(ctx.env.succ.shape[2]), static_options(config),
-                             resolve_rewards(rewards(config), ctx.env))
-        return Built(schedule, static,
-                     ValueParams(jnp.float32(start), jnp.float32(rm),
-                                 build_extra(config, ctx, schedule)))
-
-    def final_policy(table: np.ndarray) -> np.ndarray:
-        return np.full(table.shape, 1.0 / table.shape[-1]) if uniform else policy[1](table)
+        own = host(config, ctx, schedule)
+        static = ValueStatic(int(ctx.env.succ.shape[2]), own.options,
+                             resolve_rewards(own.rewards, ctx.env))
+        return Built(schedule, static, ValueParams(jnp.float32(start), jnp.float32(rm), own.extra))
 
     return Method(name=name, config=config, init=init, episode=episode, build=build,
-                  final_policy=final_policy, table=lambda state: state.table,
+                  final_policy=policy.numpy, table=lambda state: state.table,
                   two_copies=lambda static: True)

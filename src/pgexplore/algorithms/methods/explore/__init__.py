@@ -52,7 +52,7 @@ def make_method(name: str, inner: InnerReward, config: type = ExploreConfig, bui
     from pgexplore.algorithms.methods.explore.state import init
 
     return Method(name=name, config=config, init=init, episode=make_episode(inner), build=build,
-                  final_policy=softmax, two_copies=lambda static: static.own.normalizes,
+                  final_policy=softmax, two_copies=lambda static: static.own.update.normalizes,
                   hold=hold,
                   summary=lambda program, states: records.summary(program, states, inner),
                   results=records.results, compiler_options=((EMITTER_OPTION, False),))

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.algorithms.methods import pg
+from pgexplore.algorithms.methods.explore import pieces
 from pgexplore.algorithms.methods.explore.state import ExploreStatic
 from pgexplore.algorithms.protocol import Built, Context
 from pgexplore.algorithms.schedules import (
@@ -21,6 +22,7 @@ from pgexplore.algorithms.schedules import (
     pg_schedule,
     phased_schedule,
 )
+from pgexplore.algorithms.steps import UpdateRule
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import EstimatorParams
 
@@ -91,13 +93,16 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     schedule = explore_schedule(shape, inner, rule, final, res.ensemble_keep, res.final_lambda)
     base = pg.pg_static(config, schedule)
     static = ExploreStatic(
-        spec=base.spec, restarts=base.restarts, truncates=base.truncates,
-        accumulates=base.accumulates or (res.explore_stop and res.minibatch > 1),
-        normalizes=base.normalizes, steps=shape.steps,
-        ensemble_size=int(schedule.slot.max()) + 1,
-        state_rms=res.explore_step_rule == "rms-state",
-        cumulative_counts=res.explore_counts == "cumulative", reuse=res.explore_reuse,
-        pool=config.ensemble_pool or 0)
+        spec=base.spec, truncates=base.truncates,
+        update=UpdateRule(
+            accumulates=base.update.accumulates or (res.explore_stop and res.minibatch > 1),
+            normalizes=base.update.normalizes, state_rms=res.explore_step_rule == "rms-state"),
+        steps=shape.steps, ensemble_size=int(schedule.slot.max()) + 1,
+        restarts=pieces.Restarts() if base.restarts else pieces.NoRestarts(),
+        counts=(pieces.CumulativeCounts() if res.explore_counts == "cumulative"
+                else pieces.FreshCounts()),
+        pool=pieces.Pool(config.ensemble_pool) if config.ensemble_pool else pieces.AllMembers(),
+        reuse=pieces.Reuse() if res.explore_reuse else pieces.NoReuse())
     # A run that ends its exploration early takes the final stage's first step on the
     # exploration rows left (its rule has no step count of its own there).
     first = int(np.flatnonzero(schedule.final_start)[0])

@@ -55,7 +55,7 @@ def start_states(static, params, noise, row, ensemble, episode, states):
     _, u_step, u_slot, u_mix = noise.u_reset
     s = real_reset(static, params, noise, episode)
     estimating = (row["kind"] == KIND_ESTIMATE) & ~states.final
-    newest = estimating & own.cumulative_counts
+    newest = own.counts.visits_newest(estimating)
     cdf = jax.vmap(member_cdf)(u_step, u_slot, ensemble, states.members, newest, states.newest,
                                states.exclude)
     s_v, steps = visit_runs(noise.key, params.env, cdf, s)

@@ -1,6 +1,7 @@
 """One schedule row of Algorithm 5 for R runs: a new exploration step, the final stage's
 start, the restarts, one call to the simulated reset, then an estimate (Visit-only) or a
-policy-gradient episode, and the cover's update.
+policy-gradient episode, and the cover's update. The variants (restarts, counts, pool, reuse)
+are the pieces of ``ExploreStatic`` (``pieces``); the inner reward is the method's.
 
 The row is shared by all runs, so its branches are real branches, taken here, outside the
 vmap over runs, and each branch vmaps a one-run function: JAX then traces each function
@@ -15,18 +16,17 @@ import jax
 import jax.numpy as jnp
 
 from pgexplore.algorithms.loop import select
-from pgexplore.algorithms.methods.explore.cover import start_states, victim
+from pgexplore.algorithms.methods.explore.cover import start_states
 from pgexplore.algorithms.methods.explore.state import ExploreState, InnerReward
 from pgexplore.algorithms.methods.pg import true_return
 from pgexplore.algorithms.protocol import EpisodeOut
 from pgexplore.algorithms.resets import NOISE_AXES
 from pgexplore.algorithms.schedules import KIND_ESTIMATE, KIND_INNER, KIND_PG
-from pgexplore.algorithms.steps import fresh, rms_scale, safe_theta, update
+from pgexplore.algorithms.steps import fresh, update
 from pgexplore.estimators.estimators import estimate, init_critic
-from pgexplore.estimators.reuse import reuse_gradient
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling.models import Counters
-from pgexplore.sampling.rollout import drawn_rewards, rollout_from_uniforms, truncate
+from pgexplore.sampling.rollout import rollout_from_uniforms, truncate
 
 
 def make_episode(inner: InnerReward):
@@ -40,24 +40,13 @@ def make_episode(inner: InnerReward):
         ensemble = states.ensemble
         states = states._replace(ensemble=None)
 
-        # Alg 5 line 18: theta^0 of the final stage, 0 (uniform) or, with reuse, the task
-        # policy learned from the inner trajectories, floored at epsilon_pp; or the inner
-        # policy itself where the inner reward continues it (PC-PG).
-        def final_start(st):
-            if own.reuse:
-                return safe_theta(st.theta_task, p.reuse_floor)
-            if inner.continues:
-                return safe_theta(st.theta, p.reuse_floor)
-            return jnp.zeros_like(st.theta)
-
         # Alg 5 lines 6-8: a new exploration step n. K^n = {s: d-hat(s) <= beta_n}, beta_n =
         # beta / |pi~^n| (the thesis' beta/n, counted from |pi~^0| = 1), r^n from the inner
         # reward; theta^{n,0} is 0 or (warm start) the last iterate, floored by the restart
         # below. A run the inner reward stops ends its exploration.
         def begin_step(st):
             k = jnp.minimum(row["phase"], max(own.steps - 1, 0))
-            counted = st.members if own.cumulative_counts else 1
-            dhat = st.d_counts / (jnp.maximum(p.estimate_episodes, 1.0) * counted)
+            dhat = st.d_counts / (jnp.maximum(p.estimate_episodes, 1.0) * own.counts.members(st))
             K = (dhat <= p.explore_beta / st.members) & ~env.terminal
             st = st._replace(dhat_hist=st.dhat_hist.at[k].set(dhat), k_hist=st.k_hist.at[k].set(K))
             st = st._replace(critic=init_critic(S), opt=fresh(st.opt))
@@ -66,27 +55,17 @@ def make_episode(inner: InnerReward):
             inner_st = st._replace(
                 theta=jnp.where(p.warm_start, st.theta, 0.0), step_on=jnp.asarray(True),
                 reward=reward + env.r if inner.adds_reward else reward,
-                d_counts=st.d_counts if own.cumulative_counts else jnp.zeros_like(st.d_counts))
-            if own.pool:
-                inner_st = make_room(inner_st)
-            final = st._replace(theta=final_start(st), reward=env.r, final=jnp.asarray(True))
+                d_counts=own.counts.carried(st.d_counts))
+            inner_st = own.pool.make_room(inner_st)
+            final = st._replace(theta=own.reuse.final_start(st, p, inner), reward=env.r,
+                                final=jnp.asarray(True))
             return select(stop, final, inner_st)
 
-        # A full pool: this step's member replaces the one owning the least of the Visits.
-        def make_room(st):
-            full = st.members >= own.pool
-            out = victim(st.member_counts, st.d_counts, st.members)
-            target = jnp.where(full, out, st.members)
-            counts = jnp.where(full, st.member_counts[out], 0.0)
-            return st._replace(target=target, exclude=jnp.where(full, out, -1),
-                               d_counts=st.d_counts - counts,
-                               member_counts=st.member_counts.at[target].set(
-                                   jnp.where(full, 0.0, st.member_counts[target])))
-
-        # Alg 5 line 18 (runs that ended their exploration early are there already).
+        # Alg 5 line 18, theta^0 from the reuse piece (runs that ended their exploration early
+        # are there already).
         def begin_final(st):
-            started = st._replace(theta=final_start(st), critic=init_critic(S), reward=env.r,
-                                  final=jnp.asarray(True))
+            started = st._replace(theta=own.reuse.final_start(st, p, inner), critic=init_critic(S),
+                                  reward=env.r, final=jnp.asarray(True))
             return select(st.final, st, started._replace(opt=fresh(started.opt)))
 
         unchanged = lambda st: st  # noqa: E731
@@ -95,17 +74,7 @@ def make_episode(inner: InnerReward):
                               jax.vmap(lambda st: select(st.final, st, begin_step(st))),
                               unchanged, states)
         states = jax.lax.cond(row["final_start"], jax.vmap(begin_final), unchanged, states)
-        # On a large table the mixing costs several full passes, and only restart rows need
-        # it. A run in its final stage ignores the restarts of exploration rows, and one that
-        # got there early keeps its iterate at the final stage's first row.
-        if own.restarts:
-            def restart(st, was_final):
-                on = jnp.where(row["final_start"], ~was_final, (row["kind"] == KIND_PG) | ~st.final)
-                restarted = st._replace(theta=safe_theta(st.theta, row["floor"]))
-                return select(on, restarted._replace(opt=fresh(restarted.opt)), st)
-
-            states = jax.lax.cond(row["restart"], jax.vmap(restart), lambda st, _: st, states,
-                                  was_final)
+        states = own.restarts(states, row, was_final)
         pi = jax.vmap(softmax_policy)(states.theta)
 
         # One reset per row, outside the estimate/gradient branch, so that Visit (a loop) is
@@ -115,9 +84,7 @@ def make_episode(inner: InnerReward):
         def estimate_episode(st, s0, vsteps):
             counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps)
             st = st._replace(d_counts=st.d_counts.at[s0].add(1.0), counters=counters)
-            if own.pool:
-                st = st._replace(member_counts=st.member_counts.at[st.newest, s0].add(1.0))
-            return st, (jnp.float32(jnp.nan), jnp.int32(0))
+            return own.pool.count(st, s0), (jnp.float32(jnp.nan), jnp.int32(0))
 
         def gradient_episode(st, noise, pi, s0, vsteps):
             # The inner problems reward per run (r^n); the final stage the MDP's r. The MDP's
@@ -139,19 +106,9 @@ def make_episode(inner: InnerReward):
             apply = jnp.where(early, st.opt.grad_n + 1 >= p.final_batch, row["apply"])
             normalize = jnp.where(early, p.final_normalize, row["normalize"])
             counters = Counters(st.counters.resets + 1, st.counters.steps + vsteps + traj.length)
-            if own.reuse:
-                # The task policy learns from this inner trajectory (behaviour pi, known).
-                target = softmax_policy(st.theta_task)
-                g_task = reuse_gradient(traj, target, pi, drawn_rewards(env, traj, noise.eps),
-                                        env.gamma, p.reuse_truncation)
-                learn = ~st.final & (row["kind"] == KIND_INNER)
-                step, task_rms = rms_scale(st.task_rms, g_task, p.reuse_alpha, learn,
-                                           jnp.asarray(True))
-                st = st._replace(theta_task=jnp.where(learn, st.theta_task + step * g_task,
-                                                      st.theta_task), task_rms=task_rms)
-            theta, opt = update(st.theta, st.opt, grad, alpha, apply, normalize,
-                                accumulates=own.accumulates, normalizes=own.normalizes,
-                                state_rms=own.state_rms, final=st.final)
+            st = own.reuse.learn(st, traj, pi, row, env, noise.eps, p)
+            theta, opt = update(st.theta, st.opt, grad, alpha, apply, normalize, own.update,
+                                st.final)
             st = st._replace(theta=theta, opt=opt, critic=critic, counters=counters)
             return st, (true_return(traj, env, noise.eps), traj.length)
 
@@ -195,9 +152,7 @@ def make_episode(inner: InnerReward):
                                  target=jnp.where(done, states.members + grew.astype(jnp.int32),
                                                   states.target),
                                  exclude=jnp.where(done, -1, states.exclude))
-        if own.reuse:
-            # The metrics follow the task policy: the one learning from the exploration.
-            pi = select(states.final, pi, jax.vmap(softmax_policy)(states.theta_task))
+        pi = own.reuse.shown(states, pi)  # with reuse, the task policy while exploring
         return states._replace(ensemble=ensemble), EpisodeOut(ret, length, pi)
 
     return episode

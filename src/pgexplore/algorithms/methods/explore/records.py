@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from pgexplore.algorithms.exploration import exploration_records
+from pgexplore.algorithms.methods.explore.pieces import Pool
 
 
 def summary(program, states, inner) -> dict:
@@ -16,7 +17,7 @@ def summary(program, states, inner) -> dict:
     return {"exploration": exploration_records(
         program.mdp, program.gamma, np.asarray(states.ensemble, np.float64),
         np.asarray(states.members), np.asarray(states.k_hist), np.asarray(states.dhat_hist),
-        float(own.visit_prob), float(own.explore_beta), pooled=bool(program.static.own.pool),
+        float(own.visit_prob), float(own.explore_beta), pooled=isinstance(program.static.own.pool, Pool),
         bonus=float(own.bonus) if inner.adds_reward else None)}
 
 

@@ -10,7 +10,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore.algorithms.steps import Optimizer, init_optimizer
+from pgexplore.algorithms.methods.explore.pieces import (
+    AllMembers,
+    CumulativeCounts,
+    FreshCounts,
+    NoRestarts,
+    NoReuse,
+    Pool,
+    Restarts,
+    Reuse,
+)
+from pgexplore.algorithms.steps import Optimizer, UpdateRule, init_optimizer
 from pgexplore.estimators.estimators import CriticState, EstimatorSpec
 from pgexplore.sampling.models import Counters
 
@@ -37,25 +47,21 @@ KNOWN = InnerReward(_known)
 
 @dataclass(frozen=True)
 class ExploreStatic:
-    """Algorithm 5's compiled choices: pg's (spec, restarts, truncates, accumulates,
-    normalizes), and steps N; ensemble_size E iterates kept per step; state_rms: the inner
-    updates scale each state's row by its own running mean (``rms-state``; the final stage
-    keeps the global scale); cumulative_counts: d^{pi~^n} from the Visits of every member so
-    far (else D fresh Visits of pi~^n per step); reuse: the task policy learns from the inner
-    trajectories, and the final stage starts from it; pool: at most this many members (0:
-    all N + 1), each step's member then replacing the one with the least share of the Visits."""
+    """Algorithm 5's compiled choices: pg's (spec, truncates), the update rule (pg's, and
+    ``state_rms`` where the inner updates scale each state's row by its own running mean,
+    ``rms-state``; the final stage keeps the global scale), steps N, ensemble_size E
+    iterates kept per step, and its variants as pieces (``pieces``): restarts, counts
+    (d-hat^n's), pool (the cover's members), reuse (the task policy)."""
 
     spec: EstimatorSpec
-    restarts: bool = True
-    truncates: bool = True
-    accumulates: bool = False
-    normalizes: bool = False
-    steps: int = 0
-    ensemble_size: int = 1
-    state_rms: bool = False
-    cumulative_counts: bool = False
-    reuse: bool = False
-    pool: int = 0
+    truncates: bool
+    update: UpdateRule
+    steps: int
+    ensemble_size: int
+    restarts: NoRestarts | Restarts
+    counts: FreshCounts | CumulativeCounts
+    pool: AllMembers | Pool
+    reuse: NoReuse | Reuse
 
 
 class ExploreState(NamedTuple):
@@ -95,12 +101,12 @@ def init(static, params) -> ExploreState:
     return ExploreState(
         theta=np.zeros((S, A), f32), critic=CriticState(np.zeros(S, f32), np.zeros(S, f32)),
         counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
-        opt=init_optimizer(S, A, own.accumulates, own.state_rms),
+        opt=init_optimizer(S, A, own.update),
         reward=np.asarray(params.env.r), d_counts=np.zeros(S, f32),
-        ensemble=np.full((own.pool or N + 1, E, S, A), 1.0 / A, f32),
+        ensemble=np.full((own.pool.slots(N), E, S, A), 1.0 / A, f32),
         dhat_hist=np.zeros((max(N, 1), S), f32), k_hist=np.zeros((max(N, 1), S), bool),
         members=np.ones((), np.int32), step_on=np.zeros((), bool), final=np.asarray(False),
-        theta_task=np.zeros((S, A) if own.reuse else (1, 1), f32), task_rms=np.zeros(2, f32),
+        theta_task=np.zeros(own.reuse.task_shape(S, A), f32), task_rms=np.zeros(2, f32),
         target=np.ones((), np.int32), newest=np.zeros((), np.int32),
         exclude=np.full((), -1, np.int32),
-        member_counts=np.zeros((own.pool, S) if own.pool else (1, 1), f32))
+        member_counts=np.zeros(own.pool.counts_shape(S), f32))
