@@ -10,10 +10,10 @@ import pytest
 from pgexplore.algorithms import RunConfig
 from pgexplore.algorithms.config import all_configs, build, config_from_mapping, load_toml, to_toml
 from pgexplore.algorithms.methods.configs import ExploreConfig, PcpgConfig
+from pgexplore.algorithms.methods.explore.schedule import explore_shape, smallest_explore_budget
 from pgexplore.algorithms.methods.pg import PGConfig
 from pgexplore.algorithms.methods.ucbvi import UcbviConfig
 from pgexplore.algorithms.options import MAX_MESSAGE, Int, Num, OneOf, toml_name
-from pgexplore.algorithms.schedules import explore_shape, smallest_explore_budget
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
 

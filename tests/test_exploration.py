@@ -8,7 +8,8 @@ import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
 from pgexplore.algorithms.driver import advance, initial_states, run_keys
-from pgexplore.algorithms.schedules import KIND_INNER, explore_shape
+from pgexplore.algorithms.methods.explore.schedule import explore_shape
+from pgexplore.algorithms.schedules import KIND_INNER
 from pgexplore.algorithms.summary import greedy_optimal
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import optimal_actions, solve
@@ -195,7 +196,7 @@ def test_inner_step_lengthens_as_the_inner_problems_shorten():
     """The default inner rms step is 0.3 at >= 237.5 updates per inner problem (crossroads 20's
     20,000 calls: (1000 - 50) / 4) and 0.3 sqrt(237.5 / U) below: at 4,000 calls (150
     episodes, 37.5 updates) 0.3 sqrt(6.33) = 0.755; a given explore_step_size wins."""
-    from pgexplore.algorithms.schedules import inner_rms_step
+    from pgexplore.algorithms.methods.explore.schedule import inner_rms_step
 
     assert inner_rms_step(237.5) == pytest.approx(0.3)
     assert inner_rms_step(2000.0) == pytest.approx(0.3)

@@ -48,6 +48,8 @@ RMS_DECAY = 0.99   # forgetting factor of the ``rms`` rule's running mean of ||g
 RULES = ("decay", "rms")
 # The inner problems may also scale each state's row by its own running mean (``rms-state``).
 INNER_RULES = (*RULES, "rms-state")
+# Which inner iterates join the cover (``ExploreShape.kept_iterates``).
+KEEPS = ("last", "spaced")
 
 KIND_PG = 0        # a policy-gradient episode on the task's reward
 KIND_ESTIMATE = 1  # Algorithm 5 line 5: one Visit of pi~^n to estimate d^{pi~^n}
@@ -179,26 +181,10 @@ def regularization(epsilon: float, gamma: float, mismatch: float) -> float:
 
 
 # Default step constants: C_alpha of the ``decay`` rule under the practical preset, and the
-# step length of the ``rms`` rule: on the task's reward, and on Algorithm 5's inner problems
-# (measured on crossroads depth 10-50, the lock and DeepSea: docs/exploration.md).
+# step length of the ``rms`` rule on the task's reward (Algorithm 5's inner problems have their
+# own, ``methods.explore.schedule``).
 DECAY_STEP_SIZE = 50.0
 RMS_STEP_SIZE = 0.6
-INNER_RMS_STEP_SIZE = 0.3
-# The inner step 0.3 was chosen at crossroads 20 and the lock 8's 20,000 calls: N = 10 steps of
-# 1,000 calls, D = 50 of them Visits, the other 950 in updates of M = 4: 237.5 updates.
-INNER_RMS_REF_UPDATES = 237.5
-
-
-def inner_rms_step(updates: float) -> float:
-    """Algorithm 5's default rms step for an inner problem of ``updates`` updates:
-    INNER_RMS_STEP_SIZE sqrt(max(1, INNER_RMS_REF_UPDATES / updates)), the fixed-horizon
-    scaling of a stochastic-gradient step (1/sqrt(T) for T steps), upward only: a smaller
-    budget per inner problem moves theta as far with fewer, longer steps (0.76 at crossroads
-    10's 4,000 calls, 37.5 updates); from 237.5 updates on it stays 0.3 (shorter steps there
-    lost a crossroads 50 run, docs/exploration.md)."""
-    return INNER_RMS_STEP_SIZE * math.sqrt(max(INNER_RMS_REF_UPDATES / updates, 1.0))
-
-
 @dataclass(frozen=True)
 class StepRule:
     """How the per-episode numbers are chosen (resolved from a preset and overrides)."""
@@ -263,7 +249,7 @@ class StepRule:
                                 self.min_horizon)
 
 
-def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = None
+def stage_rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = None
           ) -> dict[str, np.ndarray]:
     """n rows of one stage; ``rule`` None: rows without updates (Visit-only estimates)."""
     z = np.zeros(n, dtype=bool)
@@ -281,7 +267,7 @@ def _rows(n: int, kind: int, lam, horizon, phase: int, rule: StepRule | None = N
             "slot": np.full(n, -1, np.int32), "final_start": z.copy()}
 
 
-def _concat(parts: list[dict[str, np.ndarray]]) -> PgSchedule:
+def concat_rows(parts: list[dict[str, np.ndarray]]) -> PgSchedule:
     return PgSchedule(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
 
 
@@ -289,9 +275,9 @@ def pg_schedule(episodes: int, rule: StepRule) -> PgSchedule:
     """Algorithm 1 for ``episodes`` episodes; epsilon = K^(-1/6) (Corollary 5.2)."""
     k = np.arange(episodes)
     lam = rule.lam(episodes ** (-1.0 / 6.0))
-    part = _rows(episodes, KIND_PG, lam, rule.horizons(k), 0, rule)
+    part = stage_rows(episodes, KIND_PG, lam, rule.horizons(k), 0, rule)
     part["restart"][0] = True
-    return _concat([part])
+    return concat_rows([part])
 
 
 def phase_lengths(episodes: int, t0: int) -> list[int]:
@@ -312,107 +298,7 @@ def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> PgSchedule:
         full_T = t0 * 2**phase
         k = np.arange(T)
         lam = rule.lam(full_T ** (-1.0 / 6.0))
-        part = _rows(T, KIND_PG, lam, rule.horizons(k), phase, rule)
+        part = stage_rows(T, KIND_PG, lam, rule.horizons(k), phase, rule)
         part["restart"][0] = True
         parts.append(part)
-    return _concat(parts)
-
-
-def final_annealed_lambda(lam: float, episodes: int) -> np.ndarray:
-    """lambda_k = lam (1 - k / K), k = 0..K-1 (K = ``episodes``): the log barrier (4.1) keeps
-    every pi(a|s) away from 0 while the final stage's first updates see little reward (a
-    small consistent cost, DeepSea's, no longer drives a row to 0 before the rare reward is
-    seen), and is gone by the end, so the last iterate carries almost none of its bias
-    (Corollary 4.6: err <= 2 lambda / (1 - gamma) ||d*/mu||_inf). Algorithm 2 shrinks lambda
-    with epsilon phase by phase; this shrinks it episode by episode."""
-    return (lam * (1.0 - np.arange(episodes) / episodes)).astype(np.float32)
-
-
-@dataclass(frozen=True)
-class ExploreShape:
-    """Episode counts of Algorithm 5: N steps of D estimate + K_n inner episodes, then K."""
-
-    steps: int
-    estimate_episodes: int
-    inner_episodes: int
-    final_episodes: int
-    ensemble_size: int
-
-    def kept_iterates(self, keep: str) -> np.ndarray:
-        """Which of the K_n inner iterates form pi^{n+1} (Alg 5 line 15), E of them:
-        ``spaced`` evenly over all K_n, always with the last (the thesis' ensemble of every
-        iterate, thinned; E = 1 keeps the last iterate, the "epsilon-optimal solution" of
-        Alg 4 line 8, not the first), ``last`` the final E (the iterates nearest to solving
-        the inner problem; the early ones dilute the cover)."""
-        K, E = self.inner_episodes, self.ensemble_size
-        if keep == "last":
-            return np.arange(K - E, K)
-        return np.unique(np.linspace(K - 1, 0, E).round().astype(int))
-
-
-KEEPS = ("last", "spaced")
-
-
-def explore_shape(episodes: int, steps: int, explore_fraction: float, estimate_episodes: int,
-                  ensemble_size: int) -> ExploreShape:
-    """Split a budget: ``explore_fraction`` of it to the N exploration steps, the rest to the
-    final optimization (the thesis spends about 2000 of 4000 calls exploring, section 6.2.2).
-    A budget too small for N steps of D estimate episodes and one inner episode each is an
-    error that names the smallest budget that works and the options to change."""
-    explore = round(episodes * explore_fraction)
-    inner = explore // steps - estimate_episodes
-    final = episodes - steps * (estimate_episodes + max(inner, 1))
-    if inner < 1 or final < 1:
-        need = smallest_explore_budget(steps, explore_fraction, estimate_episodes)
-        fit = explore // steps - 1
-        other = (f" or --estimate-episodes {fit}" if fit >= 1 else "") + (
-            f" or --explore-steps {explore // (estimate_episodes + 1)}"
-            if explore // (estimate_episodes + 1) >= 1 else "")
-        raise InvalidArgumentError(
-            f"budget {episodes} is too small for {steps} exploration steps of {estimate_episodes} "
-            f"estimate episodes and at least one inner episode each (explore_fraction "
-            f"{explore_fraction:g}): use --episodes {need}{other}")
-    return ExploreShape(steps, estimate_episodes, inner, final, min(ensemble_size, inner))
-
-
-def smallest_explore_budget(steps: int, explore_fraction: float, estimate_episodes: int) -> int:
-    """The fewest episodes ``explore_shape`` accepts for these N, fraction and D."""
-    episodes = max(int(steps * (estimate_episodes + 1) / explore_fraction) - 2, 2)
-    while True:
-        explore = round(episodes * explore_fraction)
-        if (explore // steps - estimate_episodes >= 1
-                and episodes - steps * (explore // steps) >= 1):
-            return episodes
-        episodes += 1
-
-
-def explore_schedule(shape: ExploreShape, inner_rule: StepRule, final_rule: StepRule,
-                     final: Callable | None = None, keep: str = "spaced",
-                     final_lambda: float | None = None) -> PgSchedule:
-    """Algorithm 5: for each step n, D Visit episodes, then K_n inner Algorithm 1 episodes whose
-    iterates, thinned to ``ensemble_size`` (``ExploreShape.kept_iterates``), form pi^{n+1};
-    then the final stage, ``final(episodes, rule) -> PgSchedule`` (default ``pg_schedule``,
-    Algorithm 1; Algorithm 2 is ``phased_schedule`` with its T_0). ``final_lambda``: the final
-    stage's log-barrier lambda (4.1) annealed linearly to 0, lambda_k = final_lambda (1 - k/K)
-    for its episodes k = 0..K-1 (``final_annealed_lambda``); None: ``final_rule``'s lambda, as
-    in Algorithms 1 and 2."""
-    parts = []
-    K = shape.inner_episodes
-    kept = shape.kept_iterates(keep)
-    for n in range(shape.steps):
-        est = _rows(shape.estimate_episodes, KIND_ESTIMATE, 0.0, 1, n)
-        k = np.arange(K)
-        lam = inner_rule.lam(K ** (-1.0 / 6.0))
-        inner = _rows(K, KIND_INNER, lam, inner_rule.horizons(k), n, inner_rule)
-        inner["restart"][0] = True
-        inner["step_start"][0] = True
-        inner["step_end"][-1] = True
-        inner["slot"][kept] = np.arange(kept.size)
-        parts += [est, inner]
-    final_rows = (final or pg_schedule)(shape.final_episodes, final_rule).as_arrays()
-    if final_lambda is not None:
-        final_rows["lambda_"] = final_annealed_lambda(final_lambda, shape.final_episodes)
-    final_rows["final_start"][0] = True
-    final_rows["phase"] = final_rows["phase"] + shape.steps
-    parts.append(final_rows)
-    return _concat(parts)
+    return concat_rows(parts)

@@ -11,17 +11,15 @@ import numpy as np
 
 from pgexplore.algorithms.methods import pg
 from pgexplore.algorithms.methods.explore import pieces
-from pgexplore.algorithms.methods.explore.state import ExploreStatic
-from pgexplore.algorithms.protocol import Built, Context
-from pgexplore.algorithms.schedules import (
+from pgexplore.algorithms.methods.explore.schedule import (
     INNER_RMS_STEP_SIZE,
-    RMS_STEP_SIZE,
     explore_schedule,
     explore_shape,
     inner_rms_step,
-    pg_schedule,
-    phased_schedule,
 )
+from pgexplore.algorithms.methods.explore.state import ExploreStatic
+from pgexplore.algorithms.protocol import Built, Context
+from pgexplore.algorithms.schedules import RMS_STEP_SIZE, pg_schedule, phased_schedule
 from pgexplore.algorithms.steps import UpdateRule
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import EstimatorParams
@@ -59,7 +57,7 @@ class ExploreParams(NamedTuple):
 
 def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visit_prob: float | None = None,
           bonus: float = 0.0) -> Built:
-    """The schedule of Algorithm 5 (``schedules.explore_schedule``) and its numbers.
+    """The schedule of Algorithm 5 (``schedule.explore_schedule``) and its numbers.
 
     The inner problems (reward 1{s in K^n}) are dense: they get their own step constant,
     under rms longer where the budget gives them fewer updates (``inner_step_for_budget``;
