@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, records, run
+from pgexplore.algorithms.placement import chunk_program
 from pgexplore.experiments import compare as comparing
 from pgexplore.experiments.runner import read_results, run_experiment
 
@@ -28,12 +28,13 @@ TWICE = records.Record("twice_calls", lambda e: 2 * e.own.counters.resets, count
 
 @pytest.fixture
 def declared(monkeypatch):
-    """RECORDS with the two new lines; the traced chunks are dropped before and after, so no
-    program traced without them (or with them) is reused."""
-    jax.clear_caches()
+    """RECORDS with the two new lines. The jitted chunks (``placement.chunk_program``, one per
+    static choice) are dropped before and after, so that no chunk traced without them (or
+    with them) is reused; the suite's other compiled programs stay."""
+    chunk_program.cache_clear()
     monkeypatch.setattr(records, "RECORDS", (*records.RECORDS, ENTROPY, TWICE))
     yield
-    jax.clear_caches()
+    chunk_program.cache_clear()
 
 
 CFG = dict(mdp="crossroads:depth=3", runs=2, episodes=40, checkpoint_every=15, seed=3)

@@ -176,3 +176,29 @@ def test_a_full_disk_stops_the_run_with_one_line_and_resume_gives_the_same_bytes
     assert main([*args, "--out", str(cut), "--resume"]) == 0
     for name in ("curves.parquet", "final.npz"):
         assert (cut / name).read_bytes() == (tmp_path / "ref" / name).read_bytes(), name
+
+
+def test_two_writers_of_one_file_never_rename_each_others_temporary(tmp_path):
+    # Two sweeps of one directory both write sweep.json: with one temporary name for every
+    # writer, one's rename took the other's file (ENOENT, "cannot write ... sweep.json").
+    import threading
+
+    from pgexplore.experiments.store import atomic_write_bytes
+
+    path, errors = tmp_path / "sweep.json", []
+
+    def write(tag: bytes):
+        try:
+            for _ in range(300):
+                atomic_write_bytes(path, tag * 1000)
+        except Exception as exc:
+            errors.append(exc)
+
+    threads = [threading.Thread(target=write, args=(t,)) for t in (b"a", b"b")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors[:1]
+    assert path.read_bytes() in (b"a" * 1000, b"b" * 1000)
+    assert not list(tmp_path.glob(".*.tmp"))

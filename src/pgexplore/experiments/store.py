@@ -6,6 +6,7 @@ import fcntl
 import io
 import json
 import os
+import threading
 import zipfile
 from pathlib import Path
 
@@ -20,9 +21,11 @@ from pgexplore.experiments.jsontext import strict_json
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary file, fsync it, rename it over ``path``, fsync the directory. A
     write that fails (a full disk, RLIMIT_FSIZE) removes the temporary file and raises
-    ``StorageError`` naming ``path``: no final-named file is ever partial."""
+    ``StorageError`` naming ``path``: no final-named file is ever partial. The temporary name
+    is the writer's own (pid and thread), so two processes writing one file (two sweeps of
+    one directory, each writing sweep.json) never rename each other's: the last rename wins."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
     try:
         with open(tmp, "wb") as f:
             f.write(data)
