@@ -116,7 +116,8 @@ def _method_options(algorithm: str, cls: type, options, own: dict):
         if f.metadata.get("strict") and value != f.default:
             raise InvalidArgumentError(f"{toml_name(key)} = {value!r} applies to algorithm "
                                        f"{', '.join(list(owned)[:4])}, not {algorithm!r}"
-                                       + ("; use lambda" if key == "final_lambda" else ""))
+                                       + (f"; use {f.metadata['instead']}"
+                                          if f.metadata.get("instead") else ""))
     kept = {k: v for k, v in own.items() if k in mine}
     return replace(options, **kept) if options is not None else cls(**kept)
 

@@ -17,12 +17,13 @@ from pgexplore.errors import InvalidArgumentError
 MAX_MESSAGE = 300  # a first error a user meets fits on one line
 
 
-def option(default, help: str, check=None, strict: bool = False):
+def option(default, help: str, check=None, strict: bool = False, instead: str = ""):
     """A config field with its ``--help`` text and its range check (``OneOf``, ``Int``, ``Num``;
     run by ``check_fields``). ``strict``: given (not at its default) to a method that lacks
     it, it is an error rather than ignored (a user who gives it means the method it belongs
-    to)."""
-    return field(default=default, metadata={"help": help, "check": check, "strict": strict})
+    to); ``instead``: the key that error suggests for the other methods."""
+    return field(default=default, metadata={"help": help, "check": check, "strict": strict,
+                                            "instead": instead})
 
 
 def help_of(cls, name: str) -> str:

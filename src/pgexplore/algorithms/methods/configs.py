@@ -182,7 +182,7 @@ class ExploreOptions:
                                      Num(0, 1))
     final_lambda: float | None = option(None, (
         "log-barrier lambda (4.1) of the final stage, annealed linearly to 0 over it, in place "
-        "of the lambda rule there (0 turns it off)"), Num(0), strict=True)
+        "of the lambda rule there (0 turns it off)"), Num(0), strict=True, instead="lambda")
 
     def __post_init__(self) -> None:
         super().__post_init__()  # PGConfig's, next in each method's config

@@ -195,37 +195,37 @@ def lambda_(config, ctx: Context) -> float | None:
 
 
 def step_rule(config, ctx: Context, step_size: float | None = None) -> StepRule:
-    """The rule of Algorithms 1 and 2, and of Algorithm 5's final stage; ``step_size`` is the
+    """The rule of Algorithms 1 and 2, and of Algorithm 5's final stage, from a resolved config
+    (``resolved()``: its preset's choices filled in, once per build); ``step_size`` is the
     method's default for the config's step_size."""
-    res = config.resolved()
     size = config.step_size if config.step_size is not None else (
-        step_size if res.step_rule == "rms" else None)
+        step_size if config.step_rule == "rms" else None)
     return StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
                     mismatch=ctx.mismatch, step_size=size, constant_step=config.constant_step,
-                    horizon=config.horizon, lambda_=lambda_(config, ctx), rule=res.step_rule,
-                    batch=res.minibatch, floor=epsilon_pp(config, ctx.n_actions))
+                    horizon=config.horizon, lambda_=lambda_(config, ctx), rule=config.step_rule,
+                    batch=config.minibatch, floor=epsilon_pp(config, ctx.n_actions))
 
 
 def estimator_spec(config, schedule: PgSchedule) -> EstimatorSpec:
-    """The estimator of the config; the lambda = 0 test is compiled in only where some row
-    has lambda = 0."""
-    res = config.resolved()
-    return EstimatorSpec(name=res.estimator, baseline=config.baseline, n=config.nstep,
+    """The estimator of a resolved config; the lambda = 0 test is compiled in only where some
+    row has lambda = 0."""
+    return EstimatorSpec(name=config.estimator, baseline=config.baseline, n=config.nstep,
                          skip_zero_lambda=bool((schedule.lambda_ == 0).any()),
-                         barrier_states=res.barrier_states)
+                         barrier_states=config.barrier_states)
 
 
 def estimator_params(config) -> EstimatorParams:
+    """The estimator's numbers of a resolved config."""
     return EstimatorParams(beta=config.beta, td_lambda=config.td_lambda,
                            critic_lr=config.critic_lr,
-                           baseline_window=float(config.resolved().baseline_window))
+                           baseline_window=float(config.baseline_window))
 
 
 def pg_static(config, schedule: PgSchedule) -> PGStatic:
-    """pg's static choices for ``schedule``: branches the schedule never takes are left out of
-    the program (compile time): the restart mixing when only row 0 (where theta = 0, which
-    the mixing leaves as it is) restarts, the cut to H^k when every row samples the full
-    maximum, the minibatch sum and the rms scale where unused."""
+    """pg's static choices for ``schedule`` (a resolved config's): branches the schedule
+    never takes are left out of the program (compile time): the restart mixing when only row
+    0 (where theta = 0, which the mixing leaves as it is) restarts, the cut to H^k when every
+    row samples the full maximum, the minibatch sum and the rms scale where unused."""
     gradient_rows = schedule.kind != KIND_ESTIMATE
     return PGStatic(spec=estimator_spec(config, schedule),
                     restarts=bool(schedule.restart[1:].any()),
@@ -244,9 +244,10 @@ def algorithm_2(config, episodes: int, rule: StepRule) -> PgSchedule:
 
 def build(config, run, ctx: Context, schedule: Callable, step_size: float | None = None,
           reward_scale: float = 0.0) -> Built:
-    sched = schedule(config, run.episodes, step_rule(config, ctx, step_size))
-    return Built(sched.rows(), pg_static(config, sched),
-                 PGParams(estimator_params(config), jnp.float32(reward_scale)))
+    res = config.resolved()
+    sched = schedule(res, run.episodes, step_rule(res, ctx, step_size))
+    return Built(sched.rows(), pg_static(res, sched),
+                 PGParams(estimator_params(res), jnp.float32(reward_scale)))
 
 
 PG = make_method("pg", algorithm_1, PGConfig)

@@ -73,7 +73,7 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
             f"algorithm {run.algorithm!r} needs a dense MDP (its exact records do); "
             f"{ctx.mdp.name!r} is stored as successor lists ({ctx.mdp.n_states} states)")
     res = config.resolved()
-    rule = pg.step_rule(config, ctx)
+    rule = pg.step_rule(res, ctx)
     shape = explore_shape(run.episodes, config.explore_steps, config.explore_fraction,
                           config.estimate_episodes, config.ensemble_size)
     inner_step = config.explore_step_size
@@ -89,7 +89,7 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     final = (pg_schedule if config.final_algorithm == "pg"
              else lambda episodes, rule: phased_schedule(episodes, rule, config.t0))
     schedule = explore_schedule(shape, inner, rule, final, res.ensemble_keep, res.final_lambda)
-    base = pg.pg_static(config, schedule)
+    base = pg.pg_static(res, schedule)
     static = ExploreStatic(
         spec=base.spec, truncates=base.truncates,
         update=UpdateRule(
@@ -106,7 +106,7 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     first = int(np.flatnonzero(schedule.final_start)[0])
     final_alpha = schedule.alpha[first + np.flatnonzero(schedule.apply[first:])[0]]
     params = ExploreParams(
-        estimator=pg.estimator_params(config),
+        estimator=pg.estimator_params(res),
         explore_beta=jnp.float32(config.explore_threshold if config.explore_threshold is not None
                                  else 1.0 / ctx.n_states),
         visit_prob=jnp.float32(config.visit_prob if visit_prob is None else visit_prob),
