@@ -34,13 +34,26 @@ def _cli(args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def _wait_for(path: Path, proc, timeout=180.0) -> bool:
+def _wait_until(done, proc, timeout=180.0) -> bool:
+    """Whether ``done()`` became true while ``proc`` ran."""
     deadline = time.time() + timeout
     while time.time() < deadline and proc.poll() is None:
-        if path.exists():
+        if done():
             return True
         time.sleep(0.02)
-    return path.exists()
+    return done()
+
+
+def _wait_for(path: Path, proc, timeout=180.0) -> bool:
+    return _wait_until(path.exists, proc, timeout)
+
+
+def _holds(proc, directory: Path) -> bool:
+    """Whether ``proc`` holds the results directory's lock (it writes its pid there)."""
+    try:
+        return (directory / ".lock").read_text() == str(proc.pid)
+    except FileNotFoundError:
+        return False
 
 
 def _results(out: Path) -> dict:
@@ -137,9 +150,13 @@ def test_a_benchmark_stopped_by_sigint_and_sigkill_resumes_to_the_same_table(tmp
     p = _cli([*BENCH, "--out", str(out)])
     done = [c for c in cells if (out / "cells" / c / "summary.json").exists()]
     nxt = next(c for c in cells if c not in done)
-    assert _wait_for(out / "cells" / nxt / "checkpoint.npz", p)
+    # Killed inside that cell, while this process holds its lock. (A quick cell is one chunk,
+    # so its checkpoint lives only for the few ms between the chunk and the cell's summary,
+    # which a loaded machine's poll missed; nxt may be the last cell to run.)
+    assert _wait_until(lambda: _holds(p, out / "cells" / nxt), p)
     p.kill()
     p.wait(timeout=60)
+    assert not (out / "cells" / nxt / "summary.json").exists()
     assert not (out / "benchmark.json").exists()
     assert main([*BENCH, "--out", str(out)]) == 0
     assert _table(out) == _table(ref)

@@ -202,3 +202,34 @@ def test_two_writers_of_one_file_never_rename_each_others_temporary(tmp_path):
     assert not errors, errors[:1]
     assert path.read_bytes() in (b"a" * 1000, b"b" * 1000)
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_refused_writer_names_the_holder_once_it_has_written_its_pid(tmp_path):
+    # The holder writes its pid just after taking the lock: a writer refused in between read
+    # an empty file (CI: "... in use by another pgexplore process", no pid) or, after a killed
+    # run, that run's dead pid.
+    import fcntl
+    import threading
+
+    from pgexplore.errors import DirectoryBusyError
+    from pgexplore.experiments.store import DirectoryLock
+
+    lock = tmp_path / ".lock"
+    lock.write_text("999999999")  # a killed run's pid (no such process)
+    with open(lock, "a+") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+        def write_pid():
+            time.sleep(0.3)
+            held.seek(0)
+            held.truncate()
+            held.write(str(os.getpid()))
+            held.flush()
+
+        writer = threading.Thread(target=write_pid)
+        writer.start()
+        with (pytest.raises(DirectoryBusyError,
+                            match=rf"in use by another pgexplore process \(pid {os.getpid()}\)$"),
+              DirectoryLock(tmp_path)):
+            pass
+        writer.join()

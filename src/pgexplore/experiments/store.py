@@ -7,6 +7,7 @@ import io
 import json
 import os
 import threading
+import time
 import zipfile
 from pathlib import Path
 
@@ -121,6 +122,22 @@ def write_parquet(path: Path, table: pa.Table) -> None:
     atomic_write_bytes(path, sink.getvalue().to_pybytes())
 
 
+# How long a refused writer waits for the lock's holder to write its pid (it does so at once).
+OWNER_WAIT_S = 2.0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OverflowError:
+        return False
+    return True
+
+
 class DirectoryLock:
     """An exclusive lock on a results directory, so two processes never write one: an
     ``flock`` on DIR/.lock, which holds the owner's pid for the message. The kernel drops the
@@ -135,8 +152,7 @@ class DirectoryLock:
         try:
             fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            self._f.seek(0)
-            owner = self._f.read().strip()
+            owner = self._owner()
             self._f.close()
             raise DirectoryBusyError(
                 f"{self.path.parent} is in use by another pgexplore process"
@@ -146,6 +162,20 @@ class DirectoryLock:
         self._f.write(str(os.getpid()))
         self._f.flush()
         return self
+
+    def _owner(self) -> str:
+        """The holder's pid, once it has written it (just after taking the lock, so a writer
+        refused at that moment reads an empty file, or a killed run's pid): the file is read
+        again for up to OWNER_WAIT_S until it names a live process; "" if it never does."""
+        deadline = time.monotonic() + OWNER_WAIT_S
+        while True:
+            self._f.seek(0)
+            text = self._f.read().strip()
+            if text.isdigit() and _alive(int(text)):
+                return text
+            if time.monotonic() >= deadline:
+                return ""
+            time.sleep(0.01)
 
     def __exit__(self, *exc) -> None:
         fcntl.flock(self._f.fileno(), fcntl.LOCK_UN)
