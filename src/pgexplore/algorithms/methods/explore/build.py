@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -19,7 +20,7 @@ from pgexplore.algorithms.methods.explore.schedule import (
 )
 from pgexplore.algorithms.methods.explore.state import ExploreStatic
 from pgexplore.algorithms.protocol import Built, Context
-from pgexplore.algorithms.schedules import RMS_STEP_SIZE, pg_schedule, phased_schedule
+from pgexplore.algorithms.schedules import RMS_STEP_SIZE
 from pgexplore.algorithms.steps import UpdateRule
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import EstimatorParams
@@ -86,8 +87,7 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
                     batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
-    final = (pg_schedule if config.final_algorithm == "pg"
-             else lambda episodes, rule: phased_schedule(episodes, rule, config.t0))
+    final = partial(pg.algorithm_1 if config.final_algorithm == "pg" else pg.algorithm_2, res)
     schedule = explore_schedule(shape, inner, rule, final, res.ensemble_keep, res.final_lambda)
     base = pg.pg_static(res, schedule)
     static = ExploreStatic(
