@@ -1,27 +1,52 @@
-"""Every method's bits are those recorded before the one-module-per-method redesign.
+"""Every method's numbers are those recorded before a redesign (tests/golden_runs.py).
 
-The recorded hashes (tests/data/golden_runs.json, from ``tests/golden_runs.py``: the first on
-the main branch before the redesign, on a machine not recorded; the AMD EPYC one on main at
-fff3a26, whose bits matched the first recording on the first machine) pin the final theta,
-each curve and the summary of a small run of each method and of the variants that reach the
-engine's other branches. XLA's kernels can
-round otherwise in another jaxlib release or on another CPU, so the test compares with the
-recording of this jaxlib on this machine (``golden_runs.recording``; one whose machine was not
-recorded stands for any), and skips, saying why, where there is none.
+On a CPU with a recording of this jaxlib (tests/data/golden_runs.json), the JAX outputs (the
+final theta, every curve) must be the same bits. On any machine, recorded or not, the summary
+(float64, from NumPy/SciPy) must agree within ``SUMMARY_RTOL`` and the moments of theta and
+the curves within ``MOMENT_RTOL`` (XLA's float32 code may round otherwise on an unrecorded
+CPU, BLAS under another ``OPENBLAS_CORETYPE``): nothing float64 is hashed, nothing skipped.
 """
 
+import functools
 import json
 
 import pytest
 
 import golden_runs
 
-RECORDED = golden_runs.recording(json.loads(golden_runs.DATA.read_text()))
+DATA = json.loads(golden_runs.DATA.read_text())
+BITS = golden_runs.bits_recording(DATA)
+NAMES = sorted(golden_runs.CASES)
 
 
-@pytest.mark.skipif(RECORDED is None,
-                    reason=f"no hashes recorded with jaxlib {golden_runs.versions()['jaxlib']} "
-                           "on this machine: run `python tests/golden_runs.py` on main first")
-@pytest.mark.parametrize("name", sorted(golden_runs.CASES))
-def test_the_same_bits_as_before_the_redesign(name):
-    assert golden_runs.digest(golden_runs.CASES[name]) == RECORDED["cases"][name]
+@functools.cache
+def digest(name: str) -> dict:
+    return golden_runs.digest(golden_runs.CASES[name])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_values_as_recorded(name):
+    want = golden_runs.values_recording(DATA, name)
+    got = digest(name)["values"]
+    diff = golden_runs.close(got["summary"], want["summary"], golden_runs.SUMMARY_RTOL,
+                             golden_runs.SUMMARY_ATOL, "summary")
+    diff += golden_runs.close(got["moments"], want["moments"], golden_runs.MOMENT_RTOL,
+                              golden_runs.MOMENT_ATOL, "moments")
+    assert not diff, diff[:10]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_same_bits_on_a_recorded_cpu(name):
+    if BITS is None or name not in BITS["cases"]:
+        # the values test above still reads this case, within its tolerance
+        pytest.skip(f"no bits of {name!r} recorded with jaxlib {golden_runs.versions()['jaxlib']} "
+                    f"on this CPU ({golden_runs.machine()})")
+    want = {k: v for k, v in BITS["cases"][name].items() if k != "summary"}  # older: float64 hash
+    assert digest(name)["bits"] == want
+
+
+def test_close_finds_a_difference_beyond_the_tolerance():
+    assert not golden_runs.close({"a": [1.0, True]}, {"a": [1.0 + 1e-12, True]}, 1e-9, 0)
+    assert golden_runs.close({"a": [1.0, True]}, {"a": [1.0 + 1e-8, True]}, 1e-9, 0)
+    assert golden_runs.close({"a": [1.0, False]}, {"a": [1.0, True]}, 1e-9, 0)
+    assert golden_runs.close([0.0], [1e-11], 1e-9, 1e-12)
