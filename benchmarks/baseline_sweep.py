@@ -3,7 +3,7 @@ to solve on the exploration targets, 10 runs, seed 7, from s0.
 
     python benchmarks/baseline_sweep.py ALGORITHM ['{"key": value, ...}']
 
-(the UCBVI rows of docs/baselines.md: '{"ucbvi_bonus_scale": c}'; they were measured with the
+(the UCBVI rows of docs/baselines.md: '{"bonus_scale": c}'; they were measured with the
 same constant under the key bonus_scale, before ucbvi got its own key)
 
 Calls to solve: ``pgexplore.experiments.measures.calls_to_solve`` (the first call after which

@@ -53,8 +53,8 @@ def main() -> None:
 
     runtime.configure()
     from pgexplore.algorithms import RunConfig, prepare
-    from pgexplore.algorithms.driver import chunk_rows, initial_states
-    from pgexplore.algorithms.placement import chunk_program, run_keys, run_mesh
+    from pgexplore.engine.driver import chunk_rows, initial_states
+    from pgexplore.engine.placement import chunk_program, run_keys, run_mesh
 
     out = {}
     for name, case in CASES.items():

@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from pgexplore import runtime
@@ -17,5 +16,3 @@ def rand_mdp(request):
                       seed=seed, gamma=0.85)
 
 
-def random_policy(rng: np.random.Generator, S: int, A: int) -> np.ndarray:
-    return rng.dirichlet(np.ones(A), size=S)

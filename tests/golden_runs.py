@@ -151,7 +151,8 @@ def close(got, want, rtol: float, atol: float, where: str = "") -> list[str]:
         return [d for i, (g, w) in enumerate(zip(got, want, strict=True))
                 for d in close(g, w, rtol, atol, f"{where}[{i}]")]
     numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (got, want))
-    if numbers and math.isclose(got, want, rel_tol=rtol, abs_tol=atol):
+    if numbers and (math.isclose(got, want, rel_tol=rtol, abs_tol=atol)
+                    or (math.isnan(got) and math.isnan(want))):
         return []
     return [] if got == want else [f"{where}: {got!r} != {want!r}"]
 

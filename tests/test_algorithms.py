@@ -5,25 +5,20 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.metrics import dense_values
-from pgexplore.algorithms.schedules import (
-    StepRule,
-    decaying_steps,
-    phase_lengths,
-    theory_step_constant,
-)
-from pgexplore.algorithms.steps import safe_theta
+from pgexplore.engine.metrics import dense_values
 from pgexplore.envs import crossroads
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import policy_value, softmax, truncated_value
+from pgexplore.methods.pg.schedule import StepRule, decaying_steps, phase_lengths, theory_step_constant
+from pgexplore.methods.pg.steps import safe_theta
 
 FAST = dict(runs=4, episodes=300, checkpoint_every=100)
 
 
 @pytest.mark.parametrize("estimator", ["reinforce", "reinforce-baseline", "actor-critic"])
 def test_the_return_record_is_the_normalized_discounted_return(estimator):
-    from pgexplore.algorithms.methods.pg import discounted_return as _discounted_return
     from pgexplore.estimators.estimators import EstimatorSpec
+    from pgexplore.methods.pg.policy_gradient import discounted_return as _discounted_return
     from pgexplore.sampling.rollout import Trajectory
 
     rng = np.random.default_rng(3)
@@ -191,7 +186,7 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
     (100, 2, (2, 100)), (10, 8, (5, 10)), (100, 8, (8, 104)), (3, 8, (3, 3)), (9, 4, (3, 9)),
 ])
 def test_device_split_gives_each_device_at_most_its_share(runs, devices, expected):
-    from pgexplore.algorithms.placement import device_split
+    from pgexplore.engine.placement import device_split
 
     d, padded = device_split(runs, devices)
     assert (d, padded) == expected
@@ -225,7 +220,7 @@ def test_exact_metrics_do_not_depend_on_the_number_of_runs(mdp):
 
 
 def test_config_errors_name_the_key(tmp_path):
-    from pgexplore.algorithms.config import load_toml
+    from pgexplore.engine.config import load_toml
 
     with pytest.raises(InvalidArgumentError, match="algorithm = 'ppo'"):
         RunConfig(algorithm="ppo")
@@ -264,8 +259,8 @@ def test_prepare_resolves_lambda_from_the_mismatch_coefficient():
 # 1: one device; 4: two per host device (shard_map); 3: padded to 4 on the host per call.
 @pytest.mark.parametrize("runs", [1, 3, 4])
 def test_the_engine_compiles_once_per_program_shape(runs):
-    from pgexplore.algorithms.driver import advance, initial_states
-    from pgexplore.algorithms.placement import chunk_program, run_keys, run_mesh
+    from pgexplore.engine.driver import advance, initial_states
+    from pgexplore.engine.placement import chunk_program, run_keys, run_mesh
 
     cfg = RunConfig(mdp="crossroads:depth=6", algorithm="phased", sampling="uniform", runs=runs,
                     episodes=300, checkpoint_every=100)
@@ -291,8 +286,8 @@ def test_algorithm_5_program_does_not_copy_the_ensemble_per_episode():
     write) made an explore chunk 5x slower (benchmarks/README.md)."""
     import re
 
-    from pgexplore.algorithms.driver import chunk_rows, initial_states
-    from pgexplore.algorithms.placement import chunk_program, run_keys
+    from pgexplore.engine.driver import chunk_rows, initial_states
+    from pgexplore.engine.placement import chunk_program, run_keys
 
     program = prepare(RunConfig(mdp="crossroads:depth=6", algorithm="explore", runs=3,
                                 explore_steps=2, estimate_episodes=10, episodes=400,
@@ -312,8 +307,8 @@ def test_branches_left_out_of_the_program_change_no_number(algorithm):
     the schedule can take them; compiled in anyway, they give the same iterates."""
     import dataclasses
 
-    from pgexplore.algorithms.driver import advance, initial_states
-    from pgexplore.algorithms.placement import run_keys
+    from pgexplore.engine.driver import advance, initial_states
+    from pgexplore.engine.placement import run_keys
 
     cfg = RunConfig(mdp="crossroads:depth=4", algorithm=algorithm, sampling="uniform", runs=3,
                     episodes=200, checkpoint_every=200)
@@ -336,7 +331,7 @@ def test_only_algorithm_5_compiles_with_the_older_emitters(monkeypatch):
     """Algorithm 5's program gets XLA's older fusion emitters (compile time), on the tested
     jaxlib releases, unless XLA_FLAGS names the option; the others keep XLA's defaults. Every
     program carries ``runtime.program_options``."""
-    from pgexplore.algorithms import placement as driver
+    from pgexplore.engine import placement as driver
 
     small = dict(mdp="crossroads:depth=3", runs=2, episodes=300, checkpoint_every=100)
     explore = prepare(RunConfig(algorithm="explore", explore_steps=2, estimate_episodes=10,
@@ -363,9 +358,9 @@ def test_algorithm_5_numbers_do_not_depend_on_the_fusion_emitters(mdp):
 
     import jax
 
-    from pgexplore.algorithms.driver import chunk_rows, initial_states
-    from pgexplore.algorithms.loop import run_chunk
-    from pgexplore.algorithms.placement import run_keys
+    from pgexplore.engine.driver import chunk_rows, initial_states
+    from pgexplore.engine.loop import run_chunk
+    from pgexplore.engine.placement import run_keys
 
     program = prepare(RunConfig(mdp=mdp, algorithm="explore", runs=3, explore_steps=2,
                                 estimate_episodes=20, episodes=600, checkpoint_every=600,

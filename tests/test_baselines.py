@@ -6,30 +6,18 @@ import math
 
 import numpy as np
 import pytest
+from tests.helpers import q_star
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.methods.ucb_q import ucb_bonus, ucb_horizon
-from pgexplore.algorithms.methods.ucbvi import ucbvi_plan
-from pgexplore.algorithms.methods.value_based import greedy_policy
 from pgexplore.envs import from_spec
 from pgexplore.exact import policy_value
 from pgexplore.experiments.runner import run_experiment
+from pgexplore.methods.value.family import greedy_policy
+from pgexplore.methods.value.ucb_q import ucb_bonus, ucb_horizon
+from pgexplore.methods.value.ucbvi import ucbvi_plan
 
 # A deterministic random MDP (one successor per pair): 3 states, 2 actions.
 DET3 = "random:n_states=3,n_actions=2,branching=1,seed=4"
-
-
-def _q_star(mdp, sweeps: int = 3000) -> np.ndarray:
-    """Unnormalized Q* by plain value iteration over Python floats (independent of
-    pgexplore.exact)."""
-    S, A, g = mdp.n_states, mdp.n_actions, mdp.gamma
-    P, r = mdp.P.tolist(), mdp.r.tolist()
-    V = [0.0] * S
-    for _ in range(sweeps):
-        Q = [[r[s][a] + g * sum(P[s][a][t] * V[t] for t in range(S)) for a in range(A)]
-             for s in range(S)]
-        V = [max(row) for row in Q]
-    return np.array(Q)
 
 
 def test_qlearning_reaches_the_fixed_point_on_a_deterministic_mdp():
@@ -39,7 +27,7 @@ def test_qlearning_reaches_the_fixed_point_on_a_deterministic_mdp():
                     episodes=3000, epsilon_greedy=1.0, learning_rate=0.5, metrics=False, seed=3)
     program, states, _ = run(cfg)
     q = np.asarray(states.own.table, np.float64)
-    want = _q_star(from_spec(DET3))
+    want = q_star(from_spec(DET3))
     np.testing.assert_allclose(q, np.broadcast_to(want, q.shape), rtol=1e-4, atol=1e-4)
     assert all(summarize(program, states)["greedy_optimal"])
 
@@ -60,7 +48,7 @@ def test_ucb_q_stays_optimistic_and_learns_without_a_bonus():
     its start r_max/(1 - gamma); with c = 0 optimism alone finds the optimal actions here."""
     mdp = from_spec(DET3)
     cap = np.abs(mdp.r).max() / (1 - mdp.gamma)
-    want = _q_star(mdp)
+    want = q_star(mdp)
     for c in (0.0, 0.05):
         cfg = RunConfig(mdp=DET3, algorithm="ucb-q", runs=2, episodes=1500, bonus_scale=c,
                         sampling="uniform", metrics=False, seed=1)
@@ -105,14 +93,14 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
 
 @pytest.mark.parametrize("algorithm,options", [
     *((a, {}) for a in ("qlearning", "ucb-q", "ucbvi", "pcpg", "pg-bonus", "optimistic-npg")),
-    ("ucbvi", {"ucbvi_bonus": "bernstein"}),
-    ("optimistic-npg", {"npg_update_every": 3, "npg_bonus": "bernstein", "npg_rewards": "empirical",
-                        "npg_barrier": 0.01}),
-    ("psrl", {}), ("rlsvi", {}), ("psrl", {"psrl_resample_every": 3}),
+    ("ucbvi", {"bonus": "bernstein"}),
+    ("optimistic-npg", {"update_every": 3, "bonus": "bernstein", "rewards": "empirical",
+                        "barrier": 0.01}),
+    ("psrl", {}), ("rlsvi", {}), ("psrl", {"resample_every": 3}),
     # reward noise: the learned rewards and the Normal posterior
     *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi", "optimistic-npg")),
     # optimistic-npg's posterior critic (its model drawn from the plan stream) and entropy step
-    ("optimistic-npg", {"npg_critic": "posterior", "npg_entropy": 1e-3, "npg_step_growth": 1.0})])
+    ("optimistic-npg", {"critic": "posterior", "entropy": 1e-3, "step_growth": 1.0})])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
     options = {"mdp": "riverswim", **options}
     cfg = RunConfig(algorithm=algorithm, runs=3, episodes=300,
@@ -160,7 +148,7 @@ def test_riverswim_is_the_sources_table():
     np.testing.assert_allclose(mdp.start, [0, 0.5, 0.5, 0, 0, 0])
     assert mdp.gamma == 0.95 and not np.any(mdp.terminal)
     # Swimming upstream everywhere is optimal (the MDP's point): Q* from plain iteration.
-    assert np.all(np.argmax(_q_star(mdp), axis=1) == 1)
+    assert np.all(np.argmax(q_star(mdp), axis=1) == 1)
     assert from_spec("riverswim:n_states=12,start=bank").start[0] == 1
     with pytest.raises(Exception, match="start"):
         from_spec("riverswim:start=middle")
@@ -182,7 +170,7 @@ def test_ucbvi_plans_q_star_on_the_true_model_without_a_bonus():
     visits = np.full((4, 2), 1000.0)
     Q = ucbvi_plan(np.full((4, 2), 1.0 / (1 - mdp.gamma), np.float32), prob * 1000.0, visits, env,
                    0.0, 1.0, 1.0, 400)
-    np.testing.assert_allclose(np.asarray(Q), _q_star(mdp), rtol=1e-4)
+    np.testing.assert_allclose(np.asarray(Q), q_star(mdp), rtol=1e-4)
 
 
 def test_ucbvi_plan_matches_a_numpy_loop_of_its_formula():

@@ -2,9 +2,9 @@
 
 import json
 
-from pgexplore import bench
-from pgexplore.bench import end_to_end
+from pgexplore import speed as bench
 from pgexplore.cli import main
+from pgexplore.speed import end_to_end
 
 
 def test_engine_and_reference_rows_count_real_steps():

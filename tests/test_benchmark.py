@@ -5,12 +5,13 @@ import json
 
 import numpy as np
 import pytest
-from tests.browser import loaded_images
+from tests.helpers import loaded_images
 
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
-from pgexplore.experiments.benchmark import (
+from pgexplore.experiments.jsontext import strict_json
+from pgexplore.experiments.matrix import (
     FULL_ROWS,
     QUICK_ROWS,
     cells,
@@ -18,8 +19,7 @@ from pgexplore.experiments.benchmark import (
     read_table,
     select,
 )
-from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
-from pgexplore.experiments.jsontext import strict_json
+from pgexplore.experiments.matrix_table import markdown_table, pivot_markdown
 
 
 def test_lower_bound_is_the_brute_force_expectation_at_depth_3_with_3_actions():
@@ -54,12 +54,12 @@ def test_the_grid_shares_layouts_and_seeds_across_algorithms():
 def test_set_gives_each_cell_its_methods_option():
     from pgexplore.cli.common import parse_settings
 
-    options = parse_settings(["ucbvi_bonus=bernstein", "ucbvi_bonus_scale=1e-4", "npg_step=30"])
-    assert options == {"ucbvi_bonus": "bernstein", "ucbvi_bonus_scale": 1e-4, "npg_step": 30}
+    options = parse_settings(["bonus=bernstein", "bonus_scale=1e-4", "step=30"])
+    assert options == {"bonus": "bernstein", "bonus_scale": 1e-4, "step": 30}
     grid = cells(QUICK_ROWS[:1], ("ucbvi", "optimistic-npg"), runs=2, groups=1, options=options)
     ucbvi, npg = (c.config.resolved() for c in grid)
-    assert (ucbvi.options.ucbvi_bonus, ucbvi.options.ucbvi_bonus_scale) == ("bernstein", 1e-4)
-    assert npg.options.npg_step == 30 and not hasattr(npg.options, "ucbvi_bonus")
+    assert (ucbvi.options.bonus, ucbvi.options.bonus_scale) == ("bernstein", 1e-4)
+    assert npg.options.step == 30 and not hasattr(npg.options, "bonus")
     with pytest.raises(InvalidArgumentError, match="unknown key 'ucbvi_bonuz'"):
         cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"ucbvi_bonuz": 1})
 
@@ -69,7 +69,7 @@ def _recomputed_median_calls(cell_dir):
     plain loop over every episode's exact error (an independent exact evaluation: the
     float64 V^pi of each episode's policy is not what the loop records)."""
     from pgexplore.algorithms import run
-    from pgexplore.algorithms.config import build, load_toml
+    from pgexplore.engine.config import build, load_toml
 
     config = build(load_toml(cell_dir / "config.toml"))
     assert config.metrics_every == 1
@@ -161,7 +161,7 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
 
 
 def test_a_benchmark_measured_on_the_old_grid_is_refused_then_remeasured(tmp_path, capsys):
-    from pgexplore.algorithms.config import build, load_toml, to_toml
+    from pgexplore.engine.config import build, load_toml, to_toml
 
     out = tmp_path / "b"
     argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "random", "--runs", "2",
@@ -184,7 +184,7 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     import importlib.util
     from pathlib import Path
 
-    from pgexplore.experiments.benchmark import write_outputs
+    from pgexplore.experiments.matrix import write_outputs
 
     spec = importlib.util.spec_from_file_location(
         "latest", Path(__file__).parents[1] / "benchmarks" / "exploration" / "latest.py")
@@ -210,10 +210,10 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     import subprocess
     import sys
 
-    from tests.test_sweep import _can_isolate, isolated, ray_prelude
+    from tests.helpers import can_isolate, isolated, ray_prelude
 
     pytest.importorskip("ray")
-    if not _can_isolate():
+    if not can_isolate():
         pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in a loopback-only namespace")
     only = ["--quick", "--only", "crossroads:depth=5", "--only", "random", "--only", "ucb-q",
             "--runs", "2", "--json"]

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys
-from pgexplore.algorithms.methods.pg_bonus import count_bonus_reward
+from pgexplore.engine.driver import advance, initial_states, run_keys
+from pgexplore.engine.program import prepare
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.methods.pg.bonus import count_bonus_reward
 
 
 def test_bonus_reward_is_the_formula():

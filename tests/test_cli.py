@@ -182,10 +182,10 @@ def test_benchmark_config_file(tmp_path, capsys):
     ("run", "deepsea:size=abc"),
     ("run", "nosuch:x=1"),
     ("run", "crossroads:depth=4", "--runs", "0"),
-    ("run", "crossroads:depth=4", "--algorithm", "ucbvi", "--ucbvi-bonus-scale", "-1"),
+    ("run", "crossroads:depth=4", "--algorithm", "ucbvi", "--bonus-scale", "-1"),
     ("reproduce", "--only", "9.9"),
     ("benchmark", "--quick", "--only", "nosuchalg"),
-    ("benchmark", "--quick", "--only", "ucbvi", "--set", "ucbvi_bonus_scale=-1"),
+    ("benchmark", "--quick", "--only", "ucbvi", "--set", "bonus_scale=-1"),
     ("graph", "nosuch", "--out", "{dir}/g.dot"),
 ])
 def test_a_command_that_fails_on_its_input_writes_nothing(argv, tmp_path, capsys, monkeypatch):
@@ -259,7 +259,7 @@ def test_run_progress_says_compiling_then_episodes_per_second(monkeypatch):
 @pytest.mark.parametrize("argv", [["run", "nosuch:x=1"], ["run", "crossroads", "--runs", "0"],
                                   ["run", "crossroads", "--episodez", "3"],
                                   ["run", "crossroads", "--algorithm", "ucbvi",
-                                   "--ucbvi-bonus-scale", "-1"],
+                                   "--bonus-scale", "-1"],
                                   ["run", "{dir}/none.json"], ["run", "--config", "{dir}/bad.toml"]])
 def test_run_input_errors_answer_before_jax_loads(argv, tmp_path):
     """The options (every method's, from ``methods.configs``), the config file and the MDP are

@@ -7,8 +7,8 @@ import pytest
 
 from pgexplore.cli import main
 from pgexplore.experiments import measures
-from pgexplore.experiments.benchmark import read_table
 from pgexplore.experiments.compare import compare, entries, measure
+from pgexplore.experiments.matrix import read_table
 
 
 def _run(capsys, *argv):

@@ -8,14 +8,14 @@ from dataclasses import fields
 import pytest
 
 from pgexplore.algorithms import RunConfig
-from pgexplore.algorithms.config import all_configs, build, config_from_mapping, load_toml, to_toml
-from pgexplore.algorithms.methods.configs import ExploreConfig, PcpgConfig
-from pgexplore.algorithms.methods.explore.schedule import explore_shape, smallest_explore_budget
-from pgexplore.algorithms.methods.pg import PGConfig
-from pgexplore.algorithms.methods.ucbvi import UcbviConfig
-from pgexplore.algorithms.options import MAX_MESSAGE, Int, Num, OneOf, toml_name
 from pgexplore.cli import main
+from pgexplore.engine.config import all_configs, build, config_from_mapping, load_toml, to_toml
+from pgexplore.engine.options import MAX_MESSAGE, Int, Num, OneOf, toml_name
 from pgexplore.errors import InvalidArgumentError
+from pgexplore.methods.explore.config import ExploreConfig, PcpgConfig
+from pgexplore.methods.explore.schedule import explore_shape, smallest_explore_budget
+from pgexplore.methods.pg.policy_gradient import PGConfig
+from pgexplore.methods.value.ucbvi import UcbviConfig
 
 
 def test_each_method_holds_only_its_own_options():

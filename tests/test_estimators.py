@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats
-from tests.test_sampling import random_theta, terminating_mdp
+from tests.helpers import random_theta, terminating_mdp
 
 from pgexplore.envs import crossroads
 from pgexplore.estimators import (

@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from tests.conftest import random_policy
+from tests.helpers import random_policy
 
 from pgexplore.envs import crossroads, gridworld, multipath, recycling_robot_levels
 from pgexplore.exact import (

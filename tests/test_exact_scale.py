@@ -10,6 +10,7 @@ import pytest
 from pgexplore.cli import main
 from pgexplore.envs import random_mdp
 from pgexplore.exact import control, optimal_actions, solve
+from pgexplore.exact.solver import solver
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.sparse import sparse_from_dense, sparse_mdp
 
@@ -25,8 +26,8 @@ def _cases():
 def test_v_star_on_successor_lists_equals_the_dense_solver():
     for m in _cases():
         ref = solve(m)
-        for mdp in (m, sparse_from_dense(m)):  # the dense path up to 64 states, lists beyond
-            V, Q = control.optimal(mdp, m.gamma)
+        for mdp in (m, sparse_from_dense(m)):  # the dense solver up to 32 states, lists beyond
+            V, Q = solver(mdp).optimal(m.gamma)
             np.testing.assert_allclose(V, ref.V, atol=1e-10, rtol=0)
             np.testing.assert_allclose(Q, ref.Q, atol=1e-10, rtol=0)
             assert optimal_actions(Q) == optimal_actions(ref.Q)
@@ -90,7 +91,7 @@ def test_solve_takes_a_20000_state_transitions_file_and_says_what_it_skipped(tmp
     from pgexplore.mdp.io import load_mdp
 
     m = load_mdp(path)
-    V, _ = control.optimal(m, 0.9)
+    V, _ = solver(m).optimal(0.9)
     np.testing.assert_allclose(out["V_star"], V, atol=1e-12)
 
 
@@ -110,7 +111,7 @@ def test_solve_of_a_small_sparse_mdp_matches_the_dense_one():
     m = random_mdp(n_states=12, n_actions=3, branching=2, seed=4, gamma=0.9)
     s = sparse_from_dense(m)
     lists = sparse_mdp(s.succ, s.prob, s.r, s.start, np.flatnonzero(s.terminal), 0.9)
-    V, Q = control.optimal(lists, 0.9)
+    V, Q = solver(lists).optimal(0.9)
     ref = solve(m)
     np.testing.assert_allclose(V, ref.V, atol=1e-10)
     np.testing.assert_allclose(Q, ref.Q, atol=1e-10)

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.algorithms.driver import advance, initial_states, run_keys
-from pgexplore.algorithms.methods.explore.schedule import explore_shape
-from pgexplore.algorithms.schedules import KIND_INNER
-from pgexplore.algorithms.summary import greedy_optimal
+from pgexplore.engine.driver import advance, initial_states, run_keys
+from pgexplore.engine.summary import greedy_optimal
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import optimal_actions, solve
 from pgexplore.exact.gradients import softmax
 from pgexplore.mdp.io import load_mdp
+from pgexplore.methods.explore.schedule import explore_shape
+from pgexplore.methods.pg.schedule import KIND_INNER
 
 SMALL = dict(mdp="crossroads:depth=4", algorithm="explore", runs=3, episodes=1200,
              explore_steps=3, estimate_episodes=20, checkpoint_every=400, metrics=False)
@@ -110,7 +110,7 @@ def test_rms_state_scale_is_the_per_row_recursion_and_leaves_the_final_stage_glo
     sqrt(v_s / (1 - 0.99^n_s)); in the final stage the global rule's numbers, rows kept."""
     import jax.numpy as jnp
 
-    from pgexplore.algorithms.steps import rms_scale, rms_state_scale
+    from pgexplore.methods.pg.steps import rms_scale, rms_state_scale
 
     rng = np.random.default_rng(3)
     S, A, C = 3, 2, 0.3
@@ -196,7 +196,7 @@ def test_inner_step_lengthens_as_the_inner_problems_shorten():
     """The default inner rms step is 0.3 at >= 237.5 updates per inner problem (crossroads 20's
     20,000 calls: (1000 - 50) / 4) and 0.3 sqrt(237.5 / U) below: at 4,000 calls (150
     episodes, 37.5 updates) 0.3 sqrt(6.33) = 0.755; a given explore_step_size wins."""
-    from pgexplore.algorithms.methods.explore.schedule import inner_rms_step
+    from pgexplore.methods.explore.schedule import inner_rms_step
 
     assert inner_rms_step(237.5) == pytest.approx(0.3)
     assert inner_rms_step(2000.0) == pytest.approx(0.3)
@@ -419,7 +419,7 @@ def test_a_bounded_pool_never_exceeds_its_size_and_replaces_the_least_useful():
     share of the Visits, sum_s n_j(s) / n(s)."""
     import jax.numpy as jnp
 
-    from pgexplore.algorithms.methods.explore.cover import victim as _victim
+    from pgexplore.methods.explore.cover import victim as _victim
 
     cfg = RunConfig(mdp="crossroads:depth=8", algorithm="explore", runs=3, episodes=3000,
                     explore_steps=6, estimate_episodes=20, metrics=False, explore_stop=False,
@@ -438,21 +438,22 @@ def test_a_bounded_pool_never_exceeds_its_size_and_replaces_the_least_useful():
 
 
 def test_records_by_sparse_solves_equal_the_dense_ones():
-    """Beyond DENSE_RECORDS_MAX_STATES the records solve sparse LUs on the successor lists; on
+    """Beyond the dense solver's limit the records solve sparse LUs on the successor lists; on
     DeepSea 9 (82 states) both ways give the same records to rounding."""
-    from pgexplore.algorithms import exploration as records
+    from pgexplore.exact import solver as solver_module
+    from pgexplore.methods.explore import exact_records as records
 
     cfg = RunConfig(mdp="deepsea:size=9,layout_seed=2", algorithm="explore", runs=2, episodes=900,
                     explore_steps=3, estimate_episodes=20, metrics=False, seed=1)
     program, states, _ = run(cfg)
-    assert program.mdp.n_states > records.DENSE_RECORDS_MAX_STATES
+    assert not solver_module.solver(program.mdp).dense
     sparse = program.method.summary(program, states.own)["exploration"]
-    saved = records.DENSE_RECORDS_MAX_STATES
+    saved = records.solver
     try:
-        records.DENSE_RECORDS_MAX_STATES = 10**9
+        records.solver = solver_module.Dense  # the dense solves, at 82 states
         dense = program.method.summary(program, states.own)["exploration"]
     finally:
-        records.DENSE_RECORDS_MAX_STATES = saved
+        records.solver = saved
     for key in dense:
         np.testing.assert_allclose(np.asarray(sparse[key], float), np.asarray(dense[key], float),
                                    atol=1e-12, err_msg=key)
@@ -462,8 +463,8 @@ def test_maxent_inner_reward_is_the_rescaled_entropy_gradient():
     """During MaxEnt's step n the inner reward is log((1 + s)/(d-hat + s)) / log((1 + s)/s),
     s = 1/|S|, on the run's own d-hat (an affine map of -log(d-hat + s) - 1 onto [0, 1]), 0 on
     terminal states; the same run learns crossroads depth 10 from s0."""
-    from pgexplore.algorithms.driver import advance, initial_states, prepare, run_keys
-    from pgexplore.algorithms.schedules import KIND_INNER
+    from pgexplore.engine.driver import advance, initial_states, prepare, run_keys
+    from pgexplore.methods.pg.schedule import KIND_INNER
 
     cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="maxent", runs=2,
                     episodes=4000, seed=3, metrics=False)
@@ -498,7 +499,7 @@ def test_pcpg_first_epoch_against_a_hand_computed_cover(tmp_path):
     1{K^0}; the inner resets are rho_cov itself (mu^0 = d^{pi^0}). With beta = 0.12 between
     d(s1) = 0.082 and d(s0) = 0.182, K^0 = {s1}; D = 2000 puts d-hat within 4.5 standard
     deviations (0.0061, 0.0086) of the hand values, a miss at a rate below 1e-5 (fixed seed)."""
-    from pgexplore.algorithms.schedules import KIND_ESTIMATE
+    from pgexplore.methods.pg.schedule import KIND_ESTIMATE
 
     path, d = _pcpg_chain(tmp_path / "chain.json")
     cfg = RunConfig(mdp=path, algorithm="pcpg", runs=2, episodes=12_000, explore_steps=2,
@@ -526,7 +527,7 @@ def test_pcpg_learns_crossroads_from_s0_and_keeps_its_policy():
     """PC-PG on crossroads depth 10 from s0 (4 runs, 4000 calls) solves at least 3 of 4; the
     final stage starts from its own last policy (floored), not from uniform, and its episodes
     record the MDP's reward (so a first reward is seen before the final stage)."""
-    from pgexplore.algorithms.driver import advance
+    from pgexplore.engine.driver import advance
 
     cfg = RunConfig(mdp="crossroads:depth=10,layout_seed=2", algorithm="pcpg", runs=4,
                     episodes=4000, seed=3, metrics=False)

@@ -249,10 +249,10 @@ def _chaos(tmp_path, cells_mdps, seeds, episodes, kill_every, max_kills, driver_
     size can start and end between two ticks of a plain ``kill_every`` sleep, and then no worker
     is killed), and the driver once after ``driver_kill_after`` finished cells; then
     ``sweep --resume``. Returns (ref dir, ray dir, kills, driver kills)."""
-    from tests.test_sweep import _can_isolate, isolated, ray_prelude
+    from tests.helpers import can_isolate, isolated, ray_prelude
 
     pytest.importorskip("ray")
-    if not _can_isolate():
+    if not can_isolate():
         pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in a loopback-only namespace")
     toml = _sweep_file(tmp_path, episodes=episodes, mdps=cells_mdps, seeds=seeds)
     ref, out = tmp_path / "local", tmp_path / "ray"

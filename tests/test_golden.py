@@ -50,3 +50,5 @@ def test_close_finds_a_difference_beyond_the_tolerance():
     assert golden_runs.close({"a": [1.0, True]}, {"a": [1.0 + 1e-8, True]}, 1e-9, 0)
     assert golden_runs.close({"a": [1.0, False]}, {"a": [1.0, True]}, 1e-9, 0)
     assert golden_runs.close([0.0], [1e-11], 1e-9, 1e-12)
+    assert not golden_runs.close([float("nan")], [float("nan")], 1e-9, 0)
+    assert golden_runs.close([float("nan")], [1.0], 1e-9, 0)

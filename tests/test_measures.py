@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pgexplore.experiments import measures
-from pgexplore.experiments.benchmark_table import tied_for_best
+from pgexplore.experiments.matrix_table import tied_for_best
 
 
 def _brute_calls_to_solve(err, calls, v):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, prepare, run
-from pgexplore.algorithms.metrics import dense_values, sparse_values
-from pgexplore.algorithms.program import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
+from pgexplore.engine.metrics import dense_values, sparse_values
+from pgexplore.engine.program import METRIC_POINTS, grid_for_points, grid_points, metric_sweeps
 from pgexplore.exact import evaluate_policy, policy_value, truncated_value
 from pgexplore.mdp.io import load_mdp
 from pgexplore.sampling.tables import env_tables
@@ -195,7 +195,7 @@ def test_no_metrics_gives_nan_curves_and_still_exact_final_errors(tmp_path):
 def test_padding_rows_of_a_chunk_are_no_metric_rows():
     """A chunk longer than what is left is padded with copies of the last row, which is on the
     grid; the copies must not compute the metrics (inactive, their records are dropped)."""
-    from pgexplore.algorithms.driver import chunk_rows
+    from pgexplore.engine.driver import chunk_rows
 
     program = prepare(RunConfig(mdp="taxi", runs=2, episodes=30, metrics_every=7))
     rows, _ = chunk_rows(program, 0, 100)

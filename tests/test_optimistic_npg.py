@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from pgexplore.algorithms import RunConfig, run, summarize
-from pgexplore.algorithms.methods.optimistic_npg import npg_step
-from pgexplore.algorithms.methods.optimistic_npg import optimistic_q as _optimistic_q
-from pgexplore.algorithms.methods.ucbvi import ucbvi_plan
 from pgexplore.envs import from_spec
 from pgexplore.exact import evaluate_policy, solve
 from pgexplore.mdp import FiniteMDP
+from pgexplore.methods.value.optimistic_npg import npg_step
+from pgexplore.methods.value.optimistic_npg import optimistic_q as _optimistic_q
+from pgexplore.methods.value.ucbvi import ucbvi_plan
 from pgexplore.sampling.tables import env_tables
 
 RANDOM = "random:n_states=5,n_actions=3,branching=3,seed=8"
@@ -161,7 +161,7 @@ def _numpy_backups(env, trans, visits, v_max, value, bonus, sweeps):
 
 
 def test_bernstein_plan_matches_a_numpy_loop():
-    """UCBVI-BF's plan (ucbvi_bonus = bernstein) against a plain loop of
+    """UCBVI-BF's plan (bonus = bernstein) against a plain loop of
     Q = min(V_max, r + c (sqrt(8 L Var/n) + 14 V_max L/(3 n)) + gamma sum P-hat V)."""
     mdp, env, _ = _model(RANDOM)
     rng = np.random.default_rng(0)
@@ -192,7 +192,7 @@ def test_solves_a_crossroads_that_pg_needs_thousands_of_calls_for():
 def test_update_every_k_holds_the_policy_between_updates():
     """With K = 5 the evaluated policy pi_k changes only at episodes 0, 5, 10, ..."""
     cfg = RunConfig(mdp="crossroads:depth=4,layout_seed=1", algorithm="optimistic-npg", runs=2,
-                    episodes=30, seed=1, npg_update_every=5)
+                    episodes=30, seed=1, update_every=5)
     _, _, curves = run(cfg)
     value = np.asarray(curves["value"])
     for k in range(30):
@@ -201,24 +201,24 @@ def test_update_every_k_holds_the_policy_between_updates():
 
 
 def test_the_theory_step_and_bad_options():
-    from pgexplore.algorithms.methods.optimistic_npg import OptimisticNpgConfig
+    from pgexplore.methods.value.optimistic_npg import OptimisticNpgConfig
 
     cfg = RunConfig(mdp="crossroads:depth=4", algorithm="optimistic-npg", episodes=800,
-                    npg_step_schedule="theory", npg_update_every=2, runs=1)
+                    step_schedule="theory", update_every=2, runs=1)
     program, _, _ = run(cfg.replace(episodes=8))
     # U = 8/2 = 4 updates, A = 4, r_max = 1: eta = sqrt(2 ln 4 / 4)
     assert float(program.params.own.extra.step) == pytest.approx(math.sqrt(2 * math.log(4) / 4),
                                                                  rel=1e-6)
     assert not program.static.own.options.growth   # the papers' step is constant
-    assert RunConfig(algorithm="optimistic-npg").options.npg_step_growth > 1
-    with pytest.raises(Exception, match="npg_bonus"):
-        OptimisticNpgConfig(npg_bonus="bennett")
-    with pytest.raises(Exception, match="npg_step"):
-        OptimisticNpgConfig(npg_step=0.0)
+    assert RunConfig(algorithm="optimistic-npg").options.step_growth > 1
+    with pytest.raises(Exception, match="bonus"):
+        OptimisticNpgConfig(bonus="bennett")
+    with pytest.raises(Exception, match="step"):
+        OptimisticNpgConfig(step=0.0)
 
 
 def test_variance_width_matches_a_numpy_loop():
-    """The evaluation with the target's variance width (npg_variance_bonus) against a plain loop
+    """The evaluation with the target's variance width (variance_bonus) against a plain loop
     of Q = min(V_max, r + c V_max sqrt(L/n) + c_v sqrt(2 L (Var_r + gamma^2 Var V)/n)
     + gamma sum P-hat V), V = sum_a pi Q, on a stochastic MDP with random counts."""
     mdp, env, _ = _model(RANDOM)
@@ -270,7 +270,7 @@ def test_variance_width_is_zero_on_a_deterministic_mdp():
 
 def test_reward_variance_is_the_sample_variance_with_one_pseudo_draw():
     """(sum (x - mean)^2 + v0)/(n + 1) against NumPy on random draws; v0/1 where n = 0."""
-    from pgexplore.algorithms.methods.optimistic_npg import reward_variance
+    from pgexplore.methods.value.optimistic_npg import reward_variance
 
     rng = np.random.default_rng(4)
     draws = [rng.normal(0.3, 1.5, size=n) for n in (0, 1, 2, 7, 40)]
@@ -286,10 +286,10 @@ def test_reward_variance_is_the_sample_variance_with_one_pseudo_draw():
 def test_posterior_critic_on_a_concentrated_posterior_takes_the_exact_step():
     """With counts 1e6 P (the posterior concentrated on the true model; known rewards) the
     posterior critic's Q is pgexplore.exact's Q^pi and its step the exact mirror-descent step."""
-    from pgexplore.algorithms.methods.configs import OptimisticNpgConfig
-    from pgexplore.algorithms.methods.optimistic_npg import posterior_q
-    from pgexplore.algorithms.methods.psrl import PsrlParams
-    from pgexplore.algorithms.methods.value_based import ValueStatic
+    from pgexplore.methods.value.config import OptimisticNpgConfig
+    from pgexplore.methods.value.family import KNOWN, ValueStatic
+    from pgexplore.methods.value.optimistic_npg import posterior_q
+    from pgexplore.methods.value.psrl import PsrlParams
 
     mdp, env, prob = _model(RANDOM)
     rng = np.random.default_rng(5)
@@ -303,9 +303,9 @@ def test_posterior_critic_on_a_concentrated_posterior_takes_the_exact_step():
 
     class Static:
         n_states = 5
-        own = ValueStatic(int(env.succ.shape[2]), None, "known")
+        own = ValueStatic(int(env.succ.shape[2]), None, KNOWN)
 
-    prior = PsrlParams(*(np.float32(x) for x in (OptimisticNpgConfig().npg_prior_mass / 5, 0, 1, 1)))
+    prior = PsrlParams(*(np.float32(x) for x in (OptimisticNpgConfig().prior_mass / 5, 0, 1, 1)))
     q = posterior_q(jax.random.PRNGKey(0), np.zeros((5, 3), np.float32), pi.astype(np.float32),
                     St, env, Static, prior, 600)
     want = evaluate_policy(mdp, pi).Q
@@ -317,9 +317,9 @@ def test_posterior_critic_on_a_concentrated_posterior_takes_the_exact_step():
 
 
 def test_entropy_contraction_is_the_regularized_step_in_logits():
-    """npg_entropy tau: pi_{k+1} ∝ pi_k^{1 - eta tau} exp(eta Q) (Cen et al. 2021's update with
+    """entropy tau: pi_{k+1} ∝ pi_k^{1 - eta tau} exp(eta Q) (Cen et al. 2021's update with
     the plain Q), against that formula in NumPy; and a contraction factor >= 1 is refused."""
-    from pgexplore.algorithms.methods.configs import OptimisticNpgConfig
+    from pgexplore.methods.value.config import OptimisticNpgConfig
 
     rng = np.random.default_rng(6)
     theta = rng.normal(size=(4, 3)).astype(np.float32)
@@ -330,10 +330,10 @@ def test_entropy_contraction_is_the_regularized_step_in_logits():
     want = pi ** (1 - eta * tau) * np.exp(eta * q)
     np.testing.assert_allclose(_softmax(new.astype(np.float64)), want / want.sum(-1, keepdims=True),
                                atol=1e-5)
-    with pytest.raises(Exception, match="npg_entropy"):
-        OptimisticNpgConfig(npg_step=40.0, npg_entropy=0.03, npg_step_growth=1.0)
-    with pytest.raises(Exception, match=r"npg_step_growth = 1, not 1\.02"):
-        OptimisticNpgConfig(npg_entropy=1e-4)
+    with pytest.raises(Exception, match="entropy"):
+        OptimisticNpgConfig(step=40.0, entropy=0.03, step_growth=1.0)
+    with pytest.raises(Exception, match=r"step_growth = 1, not 1\.02"):
+        OptimisticNpgConfig(entropy=1e-4)
 
 
 def test_the_variance_width_keeps_the_stochastic_chain_solved():
@@ -343,15 +343,15 @@ def test_the_variance_width_keeps_the_stochastic_chain_solved():
     solved = {}
     for c_v in (0.3, 0.0):
         cfg = RunConfig(mdp="stochastic-chain:n_states=10", algorithm="optimistic-npg", runs=20,
-                        episodes=2000, seed=0, metrics=False, npg_variance_bonus=c_v)
+                        episodes=2000, seed=0, metrics=False, variance_bonus=c_v)
         program, states, _ = run(cfg)
         solved[c_v] = sum(summarize(program, states)["solved"])
     assert solved == {0.3: 20, 0.0: 19}
 
 
 def test_growing_step_is_geometric_and_capped():
-    from pgexplore.algorithms.methods.configs import NPG_STEP_CAP
-    from pgexplore.algorithms.methods.optimistic_npg import growing_step
+    from pgexplore.methods.value.config import NPG_STEP_CAP
+    from pgexplore.methods.value.optimistic_npg import growing_step
 
     for k in (0, 1, 10, 200):
         assert float(growing_step(30.0, 1.02, k)) == pytest.approx(30 * 1.02**k, rel=1e-5)
@@ -375,8 +375,8 @@ def test_each_update_takes_the_growing_step(tmp_path):
                              gamma=0.5, terminal=[1]), tmp_path / "bandit.json")
     eta, g = 0.05, 1.3
     cfg = RunConfig(mdp=str(path), algorithm="optimistic-npg", runs=4, episodes=12, seed=3,
-                    npg_step=eta, npg_step_growth=g, npg_bonus_scale=0.0, regret="full",
-                    npg_logit_floor=1e9)
+                    step=eta, step_growth=g, bonus_scale=0.0, regret="full",
+                    logit_floor=1e9)
     _, _, curves = run(cfg)
     pi0 = np.asarray(curves["value"], np.float64) / 0.5 * 2 - 1    # V = 0.5 (0.5 + 0.5 pi_0)
     gap = np.log(pi0 / (1 - pi0))

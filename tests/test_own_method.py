@@ -14,11 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgexplore.algorithms import RunConfig, methods, run
-from pgexplore.algorithms.options import Num, check_fields, option
-from pgexplore.algorithms.protocol import Built, EpisodeOut, Method
-from pgexplore.algorithms.resets import NOISE_AXES, real_reset
-from pgexplore.algorithms.schedules import Schedule, episode_horizons
+from pgexplore.algorithms import RunConfig, run
+from pgexplore.engine import registry
+from pgexplore.engine.options import Num, check_fields, option
+from pgexplore.engine.protocol import Built, EpisodeOut, Method
+from pgexplore.engine.resets import NOISE_AXES, real_reset
+from pgexplore.engine.schedule import Schedule, episode_horizons
 from pgexplore.exact import policy_value, softmax
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling.models import Counters
@@ -77,9 +78,9 @@ CHASE = Method(name="chase", config=ChaseConfig, init=_init, episode=_episode, b
 
 @pytest.fixture(autouse=True)
 def chase():
-    methods.register("chase", CHASE)  # the one registry line
+    registry.register("chase", CHASE)  # the one registry line
     yield
-    methods.REGISTRY.pop("chase")
+    registry.REGISTRY.pop("chase")
 
 
 CFG = dict(mdp="crossroads:depth=3", algorithm="chase", runs=3, episodes=120, checkpoint_every=50,
@@ -127,25 +128,25 @@ def test_a_method_of_ones_own_resumes_to_the_same_bytes(tmp_path):
 
 def test_the_registry_line_puts_it_in_the_benchmark_the_help_and_the_toml_tables(tmp_path):
     """With no other edit the registered method is a benchmark column (``--only chase``; the
-    grid's default columns are the registry's, less ``methods.NOT_BENCHMARKED``), has its
+    grid's default columns are the registry's, less ``registry.NOT_BENCHMARKED``), has its
     option panel in ``run --help`` and its table in a written config.toml."""
     import os
     import subprocess
     import sys
     from pathlib import Path
 
-    from pgexplore.algorithms.config import build, load_toml
-    from pgexplore.experiments.benchmark import QUICK_ROWS, select
+    from pgexplore.engine.config import build, load_toml
+    from pgexplore.experiments.matrix import QUICK_ROWS, select
 
     _, algorithms = select(QUICK_ROWS, ["chase"])
     assert algorithms == ("chase",)
     _, every = select(QUICK_ROWS, None)
     assert "chase" in every and "phased" not in every
-    assert set(every) == set(methods.names()) - methods.NOT_BENCHMARKED
+    assert set(every) == set(registry.names()) - registry.NOT_BENCHMARKED
     # run's option panels are made when its module is imported: a fresh process, as a user's
     # code that registers its method before the command line starts
     script = ("import sys; sys.path.insert(0, 'tests'); import test_own_method as t; "
-              "from pgexplore.algorithms import methods; methods.register('chase', t.CHASE); "
+              "from pgexplore.engine import registry; registry.register('chase', t.CHASE); "
               "from pgexplore.cli import main; sys.exit(main(['run', '--help']))")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           cwd=Path(__file__).parents[1], env={**os.environ, "COLUMNS": "200"},

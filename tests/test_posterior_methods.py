@@ -5,10 +5,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from tests.test_baselines import _q_star
+from tests.helpers import q_star
 
 from pgexplore.algorithms import RunConfig, run
-from pgexplore.algorithms.methods.psrl import (
+from pgexplore.engine.placement import run_keys
+from pgexplore.engine.program import prepare
+from pgexplore.engine.resets import episode_noises
+from pgexplore.envs import from_spec
+from pgexplore.methods.value.family import PLAN_STREAM
+from pgexplore.methods.value.psrl import (
     PsrlParams,
     log_gamma,
     plan_model,
@@ -16,14 +21,9 @@ from pgexplore.algorithms.methods.psrl import (
     real_slots,
     sample_model,
 )
-from pgexplore.algorithms.methods.rlsvi import RlsviParams, rlsvi_plan
-from pgexplore.algorithms.methods.value_based import PLAN_STREAM
-from pgexplore.algorithms.placement import run_keys
-from pgexplore.algorithms.program import prepare
-from pgexplore.algorithms.resets import episode_noises
-from pgexplore.envs import from_spec
-from pgexplore.reference import rollout as np_rollout
+from pgexplore.methods.value.rlsvi import RlsviParams, rlsvi_plan
 from pgexplore.sampling.tables import env_tables
+from pgexplore.speed.reference import rollout as np_rollout
 
 CHAIN3 = "random:n_states=3,n_actions=2,branching=2,seed=5"
 
@@ -103,7 +103,7 @@ def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
     prob = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0)
     counts = jnp.asarray(prob * 1e6, jnp.float32)
     visits = counts.sum(-1)
-    q_star = _q_star(mdp)
+    want = q_star(mdp)
     post = posterior(counts, visits, jnp.zeros((4, 2)), real_slots(env), 4,
                      PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
@@ -113,8 +113,8 @@ def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
     q_rlsvi = rlsvi_plan(q0, jnp.zeros((4, 2)), counts, visits, env, env.r,
                          RlsviParams(jnp.float32(0.0), jnp.float32(1e-9), jnp.float32(0.0)), 600)
     for q in (q_psrl, q_rlsvi):
-        np.testing.assert_allclose(np.asarray(q), q_star, rtol=2e-3)
-        assert np.array_equal(np.argmax(np.asarray(q), -1), np.argmax(q_star, -1))
+        np.testing.assert_allclose(np.asarray(q), want, rtol=2e-3)
+        assert np.array_equal(np.argmax(np.asarray(q), -1), np.argmax(want, -1))
     # The first episode of a run whose counts start there would act optimally: a run from
     # the empty posterior instead plans a random model (not tested: its policy is random).
 

@@ -10,8 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgexplore.algorithms import RunConfig, records, run
-from pgexplore.algorithms.placement import chunk_program
+from pgexplore.algorithms import RunConfig, run
+from pgexplore.engine import records
+from pgexplore.engine.placement import chunk_program
 from pgexplore.experiments import compare as comparing
 from pgexplore.experiments.runner import read_results, run_experiment
 

@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pgexplore.algorithms import RunConfig, prepare
-from pgexplore.algorithms.driver import advance, initial_states, run_keys
+from pgexplore.engine.driver import advance, initial_states, run_keys
 from pgexplore.errors import InvalidMDPError, NumericalError, PgexploreError
 from pgexplore.exact import evaluate_policy
 from pgexplore.mdp import FiniteMDP

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from tests.browser import loaded_images
+from tests.helpers import loaded_images
 
 from pgexplore.plots.figures import moving_average
 

@@ -156,7 +156,7 @@ def test_a_run_written_before_a_key_existed_still_resumes(tmp_path):
     with pytest.raises(InvalidArgumentError, match="reuse_truncation"):
         run_experiment(CFG.replace(reuse_truncation=0.5), out, resume=True)
     # a key of another method is no difference (it does not apply to this run's method)
-    run_experiment(CFG.replace(ucbvi_bonus_scale=0.5), out, resume=True)
+    run_experiment(CFG.replace(bonus_scale=0.5), out, resume=True)
 
 
 def test_a_checkpoint_of_another_state_layout_is_refused(tmp_path):

@@ -5,11 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats
+from tests.helpers import random_theta, terminating_mdp
 
-from pgexplore import reference
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.exact import state_visitation
-from pgexplore.mdp import FiniteMDP
 from pgexplore.policies import (
     deterministic_policy,
     policy_cdf,
@@ -35,20 +34,7 @@ from pgexplore.sampling import (
 from pgexplore.sampling.models import visit_runs
 from pgexplore.sampling.rollout import _count
 from pgexplore.sampling.threefry import counter_uniform
-
-
-def terminating_mdp(seed=0, S=6, A=3, p_end=0.25):
-    """A random MDP whose last state is terminal and reached with probability p_end per step."""
-    base = random_mdp(n_states=S, n_actions=A, seed=seed, gamma=0.9)
-    P = (1 - p_end) * base.P
-    P[:, :, S - 1] += p_end
-    start = np.full(S, 1.0 / (S - 1))
-    start[-1] = 0
-    return FiniteMDP(P, base.r, start=start, gamma=0.9, terminal=[S - 1], name="terminating")
-
-
-def random_theta(seed, S, A, scale=1.0):
-    return jnp.asarray(np.random.default_rng(seed).normal(size=(S, A)) * scale, jnp.float32)
+from pgexplore.speed import reference
 
 
 def test_rollout_and_reinforce_equal_the_numpy_reference():

@@ -6,8 +6,10 @@ import pytest
 import scipy.linalg
 
 from pgexplore.algorithms import RunConfig, prepare, run, summarize
-from pgexplore.exact import control, policy_iteration
+from pgexplore.exact import policy_iteration
+from pgexplore.exact import solver as solver_module
 from pgexplore.exact import sparse as sparse_exact
+from pgexplore.exact.solver import solver
 from pgexplore.mdp import sparse
 from pgexplore.mdp.builder import Transitions
 from pgexplore.mdp.io import load_mdp
@@ -83,7 +85,7 @@ def test_transitions_sum_repeats_in_order_and_drop_zero_entries():
 
 def _refuse_large(monkeypatch):
     """numpy.linalg.solve and scipy.linalg.solve refuse matrices above the small-MDP limit."""
-    calls, limit = [], control.DENSE_MAX_STATES
+    calls, limit = [], solver_module.DENSE_MAX_STATES
 
     def guard(original):
         def solve(a, b, *args, **kwargs):
@@ -110,11 +112,11 @@ def test_run_and_summarize_never_solve_densely_above_the_limit(spec, algorithm, 
                        checkpoint_every=30)
     program, states, curves = run(config)
     summary = summarize(program, states)
-    assert all(n <= control.DENSE_MAX_STATES for n in calls)  # none was caught and retried
+    assert all(n <= solver_module.DENSE_MAX_STATES for n in calls)  # none was caught and retried
     assert np.isfinite(curves["error"][:, -1]).all()
     # the summary's errors against an independent evaluation on the lists
     mdp = program.mdp
-    lists = control.as_lists(mdp)
+    lists = solver(mdp).lists
     pi = program.method.final_policy(np.asarray(program.method.table(states.own), np.float64)[0])
     v = program.rho @ sparse_exact.policy_values(lists, pi, program.gamma, tol=1e-13)
     v_star = program.rho @ sparse_exact.optimal_values(lists, program.gamma, tol=1e-13)[0]
@@ -123,8 +125,9 @@ def test_run_and_summarize_never_solve_densely_above_the_limit(spec, algorithm, 
 
 def test_prepare_computes_v_star_once(monkeypatch):
     calls = []
-    original = control.optimal
-    monkeypatch.setattr(control, "optimal", lambda *a, **k: calls.append(1) or original(*a, **k))
+    original = solver_module.Lists.optimal
+    monkeypatch.setattr(solver_module.Lists, "optimal",
+                        lambda *a, **k: calls.append(1) or original(*a, **k))
     config = RunConfig(mdp="deepsea:size=12", algorithm="ucbvi", runs=2, episodes=20,
                        checkpoint_every=20)
     program, states, _ = run(config)
@@ -140,8 +143,8 @@ def test_the_compiled_chunk_takes_the_tables_as_arguments(algorithm):
     than a captured (S, A) table would add (S A numbers, at least two characters each)."""
     import re
 
-    from pgexplore.algorithms.driver import chunk_rows, initial_states, run_keys
-    from pgexplore.algorithms.placement import chunk_program
+    from pgexplore.engine.driver import chunk_rows, initial_states, run_keys
+    from pgexplore.engine.placement import chunk_program
 
     texts = []
     for size in (8, 30):
@@ -176,7 +179,7 @@ def test_the_exact_gradient_beyond_the_limit_is_the_dense_formula(monkeypatch):
     calls = _refuse_large(monkeypatch)
     rep = gradcheck(m, EstimatorSpec("reinforce"), EstimatorParams(), theta=theta,
                     sampling="uniform", episodes=64, horizon=30)
-    assert "max_abs_z" in rep and max(calls, default=0) <= control.DENSE_MAX_STATES
+    assert "max_abs_z" in rep and max(calls, default=0) <= solver_module.DENSE_MAX_STATES
 
 
 def test_the_gymnasium_env_of_successor_lists_walks_as_the_dense_one(monkeypatch):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from pgexplore.algorithms import RunConfig, prepare, run, summarize
+from pgexplore.algorithms import RunConfig, run, summarize
 from pgexplore.envs import crossroads
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError, PgexploreError
 from pgexplore.exact import policy_iteration, policy_value, state_visitation
@@ -100,9 +100,19 @@ def test_deep_crossroads_and_random_sparse_run_without_a_dense_kernel():
     assert np.isfinite(curves["value"][:, -1]).all()
 
 
-def test_explore_on_successor_lists_is_refused_naming_why():
-    with pytest.raises(InvalidArgumentError, match="algorithm 'explore' needs a dense MDP"):
-        prepare(RunConfig(mdp="random-sparse:n_states=50", algorithm="explore"))
+def test_explore_on_successor_lists_gives_the_dense_runs_records():
+    """Algorithm 5 asks its MDP's solver (``exact.solver``) for its records, so the same MDP
+    as successor lists gives the same final errors and exact records (within 1e-10)."""
+    from pgexplore.mdp.sparse import sparse_from_dense
+
+    cfg = RunConfig(mdp="crossroads:depth=4", algorithm="explore", runs=2, episodes=400,
+                    explore_steps=2, estimate_episodes=5)
+    dense = summarize(*run(cfg)[:2])
+    lists = summarize(*run(cfg, sparse_from_dense(load_mdp("crossroads:depth=4")))[:2])
+    np.testing.assert_allclose(lists["final_error"], dense["final_error"], atol=1e-10)
+    for key in ("inner_ratio", "d_exact", "cover_min"):
+        np.testing.assert_allclose(np.asarray(lists["exploration"][key], float),
+                                   np.asarray(dense["exploration"][key], float), atol=1e-10)
 
 
 def test_memory_refusal_still_names_the_size():

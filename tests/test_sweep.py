@@ -1,11 +1,12 @@
-"""Sweeps: grid parsing, local backend, summary; the helpers of the Ray tests (a killed worker
-and driver under a chaos loop: tests/test_faults.py)."""
+"""Sweeps: grid parsing, local backend, summary, and the Ray backend in an isolated cluster
+(``helpers.isolated``; a killed worker and driver under a chaos loop: tests/test_faults.py)."""
 
 import json
 import os
 import shutil
 
 import pytest
+from tests.helpers import can_isolate, isolated, ray_prelude
 
 from pgexplore.cli import main
 from pgexplore.errors import InvalidArgumentError
@@ -65,33 +66,6 @@ def test_local_sweep_and_summary(tmp_path, capsys):
     assert {"final_error_mean", "final_error_std", "regret_mean", "regret_std"} <= set(rows[0])
 
 
-def ray_prelude(port: int) -> str:
-    """The start of a bash script run by ``isolated``: loopback up, a one-CPU Ray head on
-    127.0.0.1:``port`` with its own temp dir, stopped on exit. The script runs in its own
-    network and PID namespaces, so ``ray stop --force`` sees (and stops) only this cluster, not
-    a Ray cluster the user runs beside the suite."""
-    return f"""
-set -e
-ip link set lo up
-export RAY_USAGE_STATS_ENABLED=0 RAY_AUTH_MODE=disabled
-RAY_TMP=$(mktemp -d /tmp/pgx-ray.XXXXXX)
-ray start --head --node-ip-address=127.0.0.1 --port={port} --include-dashboard=false \\
-    --num-cpus=1 --disable-usage-stats --temp-dir="$RAY_TMP" >/dev/null 2>&1
-trap 'ray stop --force >/dev/null 2>&1 || true; rm -rf "$RAY_TMP"' EXIT
-"""
-
-
-def isolated(script: str) -> list[str]:
-    """The argv that runs ``script`` in new network and PID namespaces (loopback only; /proc
-    remounted, so the script's processes are the only ones it can see or signal)."""
-    return ["unshare", "--net", "--pid", "--fork", "--mount-proc", "bash", "-c", script]
-
-
-def _can_isolate():
-    return (shutil.which("unshare") and shutil.which("ip") and os.geteuid() == 0
-            and shutil.which("ray"))
-
-
 def test_a_ray_cluster_started_before_the_ray_tests_still_runs_after_them(tmp_path):
     """A user's Ray head (its own temp dir and port, in this machine's namespaces) is started;
     then the Ray tests' isolated cluster starts, runs and stops with ``ray stop --force``; the
@@ -102,7 +76,7 @@ def test_a_ray_cluster_started_before_the_ray_tests_still_runs_after_them(tmp_pa
     import subprocess
     import time
 
-    if not _can_isolate():
+    if not can_isolate():
         pytest.skip("needs root, unshare, ip and Ray's CLI to run Ray in an isolated namespace")
     import tempfile
 

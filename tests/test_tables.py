@@ -10,11 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgexplore import reference
 from pgexplore.algorithms import RunConfig, prepare
-from pgexplore.algorithms.driver import advance, initial_states, run_keys
-from pgexplore.algorithms.metrics import solve_dominant
-from pgexplore.algorithms.program import prepare_tables
+from pgexplore.engine.driver import advance, initial_states, run_keys
+from pgexplore.engine.metrics import solve_dominant
+from pgexplore.engine.program import prepare_tables
 from pgexplore.envs import crossroads, random_mdp
 from pgexplore.envs.random_mdp import random_successors
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
@@ -30,6 +29,7 @@ from pgexplore.sampling import (
 )
 from pgexplore.sampling.rollout import rollout_uniforms
 from pgexplore.sampling.tables import dense_kernel, is_deterministic
+from pgexplore.speed import reference
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -16,8 +16,8 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from pgexplore.experiments.benchmark import FULL_ROWS, Cell, aggregate, cell_config, write_outputs
-from pgexplore.experiments.benchmark_table import pivot_markdown
+from pgexplore.experiments.matrix import FULL_ROWS, Cell, aggregate, cell_config, write_outputs
+from pgexplore.experiments.matrix_table import pivot_markdown
 from pgexplore.experiments.sweep import run_cell
 
 SPECS = ("crossroads:depth=20", "combination-lock:horizon=16", "deepsea:size=30",

@@ -15,8 +15,8 @@ then marks them.
 import sys
 from pathlib import Path
 
-from pgexplore.experiments.benchmark import read_table, write_outputs
-from pgexplore.experiments.benchmark_table import pivot_markdown
+from pgexplore.experiments.matrix import read_table, write_outputs
+from pgexplore.experiments.matrix_table import pivot_markdown
 
 HERE = Path(__file__).parent
 # (file, the methods taken from it; None: every method)

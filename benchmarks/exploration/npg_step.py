@@ -3,9 +3,9 @@ theory step beside the constants: the plot of docs/optimistic_npg.md, "The step"
 
 Every point is a benchmark cell (``experiments.benchmark``: 20 runs in 2 groups, layouts 1 and
 2, seeds 0 and 1, from s0, the row's budget, the error of every episode), run with ``--set
-npg_step=ETA`` (the first update's step; later ones grow by the default ``npg_step_growth``)
-or ``npg_step_schedule=theory`` (the papers' constant step), every other option at its default; the
-cells are resumable under OUT/eta-*/cells. Writes OUT/npg_step.json (each row's mean regret and
+step=ETA`` (the first update's step; later ones grow by the default ``step_growth``)
+or ``step_schedule=theory`` (the papers' constant step), every other option at its default; the
+cells are resumable under OUT/eta-*/cells. Writes OUT/step.json (each row's mean regret and
 bootstrap 95% interval per step) and OUT/npg_step.png/.svg (log-log, the interval as a bar, the
 theory step as a dashed line).
 
@@ -18,9 +18,9 @@ import argparse
 import json
 from pathlib import Path
 
-from pgexplore.algorithms.methods.configs import NPG_STEP, NPG_STEP_GROWTH
-from pgexplore.experiments.benchmark import run_benchmark
+from pgexplore.experiments.matrix import run_benchmark
 from pgexplore.experiments.store import atomic_write_json
+from pgexplore.methods.value.config import NPG_STEP, NPG_STEP_GROWTH
 
 # Rows on either side of the default's trade: crossroads 10 gains from a larger step, the lock
 # 20 and RiverSwim 12 lose from one (benchmarks/exploration/LOG.md).
@@ -31,8 +31,8 @@ STEPS = (3.0, 10.0, 20.0, 30.0, 40.0, 100.0, 300.0, 1000.0)
 def sweep(out: Path, jobs: int) -> dict:
     """{row: {"steps": [...], "regret": [...], "ci95": [...], "theory": (mean, ci)}}."""
     points: dict[str, dict] = {r: {"steps": [], "regret": [], "ci95": []} for r in ROWS}
-    settings = [(f"eta-{eta:g}", {"npg_step": eta}) for eta in STEPS]
-    settings.append(("eta-theory", {"npg_step_schedule": "theory"}))
+    settings = [(f"eta-{eta:g}", {"step": eta}) for eta in STEPS]
+    settings.append(("eta-theory", {"step_schedule": "theory"}))
     for name, options in settings:
         table = run_benchmark(out / name, only=["optimistic-npg", *ROWS], jobs=jobs,
                               options=options, log=lambda *_: None)
@@ -42,7 +42,7 @@ def sweep(out: Path, jobs: int) -> dict:
                 points[cell["mdp"]]["theory"] = entry
             else:
                 p = points[cell["mdp"]]
-                p["steps"].append(options["npg_step"])
+                p["steps"].append(options["step"])
                 p["regret"].append(entry[0])
                 p["ci95"].append(entry[1])
     return points
@@ -62,35 +62,35 @@ def plot(points: dict, out: Path, constant: dict | None = None) -> None:
         if constant is not None and row in constant:
             c = constant[row]
             ax.plot(c["steps"], c["regret"], marker="s", ls="-", color="C1", alpha=0.7,
-                    label="constant eta (npg_step_growth = 1)")
+                    label="constant eta (step_growth = 1)")
         if "theory" in p:
             ax.axhline(p["theory"][0], ls="--", color="gray",
                        label=f"theory step: {p['theory'][0]:.3g}")
         ax.axvline(NPG_STEP, ls=":", color="C2", label=f"default eta {NPG_STEP:g}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("eta_0 (npg_step)")
+        ax.set_xlabel("eta_0 (step)")
         ax.set_title(row, fontsize=9)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.22))
     axes[0].set_ylabel("regret (1.30), mean of 20 runs")
     fig.tight_layout()
-    save(fig, out / "npg_step")
+    save(fig, out / "step")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("--jobs", type=int, default=1)
-    parser.add_argument("--plot-only", action="store_true", help="redraw OUT/npg_step.json")
-    parser.add_argument("--constant", type=Path, help="an earlier npg_step.json measured with "
-                                                      "npg_step_growth = 1, drawn beside")
+    parser.add_argument("--plot-only", action="store_true", help="redraw OUT/step.json")
+    parser.add_argument("--constant", type=Path, help="an earlier step.json measured with "
+                                                      "step_growth = 1, drawn beside")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.plot_only:
-        points = json.loads((args.out / "npg_step.json").read_text())
+        points = json.loads((args.out / "step.json").read_text())
     else:
         points = sweep(args.out, args.jobs)
-        atomic_write_json(args.out / "npg_step.json", points)
+        atomic_write_json(args.out / "step.json", points)
     plot(points, args.out, json.loads(args.constant.read_text()) if args.constant else None)
     for row, p in points.items():
         cells = ", ".join(f"{s:g}: {m:.3g}" for s, m in zip(p["steps"], p["regret"], strict=True))

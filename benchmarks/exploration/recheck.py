@@ -17,7 +17,7 @@ from pgexplore.runtime import configure
 configure()
 
 from pgexplore.algorithms import run  # noqa: E402
-from pgexplore.algorithms.config import build, load_toml  # noqa: E402
+from pgexplore.engine.config import build, load_toml  # noqa: E402
 
 
 def median_calls(directories: list[Path]) -> float:

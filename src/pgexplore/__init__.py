@@ -29,7 +29,7 @@ register_envs()
 
 # The JAX side is imported on first use (``pgexplore.run`` and the rest below): the exact
 # side and ``pgexplore solve`` start without JAX's import (about 1.7 s on 2 cores).
-_LAZY = {"RunConfig": "pgexplore.algorithms.config", "run": "pgexplore.algorithms.driver",
+_LAZY = {"RunConfig": "pgexplore.engine.config", "run": "pgexplore.engine.driver",
          "read_results": "pgexplore.experiments.runner",
          "run_experiment": "pgexplore.experiments.runner", "reproduce": "pgexplore.report.reproduce"}
 

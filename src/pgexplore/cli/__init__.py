@@ -8,6 +8,7 @@ path and exit code 3, after which ``--resume`` continues.
 from __future__ import annotations
 
 import sys
+import warnings
 from typing import Annotated
 
 import typer
@@ -77,6 +78,17 @@ def _flags_without_a_type() -> None:
     TyperOption.display_type_rich = display_type_rich
 
 
+def _note(message, category, filename, lineno, file=None, line=None) -> None:
+    """An old option's spelling (``RenamedOptionWarning``) as one stderr line; any other
+    warning as Python prints it."""
+    from pgexplore.engine.options import RenamedOptionWarning
+
+    if issubclass(category, RenamedOptionWarning):
+        typer.echo(f"pgexplore: note: {message}", err=True)
+    else:
+        warnings._showwarning_orig(message, category, filename, lineno, file, line)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the app; input errors become one stderr line and exit code 2 (usage errors too: a
     misspelt flag names the nearest ones, "No such option: --episodez (Possible options:
@@ -88,7 +100,9 @@ def main(argv: list[str] | None = None) -> int:
     _flags_without_a_type()
     _register(sys.argv[1:] if argv is None else list(argv))
     try:
-        code = app(args=argv, prog_name="pgexplore", standalone_mode=False)
+        with warnings.catch_warnings():
+            warnings.showwarning = _note
+            code = app(args=argv, prog_name="pgexplore", standalone_mode=False)
         # typer >= 0.2x returns an Exit's code, Ctrl-C's included (130), instead of raising it.
         if isinstance(code, int) and not isinstance(code, bool) and code:
             if code == 130:

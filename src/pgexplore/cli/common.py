@@ -53,7 +53,7 @@ def with_config_file(func):
     command's option names (underscores; ``lambda`` for ``--lambda``; ``mdp`` for the MDP
     argument) and fill the options the command line leaves at their defaults; an unknown key or
     a value of the wrong type is an error naming the key, as for ``run --config``."""
-    from pgexplore.algorithms.options import coerce, read_toml, unknown
+    from pgexplore.engine.options import coerce, read_toml, unknown
 
     hints = typing.get_type_hints(func, include_extras=True)
     plain = typing.get_type_hints(func)

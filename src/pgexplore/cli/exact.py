@@ -52,13 +52,14 @@ def solve(
     """Solve an MDP exactly: V*, optimal actions, visitation and coefficients.
 
     Small dense MDPs by dense policy iteration; successor lists (a SparseMDP, or any MDP over
-    64 states) by value iteration or sparse policy iteration, at any size."""
+    32 states) by value iteration or sparse policy iteration, at any size."""
     from pgexplore.exact import control, optimal_actions, optimal_policy_uniform
+    from pgexplore.exact.solver import solver
     from pgexplore.mdp.io import load_mdp
 
     m = load_mdp(need_mdp(mdp))
     g = m.resolve_gamma(gamma)
-    V, Q = control.optimal(m, g)
+    V, Q = solver(m).optimal(g)
     acts = optimal_actions(Q)
     S = m.n_states
     skipped: dict[str, str] = {}
@@ -67,7 +68,7 @@ def solve(
         for key in ("d_star", "mismatch_coefficient_uniform", "exploitation_coefficient"):
             skipped[key] = "--no-coefficients"
     else:
-        d_star = control.visitation(m, optimal_policy_uniform(Q), g, "start")
+        d_star = solver(m).visitation(optimal_policy_uniform(Q), g, "start")
         mismatch = float(S * d_star.max())  # (3.6) with mu uniform: max_s d*(s) / (1/S)
         if coefficients or S <= COEFFICIENT_MAX_STATES:
             if S > COEFFICIENT_MAX_STATES:

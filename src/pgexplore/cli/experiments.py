@@ -11,8 +11,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pgexplore.algorithms.records import plotted
 from pgexplore.cli.common import Opt, app, parse_settings, progress_log, require, with_config_file
+from pgexplore.engine.records import plotted
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.jsontext import strict_json
 
@@ -89,8 +89,8 @@ def benchmark(
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved and
     regret, each read from the error of every episode, with 95% intervals; writes
     OUT/benchmark.html, .json, .parquet and plots."""
-    from pgexplore.experiments.benchmark import run_benchmark
-    from pgexplore.experiments.benchmark_table import markdown_table, pivot_markdown
+    from pgexplore.experiments.matrix import run_benchmark
+    from pgexplore.experiments.matrix_table import markdown_table, pivot_markdown
 
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
@@ -119,7 +119,7 @@ def bench(
                                           "at-scale, planners, commands, errors")] = None,
 ) -> None:
     """Time the engine against the in-repo NumPy reference, side by side in one run."""
-    from pgexplore.bench import run_all
+    from pgexplore.speed import run_all
 
     if from_json is not None:
         try:
@@ -129,7 +129,7 @@ def bench(
     else:
         rows = run_all(quick, tuple(only or ()))
     if plot is not None:
-        from pgexplore.bench import scaling_plot
+        from pgexplore.speed import scaling_plot
 
         scaling_plot(rows, str(plot))
     if as_json:

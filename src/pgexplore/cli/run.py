@@ -49,7 +49,7 @@ def _panels() -> dict[str, tuple[str, ...]]:
     """Each option's help panel: the methods that take it (shared options: "Run")."""
     from dataclasses import fields
 
-    from pgexplore.algorithms.config import all_configs
+    from pgexplore.engine.config import all_configs
 
     takers: dict[str, list[str]] = {}
     for name, cls in all_configs().items():
@@ -64,7 +64,7 @@ def _preset_note(key: str) -> str:
     with the methods that take it, the most common one last ("else")."""
     from collections import Counter
 
-    from pgexplore.algorithms.config import all_configs
+    from pgexplore.engine.config import all_configs
 
     seen = {name: cls.PRESETS["practical"][key] for name, cls in all_configs().items()
             if key in getattr(cls, "PRESETS", {}).get("practical", {})}
@@ -81,34 +81,63 @@ def _config_parameters() -> list[inspect.Parameter]:
     """One ``--name`` option per config key (``--lambda`` for lambda_), typed from its
     annotation, its help from the field, default None (not given), in one help panel per
     group of methods that take it."""
-    from dataclasses import MISSING, fields
+    from dataclasses import fields
 
-    from pgexplore.algorithms.config import RunConfig, all_configs, key_types
-    from pgexplore.algorithms.options import help_of
+    from pgexplore.engine.config import RunConfig, all_configs, key_types, renamed
 
     types_ = key_types()
     panels = _panels()
-    owners = {f.name: RunConfig for f in fields(RunConfig) if f.name not in ("mdp", "options")}
+    owners: dict[str, list] = {f.name: [RunConfig] for f in fields(RunConfig)
+                               if f.name not in ("mdp", "options")}
     for cls in all_configs().values():
         for f in fields(cls):
-            owners.setdefault(f.name, cls)
+            if cls not in owners.setdefault(f.name, []):
+                owners[f.name].append(cls)
     out = []
-    for name, cls in owners.items():
+    for name, classes in owners.items():
         args = [t for t in typing.get_args(types_[name]) if t is not type(None)] or [types_[name]]
         base = args[0]
         flag = "--lambda" if name == "lambda_" else "--" + name.replace("_", "-")
         decls = [f"{flag}/--no-{flag[2:]}"] if base is bool else [flag]
-        panel = "Run" if cls is RunConfig else "Options of " + ", ".join(panels[name])
-        text = (help_of(cls, name) + _preset_note(name)).replace("``", "")
+        panel = "Run" if classes[0] is RunConfig else "Options of " + ", ".join(panels[name])
+        out.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[base | None, Opt(
+                                         *decls, help=_help(name, classes, base),
+                                         rich_help_panel=panel)]))
+    for old, (_method, new) in renamed().items():  # the old, prefixed spellings, hidden
+        base = next(p.annotation for p in out if p.name == new).__origin__
+        out.append(inspect.Parameter(old, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[base, Opt(
+                                         "--" + old.replace("_", "-"), hidden=True)]))
+    return out
+
+
+def _help(name: str, classes: list, base: type) -> str:
+    """An option's help: its text and default, or, where the methods that take it mean
+    different things by it (UCBVI's bonus_scale, optimistic NPG's), each one's."""
+    from dataclasses import MISSING, fields
+
+    from pgexplore.engine.config import all_configs
+    from pgexplore.engine.options import help_of
+
+    def one(cls) -> str:
+        text = help_of(cls, name).replace("``", "")
         default = next(f.default for f in fields(cls) if f.name == name)
         if default is not None and default is not MISSING and base is not bool:
             text += f" (default {fmt_default(default)})"  # the flag's own default is None
         elif base is bool and default is not MISSING and default is not None:
             text += f" (default {'on' if default else 'off'})"
-        out.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
-                                     annotation=Annotated[base | None, Opt(*decls, help=text,
-                                                                           rich_help_panel=panel)]))
-    return out
+        return text
+
+    texts = {cls: one(cls) for cls in classes}
+    if name == "algorithm":  # the registry's names, a method registered at run time included
+        from pgexplore.engine import registry
+
+        return f"{texts[classes[0]]}: {' | '.join(registry.names())}"
+    if len(set(texts.values())) == 1:
+        return next(iter(texts.values())) + _preset_note(name).replace("``", "")
+    methods = {cls: [m for m, c in all_configs().items() if c is cls] for cls in classes}
+    return "; ".join(f"{', '.join(methods[cls])}: {text}" for cls, text in texts.items())
 
 
 def run_cmd(
@@ -130,8 +159,8 @@ def run_cmd(
     "run" for the shared keys and one named after the method."""
     from dataclasses import fields
 
-    from pgexplore.algorithms.config import build, config_from_mapping, load_toml
-    from pgexplore.algorithms.options import field_name
+    from pgexplore.engine.config import build, config_from_mapping, load_toml, renamed
+    from pgexplore.engine.options import field_name
     from pgexplore.mdp.io import load_mdp
 
     given = {("lambda" if k == "lambda_" else k): v for k, v in options.items() if v is not None}
@@ -146,7 +175,9 @@ def run_cmd(
         raise InvalidArgumentError("no MDP: give SPEC_OR_FILE or set mdp in --config")
     cfg = build(*layers)
     applied = {f.name for f in fields(cfg)} | {f.name for f in fields(cfg.options)}
-    ignored = sorted(k for k in given if field_name(k) not in applied)
+    old = renamed()
+    ignored = sorted(k for k in given if field_name(k) not in applied
+                     and old.get(k, ("",))[0] != cfg.algorithm)
     if ignored:
         Console(stderr=True).print(f"note: {', '.join('--' + k.replace('_', '-') for k in ignored)} "
                                    f"not an option of {cfg.algorithm}; ignored")

@@ -16,9 +16,9 @@ import numpy as np
 
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.estimators import EstimatorParams, EstimatorSpec, estimate, init_critic
-from pgexplore.exact import control
 from pgexplore.exact.evaluation import as_distribution
 from pgexplore.exact.gradients import entropy_gradient, log_barrier_gradient, softmax, value_gradient_softmax
+from pgexplore.exact.solver import solver
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.policies import policy_cdf
 from pgexplore.sampling.models import Counters, reset_model, sample_episode
@@ -105,7 +105,7 @@ def gradcheck(
     if horizon is None:
         horizon = int(np.ceil(np.log(1e-6) / np.log(g))) if g > 0 else 1
     mu = as_distribution(mdp, sampling, "sampling")
-    V = control.policy_values(mdp, softmax(theta), g) if critic == "exact" else None
+    V = solver(mdp).policy_values(softmax(theta), g) if critic == "exact" else None
     samples = sample_estimates(jax.random.key(seed), mdp, theta, mu, episodes, horizon, spec,
                                params, V)
     exact = exact_objective_gradient(mdp, theta, mu, float(params.lambda_), spec.regularizer)

@@ -95,10 +95,9 @@ def occupancy_constraints(
     if sparse:
         import scipy.sparse as sp
 
-        from pgexplore.exact.sparse import kernel
-        from pgexplore.mdp.sparse import SparseMDP
+        from pgexplore.exact.solver import solver
 
-        P = kernel(mdp) if isinstance(mdp, SparseMDP) else sp.csr_matrix(mdp.P.reshape(S * A, S))
+        P = solver(mdp).kernel
         flows = sp.kron(sp.identity(S, format="csr"), np.ones((1, A)), format="csr")
         return (flows - gamma * P.T).tocsr(), (1.0 - gamma) * mu
     A_eq = np.repeat(np.eye(S), A, axis=1) - gamma * mdp.P.reshape(S * A, S).T
@@ -157,8 +156,8 @@ def optimal_explorative_policy(
     pi = np.full((S, A), 1.0 / A)
     pos = d_s > 0
     pi[pos] = d_sa[pos] / d_s[pos, None]
-    from pgexplore.exact.control import visitation as visits
+    from pgexplore.exact.solver import solver
 
-    visitation = visits(mdp, pi, g, m)
+    visitation = solver(mdp).visitation(pi, g, m)
     return ExplorativePolicy(policy=pi, d_tilde=float(visitation[rows].min()),
                              visitation=visitation)

@@ -1,11 +1,7 @@
-"""Exact control problems at scale, on successor lists (float64): V* for any size, and the S
-reach problems behind the exploitation coefficient (Definition 3.11).
-
-``optimal`` takes a ``FiniteMDP`` or a ``SparseMDP``: a small dense MDP keeps the dense policy
-iteration (``exact.solve``); any other is solved on its successor lists
-(``exact.sparse.optimal_values``: value iteration to ``TIGHT`` on the sweep's change, or
-policy iteration with sparse LU where gamma is near 1), so V* of 100,000 states costs sweeps
-of S A K products instead of S x S solves.
+"""Exact control problems at scale, on successor lists (float64): the S reach problems behind
+the exploitation coefficient (Definition 3.11), reachability and the mismatch coefficient.
+V*, the values of a policy and its visitation, for any size, are the MDP's solver's
+(``exact.solver``: dense solves when small, the successor lists beyond).
 
 ``max_visitation`` is max_pi d^pi_mu(s) for every s: the optimal normalized value from mu of
 the MDP with reward 1{s} (Lemma 4.1), one control problem per state reachable from mu (the
@@ -18,54 +14,15 @@ paid S dense policy iterations with S x S solves (taxi 78 s).
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 import scipy.sparse as sp
 
 from pgexplore.errors import NumericalError
 from pgexplore.exact import sparse as sparse_exact
 from pgexplore.exact.evaluation import as_distribution
+from pgexplore.exact.solver import DIRECT_SWEEPS, TIGHT, solver
 from pgexplore.mdp.finite import FiniteMDP
-from pgexplore.mdp.sparse import SparseMDP, sparse_from_dense
-
-# Dense MDPs up to this many states keep the dense solvers (exact and fast when small).
-DENSE_MAX_STATES = 64
-# The sparse solvers' tolerance on a sweep's change: |V - V*| <= TIGHT.
-TIGHT = 1e-13
-# V* by policy iteration with sparse LU instead of value iteration where that needs more than
-# this many sweeps, up to DIRECT_MAX_STATES states (taxi, gamma 0.99: 3,500 sweeps 1.1 s,
-# policy iteration 0.1 s); beyond, a random graph's LU can fill in, and sweeps stay cheap.
-DIRECT_SWEEPS = 1000
-DIRECT_MAX_STATES = 50_000
-
-
-# The successor lists of each dense MDP, made once (a run asks for them in prepare and for
-# every run's final policy in its summary); FiniteMDP is immutable and hashed by identity.
-_LISTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def as_lists(mdp: FiniteMDP | SparseMDP) -> SparseMDP:
-    """``mdp`` as successor lists (a ``SparseMDP`` as it is), converted once per MDP."""
-    if isinstance(mdp, SparseMDP):
-        return mdp
-    if mdp not in _LISTS:
-        _LISTS[mdp] = sparse_from_dense(mdp)
-    return _LISTS[mdp]
-
-
-def optimal(mdp: FiniteMDP | SparseMDP, gamma: float) -> tuple[np.ndarray, np.ndarray]:
-    """(V*, Q*) (Theorem 1.30): dense policy iteration up to DENSE_MAX_STATES states, the
-    successor-list solvers beyond (within TIGHT of the dense answer)."""
-    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
-        from pgexplore.exact.optimality import solve
-
-        sol = solve(mdp, gamma)
-        return sol.V, sol.Q
-    lists = as_lists(mdp)
-    direct = (sparse_exact.sweep_cap(gamma, TIGHT) > DIRECT_SWEEPS
-              and lists.n_states <= DIRECT_MAX_STATES) or None
-    return sparse_exact.optimal_values(lists, gamma, tol=TIGHT, direct=direct)
+from pgexplore.mdp.sparse import SparseMDP
 
 
 def transition_graph(succ: np.ndarray, prob: np.ndarray) -> sp.csr_matrix:
@@ -109,7 +66,7 @@ def max_visitation(mdp: FiniteMDP | SparseMDP, gamma: float | None = None, mu: o
     from scipy.sparse.linalg import splu
 
     g = mdp.resolve_gamma(gamma)
-    lists = as_lists(mdp)
+    lists = solver(mdp).lists
     m = as_distribution(mdp, mu, "mu")
     keep = reachable(lists, m)
     succ, prob = _restricted(lists, keep)
@@ -175,44 +132,9 @@ def _max_visitation_sweeps(succ: np.ndarray, prob: np.ndarray, g: float, mu: np.
     return out
 
 
-def policy_q(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
-    """(V^pi, Q^pi) (1.11), (1.14): the dense solve up to DENSE_MAX_STATES states, the
-    successor lists' fixed point beyond."""
-    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
-        from pgexplore.exact.evaluation import evaluate_policy
-
-        values = evaluate_policy(mdp, pi, gamma)
-        return values.V, values.Q
-    lists = as_lists(mdp)
-    V = sparse_exact.policy_values(lists, pi, gamma, tol=TIGHT)
-    return V, sparse_exact.q_values(lists, V, gamma)
-
-
-def policy_values(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float,
-                  V0: np.ndarray | None = None) -> np.ndarray:
-    """V^pi (1.11), (S,): the dense solve up to DENSE_MAX_STATES states, the successor lists'
-    fixed point beyond (within TIGHT; ``V0`` warm-starts its sweeps, e.g. V*)."""
-    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
-        from pgexplore.exact.evaluation import evaluate_policy
-
-        return evaluate_policy(mdp, pi, gamma).V
-    return sparse_exact.policy_values(as_lists(mdp), pi, gamma, tol=TIGHT, V0=V0)
-
-
 def mismatch(d: np.ndarray, mu: np.ndarray) -> float:
     """|| d / mu ||_inf over the states d visits, (3.6): inf where mu misses one, 0 if none."""
     visited = d > 0
     if np.any(visited & (mu == 0)):
         return float("inf")
     return float(np.max(d[visited] / mu[visited])) if visited.any() else 0.0
-
-
-def visitation(mdp: FiniteMDP | SparseMDP, pi: np.ndarray, gamma: float, rho: object) -> np.ndarray:
-    """d^pi_rho (1.5): the dense solve up to DENSE_MAX_STATES states, the successor lists'
-    fixed point beyond; (S,)."""
-    x = as_distribution(mdp, rho)
-    if isinstance(mdp, FiniteMDP) and mdp.n_states <= DENSE_MAX_STATES:
-        from pgexplore.exact.visitation import state_visitation
-
-        return state_visitation(mdp, pi, gamma, x)
-    return sparse_exact.visitation(as_lists(mdp), pi, gamma, x, tol=TIGHT)

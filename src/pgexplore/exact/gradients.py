@@ -47,12 +47,13 @@ def value_gradient_softmax(
 
     Returns (S, A): d_mu(s) pi(a|s) A(s, a) / (1 - gamma).
     """
-    from pgexplore.exact import control
+    from pgexplore.exact.solver import solver
 
     g = mdp.resolve_gamma(gamma)
     pi = softmax(_theta(mdp, theta))
-    d = control.visitation(mdp, pi, g, as_distribution(mdp, mu, "mu"))
-    _, Q = control.policy_q(mdp, pi, g)
+    sol = solver(mdp)
+    d = sol.visitation(pi, g, as_distribution(mdp, mu, "mu"))
+    _, Q = sol.policy_q(pi, g)
     # A(s, a) = sum_b pi(b|s) (Q(s, a) - Q(s, b)): exact where Q - V would cancel to round-off
     # at near-deterministic policies (Lemma 3.2's vanishing gradient stays ~0, not ~1e-16).
     A = np.einsum("sb,sab->sa", pi, Q[:, :, None] - Q[:, None, :])

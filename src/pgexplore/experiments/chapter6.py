@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pgexplore.algorithms.config import RunConfig
+from pgexplore.engine.config import RunConfig
 
 
 @dataclass(frozen=True)

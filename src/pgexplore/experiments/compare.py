@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pgexplore.algorithms.records import plotted
+from pgexplore.engine.records import plotted
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
 
@@ -36,7 +36,7 @@ class Entry:
 
 
 def _config(directory: Path) -> dict:
-    from pgexplore.algorithms.options import read_toml
+    from pgexplore.engine.options import read_toml
 
     data = read_toml(directory / "config.toml")
     return data.get("run", data)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from pgexplore.algorithms.summary import SOLVED_SHARE
+from pgexplore.engine.summary import SOLVED_SHARE
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
@@ -64,7 +64,7 @@ def first_reward(ret: np.ndarray, calls: np.ndarray) -> float:
 
 def regret(error: np.ndarray) -> np.ndarray:
     """The regret (1.30) after each episode: sum_{k < K} err(pi_k), (K,) float64 (the exact
-    V of each episode's policy, not the truncated (5.1) of ``algorithms.records``)."""
+    V of each episode's policy, not the truncated (5.1) of ``engine.records``)."""
     return np.cumsum(_every_episode(error))
 
 

@@ -29,12 +29,12 @@ import jax
 import numpy as np
 
 from pgexplore import __version__
-from pgexplore.algorithms.config import RunConfig, build, load_toml, to_toml
-from pgexplore.algorithms.driver import chunks, initial_states
-from pgexplore.algorithms.placement import place, run_keys
-from pgexplore.algorithms.program import prepare
-from pgexplore.algorithms.protocol import RunState
-from pgexplore.algorithms.summary import finish_curves, summarize
+from pgexplore.engine.config import RunConfig, build, load_toml, to_toml
+from pgexplore.engine.driver import chunks, initial_states
+from pgexplore.engine.placement import place, run_keys
+from pgexplore.engine.program import prepare
+from pgexplore.engine.protocol import RunState
+from pgexplore.engine.summary import finish_curves, summarize
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.provenance import source_commit

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pgexplore.algorithms.config import RunConfig, build, config_from_mapping
+from pgexplore.engine.config import RunConfig, build, config_from_mapping
 from pgexplore.envs.registry import check_spec
 from pgexplore.errors import DirectoryBusyError, InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment

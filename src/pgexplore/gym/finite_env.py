@@ -15,8 +15,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from pgexplore.exact.solver import solver
 from pgexplore.mdp.finite import FiniteMDP
-from pgexplore.mdp.sparse import SparseMDP, successor_lists
+from pgexplore.mdp.sparse import SparseMDP
 
 REGISTERED = ("crossroads", "gridworld", "recycling", "recycling-levels", "multipath",
               "combination-lock", "nonconcave", "deepsea", "riverswim", "stochastic-chain")
@@ -45,8 +46,7 @@ class FiniteMDPEnv(gymnasium.Env):
         self._cdf_start = np.cumsum(mdp.start)
         # Draws from each (s, a)'s successor list (a SparseMDP's own, a dense MDP's in state
         # order), so a large MDP is never made dense; the same uniform picks the same state.
-        self._succ, prob = ((mdp.succ, mdp.prob) if isinstance(mdp, SparseMDP)
-                            else successor_lists(mdp.P))
+        self._succ, prob = solver(mdp).successors()
         self._cdf = np.cumsum(prob, axis=2)
         self.state = 0
         self.last_action = None

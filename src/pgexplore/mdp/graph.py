@@ -13,8 +13,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import numpy as np
-
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.mdp.finite import FiniteMDP
 
@@ -31,18 +29,25 @@ def to_dot(mdp: FiniteMDP, rankdir: str = "LR") -> str:
     """Return the transition graph of ``mdp`` as a DOT document."""
     lines = [f"digraph {_quote(mdp.name)} {{", f"  rankdir={rankdir};",
              '  node [fontname="Helvetica", fontsize=16]; edge [fontname="Helvetica", fontsize=14];']
-    for s, name in enumerate(mdp.state_names):
+    from pgexplore.exact.solver import solver
+
+    succ, prob = solver(mdp).successors()  # the edges of each (s, a), dense or lists alike
+    names = getattr(mdp, "state_names", None) or [str(s) for s in range(mdp.n_states)]
+    actions = getattr(mdp, "action_names", None) or [str(a) for a in range(mdp.n_actions)]
+    for s, name in enumerate(names):
         shape = "doublecircle" if mdp.terminal[s] else "circle"
         lines.append(f"  s{s} [label={_quote(name)}, shape={shape}];")
     for s in range(mdp.n_states):
         if mdp.terminal[s]:
             continue
-        for a, aname in enumerate(mdp.action_names):
+        for a, aname in enumerate(actions):
             node = f"s{s}_a{a}"
             lines.append(f'  {node} [label="", xlabel={_quote(aname)}, shape=point, width=0.12];')
             lines.append(f"  s{s} -> {node} [arrowhead=none];")
-            for s2 in np.flatnonzero(mdp.P[s, a] > 0):
-                label = f"p={_num(mdp.P[s, a, s2])}, r={_num(mdp.r[s, a])}"
+            for s2, p in zip(succ[s, a], prob[s, a], strict=True):
+                if p <= 0:
+                    continue
+                label = f"p={_num(p)}, r={_num(mdp.r[s, a])}"
                 lines.append(f"  {node} -> s{s2} [label={_quote(label)}];")
     lines.append("}")
     return "\n".join(lines) + "\n"
@@ -60,9 +65,6 @@ def write_graph(mdp: FiniteMDP, path: str | os.PathLike, max_states: int = READA
     fmt = path.suffix.lstrip(".").lower()
     if fmt not in ("dot", "gv", "svg", "png", "pdf"):
         raise InvalidArgumentError(f"cannot write a graph to {path}: use .dot, .svg, .png or .pdf")
-    if not isinstance(mdp, FiniteMDP):
-        raise InvalidArgumentError(f"{getattr(mdp, 'name', 'this MDP')!r} is stored as successor "
-                                   "lists: its graph is not drawn (too large for a dense kernel)")
     if fmt not in ("dot", "gv") and mdp.n_states > max_states:
         raise InvalidArgumentError(
             f"{mdp.name!r} has {mdp.n_states:,} states: a drawing of more than {max_states} is "

@@ -155,7 +155,7 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
             holds = "holds" if zero == s0["error"].shape[0] and improved[0] else "partly"
     elif spec.kind == "mu":
         # The first panel runs at the thesis' budget; any further one at a larger budget.
-        from pgexplore.exact import control
+        from pgexplore.exact.solver import solver
         from pgexplore.mdp.io import load_mdp
 
         panels = [_panel_data(root, panel, quick) for panel in spec.panels]
@@ -167,7 +167,7 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
         n = np.arange(S)
         ideal = np.where(mdp.terminal, 0.0, g**n)
         ideal = ideal / ideal.sum()
-        uniform = control.visitation(mdp, np.full((S, mdp.n_actions), 1 / mdp.n_actions), g, 0)
+        uniform = solver(mdp).visitation(np.full((S, mdp.n_actions), 1 / mdp.n_actions), g, 0)
         steps = tuple(s for s in spec.options["steps"] if s < d_exact.shape[1])
         ratio = np.array(ex["inner_ratio"], dtype=float)
         covers = [np.array(p["summary"]["exploration"]["d_exact"])[:, -1] for p in panels]

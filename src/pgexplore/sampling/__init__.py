@@ -1,5 +1,6 @@
 """Sampling models, Visit and batched rollouts in JAX (thesis 1.3, Algorithm 3)."""
 
+from pgexplore.mdp.sparse import successor_lists
 from pgexplore.sampling.models import (
     Counters,
     OnlineState,
@@ -19,7 +20,6 @@ from pgexplore.sampling.tables import (
     exact_cdf,
     next_state,
     sparse_env_tables,
-    successor_lists,
 )
 
 __all__ = [

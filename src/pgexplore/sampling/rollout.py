@@ -163,7 +163,7 @@ def rollout_uniforms(key: jax.Array, env: EnvTables, horizon: int) -> tuple[jax.
     One call of the unrolled Threefry of ``sampling.threefry`` (the bits of
     ``jax.random.uniform`` in JAX's original counter layout); a deterministic MDP skips the H
     next-state numbers. The engine draws a whole episode of R runs at once instead
-    (``algorithms.resets.episode_noises``)."""
+    (``engine.resets.episode_noises``)."""
     if is_deterministic(env):
         return uniform(key, horizon), None
     u = uniform(key, 2 * horizon)

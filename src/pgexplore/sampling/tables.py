@@ -16,7 +16,7 @@ import numpy as np
 
 from pgexplore.errors import InvalidMDPError
 from pgexplore.mdp.finite import FiniteMDP
-from pgexplore.mdp.sparse import SparseMDP, successor_lists
+from pgexplore.mdp.sparse import SparseMDP
 from pgexplore.policies import sample_from_cdf
 
 
@@ -100,7 +100,9 @@ def env_tables(mdp: FiniteMDP | SparseMDP, gamma: float | None = None,
                dtype: object = jnp.float32) -> EnvTables:
     """Build the sampler's tables of ``mdp``, a dense MDP (its successor lists, in state order)
     or a ``SparseMDP`` (its own lists); float32 by default, float64 needs jax x64."""
-    succ, prob = (mdp.succ, mdp.prob) if isinstance(mdp, SparseMDP) else successor_lists(mdp.P)
+    from pgexplore.exact.solver import solver
+
+    succ, prob = solver(mdp).successors()
     return sparse_env_tables(succ, prob, mdp.r, mdp.terminal, mdp.start, mdp.resolve_gamma(gamma),
                              dtype, mdp.reward_noise)
 

@@ -1,0 +1,199 @@
+"""A config resolved against its MDP into a ``Program``: exact V*, the mismatch coefficient,
+the method's schedule and numbers, and the metric plan. No files, no JAX compilation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from pgexplore.engine import registry
+from pgexplore.engine.config import RunConfig
+from pgexplore.engine.protocol import Context, Params, Static
+from pgexplore.engine.schedule import Schedule
+from pgexplore.exact import as_distribution, control, optimal_policy_uniform
+from pgexplore.exact.solver import solver
+from pgexplore.mdp.finite import FiniteMDP
+from pgexplore.mdp.io import load_mdp
+from pgexplore.mdp.sparse import SparseMDP
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
+
+# The default metric grid keeps at most about this many points per run ...
+METRIC_POINTS = 500
+# ... and the metrics' modelled cost at most this share of the episodes' (20% of the run).
+METRIC_SHARE = 0.25
+# The cost model, in units of one rollout step of one run (measured on the 2-core machine of
+# benchmarks/RESULTS.md, "Scaling"): an episode costs its H steps, this overhead, and
+# TABLE_COST per entry of the (S, A) table (the policy table and the update touch every
+# entry); a dense metric point about DENSE_COST S^3 (log2 H + 2); a sparse one SWEEP_COST S A K
+# per sweep, for H sweeps plus the warm-started ones (assumed a quarter of the cap). With
+# ``regret = "full"`` there is no H-step part: DENSE_COST S^3 2 and the warm-started sweeps.
+EPISODE_OVERHEAD = 48
+TABLE_COST = 0.08
+DENSE_COST = 0.005
+SWEEP_COST = 0.05
+
+
+@dataclass(frozen=True)
+class MetricPlan:
+    """How a program computes its exact metrics: ``mode`` off | dense | sparse, on every
+    ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps;
+    ``reason`` says why the default turned them off."""
+
+    mode: str
+    every: int
+    sweeps: int
+    reason: str = ""
+
+    @property
+    def on(self) -> bool:
+        return self.mode != "off"
+
+
+class Optimum(NamedTuple):
+    """The exact optimum a program is measured against, float64: V* (S,), Q* (S, A) and the
+    visitation d^{pi*}_rho (S,) of the uniform optimal policy (``optimal_policy_uniform``)."""
+
+    V: np.ndarray
+    Q: np.ndarray
+    d: np.ndarray
+
+
+@dataclass(frozen=True)
+class Program:
+    """Everything a run needs, resolved: the MDP, schedule, compiled-shape info and numbers.
+
+    ``mdp`` and ``optimum`` are None for a sampling-only program (``prepare_tables``): no
+    exact quantities.
+    """
+
+    config: RunConfig
+    mdp: FiniteMDP | SparseMDP | None
+    gamma: float
+    schedule: Schedule
+    static: Static
+    params: Params
+    optimum: Optimum | None
+    rho: np.ndarray
+    mismatch: float
+    metrics: MetricPlan
+
+    @property
+    def method(self):
+        return self.static.method
+
+
+def metric_sweeps(gamma: float) -> int:
+    """Sweeps that bring any start within 1e-7 of V^pi: gamma^n < 1e-7."""
+    return 1 if gamma == 0 else math.ceil(math.log(1e-7) / math.log(gamma)) + 1
+
+
+def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: float,
+                exact: bool, dense: bool = True) -> MetricPlan:
+    """The metric way and grid of a program. ``exact``: V* is known (else metrics are off);
+    ``dense``: the MDP's solver is dense (``exact.solver``: the engine's dense metrics).
+    The default grid is the coarser of ``METRIC_POINTS`` points and the grid whose modelled
+    cost is at most METRIC_SHARE of the episodes' (``EPISODE_OVERHEAD`` and the costs above);
+    ``metrics_every`` overrides it."""
+    S, A, K = (int(n) for n in env.succ.shape)
+    if not (config.metrics and exact):
+        return MetricPlan("off", schedule.episodes, 1)
+    H = schedule.max_horizon
+    sweeps = metric_sweeps(gamma)
+    truncated = config.regret == "truncated"
+    if dense:
+        mode, cost = "dense", DENSE_COST * S**3 * ((math.log2(max(H, 1)) if truncated else 0) + 2)
+    else:
+        mode, cost = "sparse", SWEEP_COST * S * A * K * ((H if truncated else 0) + sweeps / 4)
+    every = config.metrics_every
+    if every is None:
+        episode = H + EPISODE_OVERHEAD + TABLE_COST * S * A
+        budget = METRIC_SHARE * episode * schedule.episodes
+        if 2 * cost > budget:  # even the first and the last point would cost too much
+            return MetricPlan("off", schedule.episodes, 1, reason=(
+                f"two {mode} metric points would cost about {2 * cost / budget * METRIC_SHARE:.0%} "
+                f"of the episodes' time; --metrics-every K computes them anyway"))
+        every = max(math.ceil(schedule.episodes / METRIC_POINTS), 1)
+        every = max(every, grid_for_points(schedule.episodes, int(budget // cost)))
+    return MetricPlan(mode, min(every, schedule.episodes), sweeps)
+
+
+def grid_points(episodes: int, every: int) -> int:
+    """How many metric points ``Schedule.with_metric_grid(every)`` has: episodes 0, every,
+    2 every, ... and the last."""
+    return -(-episodes // every) + ((episodes - 1) % every != 0)
+
+
+def grid_for_points(episodes: int, points: int) -> int:
+    """A spacing whose grid has at most ``points`` >= 2 points, the first and last counted
+    (episodes / points alone gave 4 points where the cost allowed 2.3: random-sparse 100,000
+    states, 2,000 episodes)."""
+    if points <= 2:
+        return max(episodes, 1)
+    # multiples of every up to episodes - 1: at most points - 1 of them, and the last
+    return max(-(-(episodes - 1) // (points - 2)), 1)
+
+
+def _mu(mdp, sampling: str) -> np.ndarray:
+    return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
+
+
+def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
+              optimum: Optimum | None, exact: bool) -> Program:
+    """The method's build, the metric plan on its schedule, and the program."""
+    method = registry.get(config.algorithm)
+    built = method.build(config.options, config, ctx)
+    env, g = ctx.env, ctx.gamma
+    plan = metric_plan(config, env, built.schedule, g, exact=exact,
+                       dense=ctx.mdp is not None and solver(ctx.mdp).dense)
+    schedule = built.schedule.with_metric_grid(plan.every)
+    static = Static(method=method, own=built.own_static, n_states=ctx.n_states,
+                    n_actions=ctx.n_actions, max_horizon=schedule.max_horizon,
+                    sampling="generative" if config.sampling == "generative" else "reset",
+                    metrics=plan.mode, metric_grid=bool(not schedule.metric.all()),
+                    metric_sweeps=plan.sweeps, truncated=config.regret == "truncated")
+    params = Params(
+        env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
+        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode == "sparse"
+              else jnp.zeros((1, 1, 1), jnp.float32)),
+        mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
+        own=built.own_params)
+    return Program(config, ctx.mdp, g, schedule, static, params, optimum, rho, ctx.mismatch, plan)
+
+
+def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:
+    """Resolve a config against its MDP: V*, Q* and d^{pi*}_rho once (``exact.control``: dense
+    solves up to its solver's limit, the successor lists beyond, for a ``FiniteMDP`` or a
+    ``SparseMDP`` alike), the mismatch coefficient (3.6) from that d, schedule, params."""
+    mdp = load_mdp(config.mdp) if mdp is None else mdp
+    g = mdp.resolve_gamma(config.gamma)
+    sol = solver(mdp)
+    V, Q = sol.optimal(g)
+    rho = as_distribution(mdp, config.rho)
+    d_star = sol.visitation(optimal_policy_uniform(Q), g, rho)
+    mu = _mu(mdp, config.sampling)
+    mismatch = control.mismatch(d_star, mu)
+    ctx = Context(mdp, env_tables(mdp, g), g, mdp.n_states, mdp.n_actions, mismatch, True)
+    mu_cdf = jnp.asarray(exact_cdf(mu), jnp.float32)
+    return _assemble(config, ctx, sol.P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
+
+
+def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:
+    """A sampling-only program for an MDP given as tables, too large for a dense kernel.
+
+    Algorithms 1 and 2 with mu uniform (``sampling = "uniform"``) or the tables' start
+    distribution; nothing exact is computed (no V*, no err/regret curves, no ``summarize``),
+    so lambda defaults to 0 instead of the mismatch-based formula. The discount is
+    ``config.gamma``, else ``gamma``, else the tables' (float32, which can move the practical
+    horizon ceil(3 / (1 - gamma)) by one).
+    """
+    S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
+    g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
+    uniform = np.full(S, 1.0 / S)
+    mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
+              if config.sampling in ("uniform", "generative") else env.start_cdf)
+    ctx = Context(None, env._replace(gamma=jnp.float32(g)), g, S, A, float("nan"), False)
+    return _assemble(config, ctx, None, mu_cdf, uniform, float("nan"), None, exact=False)

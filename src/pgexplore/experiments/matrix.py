@@ -1,0 +1,322 @@
+"""``pgexplore benchmark``: algorithms x exploration MDPs from an s0-reset model, one table.
+
+Every cell is ``run_experiment`` on the same sampler and call accounting (one call = one
+reset of the real model), so the numbers compare call for call. A cell's runs are split into
+seed groups, each with its own ``layout_seed`` (the MDP's random good actions, where it has
+them) and its own results directory (resumable: a killed benchmark re-run with the same
+``--out`` continues where it stopped).
+
+Every cell runs with the exact error of every episode's policy (``metrics_every = 1``), and
+every measure is read from it (``experiments.measures``), never from a grid. Per (algorithm,
+MDP), over all runs of its groups:
+
+- calls to solve: the first call after which err <= 0.1 V*(s0) in every later episode to the
+  end of the budget (inf when the last episode is not solved), median and bootstrap 95%
+  interval;
+- calls to first solve: the first call whose episode's policy has err <= 0.1 V*(s0);
+- calls to the first reward: the first call whose episode has a positive return under the
+  MDP's reward (the explorers' inner episodes included; their Visit-only episodes have none);
+- the share of runs solved (the method's final policy, ``engine.summary``; Wilson 95%
+  interval), the mean final error, the regret (1.30) summed over every episode (mean and
+  bootstrap 95% interval, and its curve against calls), wall;
+- DeepSea rows: bsuite's score, the share of runs solved by min(2^N + 100, 10,000) calls;
+- crossroads rows: the information lower bound 1 + H (A - 1)/2 (``lower_bound``);
+- provenance: the versions, commit, date and cores that measured the cell.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pgexplore.engine.config import RunConfig, build, load_toml
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.experiments import measures
+from pgexplore.experiments.progress import Eta
+from pgexplore.experiments.provenance import differing, provenance
+from pgexplore.experiments.store import atomic_write_json
+from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
+
+
+@dataclass(frozen=True)
+class Row:
+    """One MDP of the grid: its family, spec (without layout_seed), budget in calls, and the
+    chain depth H of the lower bound (crossroads only)."""
+
+    family: str
+    spec: str
+    budget: int
+    depth: int | None = None
+    sea_size: int | None = None
+    layouts: bool = True   # has a layout_seed
+
+
+FULL_ROWS = (
+    *(Row("crossroads", f"crossroads:depth={d}", b, depth=d)
+      for d, b in ((5, 2000), (10, 4000), (20, 20_000), (50, 100_000))),
+    *(Row("combination-lock", f"combination-lock:horizon={h}", b)
+      for h, b in ((6, 10_000), (11, 20_000), (16, 40_000), (20, 60_000))),
+    *(Row("deepsea", f"deepsea:size={n}", 10_000, sea_size=n) for n in (10, 20, 30, 50)),
+    *(Row("riverswim", f"riverswim:n_states={n}", 4000 * n // 6, layouts=False) for n in (6, 12)),
+    # Stochastic rows (reward noise and slipping moves): bsuite's deep_sea_stochastic and
+    # TabulaRL's stochastic chain.
+    *(Row("deepsea-stochastic", f"deepsea:size={n},deterministic=false", 10_000, sea_size=n)
+      for n in (10, 20, 30)),
+    *(Row("stochastic-chain", f"stochastic-chain:n_states={n}", b, layouts=False)
+      for n, b in ((10, 2000), (20, 4000), (40, 8000))),
+)
+QUICK_ROWS = (
+    Row("crossroads", "crossroads:depth=5", 2000, depth=5),
+    Row("crossroads", "crossroads:depth=10", 4000, depth=10),
+    Row("combination-lock", "combination-lock:horizon=6", 6000),
+    Row("deepsea", "deepsea:size=10", 6000, sea_size=10),
+    Row("riverswim", "riverswim", 4000, layouts=False),
+)
+
+
+def lower_bound(depth: int, n_actions: int) -> float:
+    """Expected episodes to first reach the end of a chain of ``depth`` levels whose good
+    action is uniform among ``n_actions`` and whose wrong actions end the episode: each level
+    costs (A - 1)/2 failed episodes on average, however the untried actions are ordered, plus
+    the successful one: 1 + H (A - 1)/2."""
+    return 1.0 + depth * (n_actions - 1) / 2.0
+
+
+@dataclass(frozen=True)
+class Cell:
+    algorithm: str
+    row: Row
+    group: int
+    config: RunConfig
+
+    @property
+    def name(self) -> str:
+        return f"{self.algorithm}__{self.row.spec.replace(':', '_').replace('=', '-')}__g{self.group}"
+
+
+# The run keys a benchmark cell fixes: the exact error of every episode, kept in the curves,
+# and the regret terms of (1.30) (the truncated V_H of (5.2) is not computed: the benchmark
+# does not read it, and at every episode it was most of the metrics' cost).
+EXACT = {"metrics": True, "metrics_every": 1, "record_every": 1, "regret": "full"}
+
+
+def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
+                options: dict | None = None) -> RunConfig:
+    """One cell's run: ``runs`` runs of ``algorithm`` on ``row`` (layout ``layout`` where the
+    family has layouts) from s0, the row's budget, the error at every episode (``EXACT``);
+    ``options`` (``--set``) are the method's own and may not change the measurement."""
+    fixed = sorted(set(options or {}) & {*EXACT, "episodes", "runs", "sampling", "seed", "mdp",
+                                          "algorithm"})
+    if fixed:
+        raise InvalidArgumentError(f"--set {fixed[0]} is fixed by the benchmark (every cell reads "
+                                   "the error of every episode from s0 on its row's budget)")
+    spec = f"{row.spec}{',' if ':' in row.spec else ':'}layout_seed={layout}" if row.layouts \
+        else row.spec
+    return RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=runs,
+                     episodes=row.budget, seed=seed, checkpoint_every=min(row.budget, 20_000),
+                     **EXACT, **(options or {}))
+
+
+def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups: int,
+          seed: int = 0, options: dict | None = None) -> list[Cell]:
+    """The grid: each (algorithm, row) as ``groups`` cells of runs/groups runs, group g with
+    layout_seed g + 1 and seed seed + g (the same layouts and seeds for every algorithm);
+    ``options`` (``--set``) go to every cell's config, each method taking its own."""
+    if runs < groups:
+        raise InvalidArgumentError(f"--runs {runs} must be at least the {groups} seed groups")
+    return [Cell(algorithm, row, g, cell_config(row, algorithm, runs // groups + (g < runs % groups),
+                                                g + 1, seed + g, options))
+            for algorithm, row in itertools.product(algorithms, rows) for g in range(groups)]
+
+
+def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ...], tuple[str, ...]]:
+    """``--only`` names algorithms, MDP families or specs (any mix); none: everything. The
+    algorithms are the registry's (``registry.benchmarked``), a method registered at run time
+    among them."""
+    from pgexplore.engine import registry
+
+    algorithms = registry.benchmarked()
+    if not only:
+        return rows, algorithms
+    known = set(algorithms) | {r.family for r in rows} | {r.spec for r in rows}
+    unknown = [o for o in only if o not in known]
+    if unknown:
+        raise InvalidArgumentError(
+            f"--only {unknown[0]!r} is not an algorithm ({', '.join(algorithms)}), an MDP family "
+            f"({', '.join(sorted({r.family for r in rows}))}) or a row of this grid")
+    algs = tuple(a for a in algorithms if a in only) or algorithms
+    picked = tuple(r for r in rows if r.family in only or r.spec in only) or rows
+    return picked, algs
+
+
+def _run_measures(cell: Cell, directory: Path) -> dict:
+    """Each run's measures (``experiments.measures``) from a finished cell's directory."""
+    from pgexplore.report.reproduce import load_curves
+
+    summary = json.loads((directory / "summary.json").read_text())
+    curves = load_curves(directory)
+    with np.load(directory / "final.npz") as z:
+        n_actions = int(z["theta"].shape[-1])
+    v = summary["v_star"]
+    runs = list(zip(curves["error"], curves["calls"], curves["ret"], strict=True))
+    regret = np.stack([measures.regret(e) for e, _, _ in runs])
+    manifest = json.loads((directory / "manifest.json").read_text())
+    return {"solve": [measures.calls_to_solve(e, c, v) for e, c, _ in runs],
+            "first_solve": [measures.calls_to_first_solve(e, c, v) for e, c, _ in runs],
+            "first": [measures.first_reward(r, c) for _, c, r in runs],
+            "solved": summary["solved"], "final_error": summary["final_error"],
+            "regret_curve": regret, "calls": np.stack([c for _, c, _ in runs]), "v_star": v,
+            "seconds": manifest.get("seconds", float("nan")), "n_actions": n_actions,
+            "provenance": provenance(manifest)}
+
+
+def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
+    """One table row per (algorithm, MDP) from the finished cells' directories."""
+    table = []
+    keyed: dict[tuple[str, str], list[Cell]] = {}
+    for c in cell_list:
+        keyed.setdefault((c.algorithm, c.row.spec), []).append(c)
+    for (algorithm, spec), group in keyed.items():
+        row = group[0].row
+        parts = [_run_measures(c, out / "cells" / c.name) for c in group]
+
+        def cat(key: str, parts: list[dict] = parts) -> np.ndarray:
+            return np.concatenate([np.asarray(p[key], float) for p in parts])
+
+        solve, solved = cat("solve"), cat("solved")
+        regret = np.concatenate([p["regret_curve"] for p in parts])
+        total = regret[:, -1]
+        v_star = parts[0]["v_star"]
+        prov = parts[0]["provenance"]
+        mixed = sorted({k for p in parts[1:] for k in differing(prov, p["provenance"])})
+        entry = {"algorithm": algorithm, "family": row.family, "mdp": spec, "budget": row.budget,
+                 "runs": int(solve.size), "solved_share": float(np.mean(solved)),
+                 "solved_share_ci95": measures.wilson_interval(int(solved.sum()), solved.size),
+                 "median_calls_to_solve": float(np.median(solve)),
+                 "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
+                 "median_calls_to_first_solve": float(np.median(cat("first_solve"))),
+                 "median_calls_to_first_reward": float(np.median(cat("first"))),
+                 "final_error_mean": float(np.mean(cat("final_error"))),
+                 "final_error_over_v_star": float(np.mean(cat("final_error")) / v_star),
+                 "regret_mean": float(np.mean(total)),
+                 "regret_mean_ci95": measures.bootstrap_interval(total, np.mean),
+                 "regret_share": float(np.mean(total) / (v_star * row.budget)),
+                 "regret_curve": measures.regret_band(regret, np.concatenate([p["calls"] for p in parts])),
+                 "wall_s": float(sum(p["seconds"] for p in parts)),
+                 "lower_bound": (lower_bound(row.depth, parts[0]["n_actions"])
+                                 if row.depth else float("nan")),
+                 "bsuite_deepsea_score": (float(np.mean(solve <= min(2 ** row.sea_size + 100, 10_000)))
+                                          if row.sea_size else float("nan")),
+                 "measured": "every episode",
+                 "provenance": prov if not mixed else {**prov, "mixed": mixed}}
+        table.append(entry)
+    return table
+
+
+def _refuse_old_grid(grid: list[Cell], out: Path, remeasure: bool, log) -> None:
+    """A cell directory written before the benchmark read every episode (its config's metric
+    grid is not every episode, or its regret the truncated one) is refused, or with
+    ``remeasure`` removed to be run again."""
+    import shutil
+
+    old = []
+    for c in grid:
+        path = out / "cells" / c.name / "config.toml"
+        if path.exists():
+            held = build(load_toml(path))
+            if (held.metrics_every, held.regret) != (EXACT["metrics_every"], EXACT["regret"]):
+                old.append(c)
+    if old and not remeasure:
+        raise InvalidArgumentError(
+            f"{out} holds {len(old)} cells measured on the old metric grid (e.g. {old[0].name}): "
+            "--remeasure runs them again with the error at every episode")
+    for c in old:
+        log(f"re-measuring {c.name} (it was measured on the old metric grid)")
+        shutil.rmtree(out / "cells" / c.name)
+
+
+def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None = None,
+                  runs: int | None = None, groups: int = 2, backend: str = "local",
+                  jobs: int = 1, address: str | None = None, log=print,
+                  options: dict | None = None, remeasure: bool = False) -> list[dict]:
+    """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots
+    and benchmark.html; returns the table. Cells of ``out`` measured on the old metric grid
+    are refused, or with ``remeasure`` run again."""
+    if backend not in ("local", "ray"):
+        raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
+    rows, algorithms = select(QUICK_ROWS if quick else FULL_ROWS, only)
+    runs = runs if runs is not None else (4 if quick else 20)
+    grid = cells(rows, algorithms, runs, min(groups, runs), options=options)
+    out = Path(out)
+    _refuse_old_grid(grid, out, remeasure, log)
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    todo = [(c.config, str(out / "cells" / c.name)) for c in grid]
+    if backend == "ray":
+        from pgexplore.experiments.sweep import on_ray
+
+        on_ray(run_cell, [(*t, BUSY_WAIT_S) for t in todo], address)
+    elif jobs > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            for c, _ in zip(grid, pool.map(run_cell, *zip(*todo, strict=True)), strict=True):
+                log(f"ran {c.name}")
+    else:
+        eta = Eta([c.config.runs * c.config.episodes for c in grid])
+        for k, (c, t) in enumerate(zip(grid, todo, strict=True)):
+            log(eta.line(k, f"cell {c.name} ({c.config.runs} runs x {c.config.episodes} calls)"))
+            run_cell(*t)
+    table = aggregate(grid, out)
+    settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
+                "sampling": "start", "algorithms": list(algorithms),
+                "rows": [{"spec": r.spec, "budget": r.budget} for r in rows],
+                "options": dict(options or {}),
+                "seconds": time.time() - t0}
+    write_outputs(out, table, settings)
+    return table
+
+
+# The table's figures that are Infinity when no run reaches them (benchmark.json, strict JSON,
+# writes them as null, as it writes NaN: ``read_table`` tells the two apart by the key).
+UNREACHED_KEYS = ("median_calls_to_solve", "median_calls_to_solve_ci95",
+                  "median_calls_to_first_solve", "median_calls_to_first_reward")
+
+
+def _revive(key: str, value):
+    if isinstance(value, list):
+        return [_revive(key, v) for v in value]
+    if value is None:
+        return float("inf") if key in UNREACHED_KEYS else float("nan")
+    return value
+
+
+def read_table(path: str | Path) -> tuple[dict, list[dict]]:
+    """(settings, table) of a benchmark.json: strict JSON's nulls back to Infinity (a figure
+    no run reached, ``UNREACHED_KEYS``) or NaN (one that does not apply); files written
+    before null, with bare Infinity and NaN, read as they are."""
+    data = json.loads(Path(path).read_text())
+    table = [{k: (v if k == "provenance" else
+                  {c: _revive(c, x) for c, x in v.items()} if k == "regret_curve" else
+                  _revive(k, v)) for k, v in row.items()} for row in data["table"]]
+    return data.get("settings", {}), table
+
+
+def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
+    """benchmark.json, benchmark.parquet, the plots and benchmark.html."""
+    import pyarrow as pa
+
+    from pgexplore.experiments.store import write_parquet
+    from pgexplore.report.matrix_page import write_benchmark_page
+
+    atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
+    write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
+    write_benchmark_page(out, table, settings)
+
+

@@ -1,0 +1,187 @@
+"""The value family's options (random, Q-learning, UCB-Q, UCBVI, optimistic NPG, PSRL, RLSVI):
+a frozen dataclass per method with its defaults and declared range checks, and the family's
+constants. No JAX: the command line checks a command line before the engine loads."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pgexplore.engine.options import Int, Num, OneOf, check_fields, option
+from pgexplore.errors import InvalidArgumentError
+
+
+@dataclass(frozen=True)
+class ValueConfig:
+    """What the value-based methods share: the episodes' horizon H, from the preset as for
+    Algorithm 1's rows (practical: ceil(3 / (1 - gamma)); theory: (5.9)'s log k horizons)."""
+
+    preset: str = option("practical", "theory | practical: how the episodes' H is chosen",
+                         OneOf(("theory", "practical")))
+    horizon: int | None = option(None, "constant trajectory length H", Int())
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    def resolved(self):
+        return self
+
+
+REWARDS = ("auto", "known", "empirical")
+
+
+BONUSES = ("hoeffding", "bernstein")
+
+
+@dataclass(frozen=True)
+class QLearningConfig(ValueConfig):
+    """Q-learning's exploration rate and step."""
+
+    epsilon_greedy: float = option(0.1, "probability of a uniform action", Num(0, 1))
+    learning_rate: float = option(0.1, "constant step alpha", Num(0, 1, lo_open=True))
+
+
+UCB_EPSILON = 0.1  # the accuracy eps_1 that sets H
+
+
+UCB_DELTA = 0.1    # the failure probability delta of iota
+
+
+UCB_BONUS_SCALE = 1e-4
+
+
+@dataclass(frozen=True)
+class UcbQConfig(ValueConfig):
+    """UCB-Q's bonus constant c."""
+
+    bonus_scale: float = option(UCB_BONUS_SCALE, "c of the bonus c r_max/(1 - gamma) sqrt(H iota/k)",
+                                Num(0))
+
+
+UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
+
+
+UCBVI_DELTA = 0.1
+
+
+UCBVI_BONUS_SCALE = 1e-3
+
+
+@dataclass(frozen=True)
+class UcbviConfig(ValueConfig):
+    """UCBVI's bonus constant c, its width and its rewards."""
+
+    bonus_scale: float = option(UCBVI_BONUS_SCALE, "c of the bonus c V_max sqrt(L/n)", Num(0),
+                                was="ucbvi_bonus_scale")
+    bonus: str = option("hoeffding", "hoeffding (UCBVI-CH) | bernstein (UCBVI-BF)",
+                        OneOf(BONUSES), was="ucbvi_bonus")
+    rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                  "| known: r(s, a) | empirical: the mean reward drawn",
+                          OneOf(REWARDS), was="ucbvi_rewards")
+
+
+NPG_STEP = 30.0
+NPG_DELTA = 0.1
+NPG_BONUS_SCALE = 1e-4
+NPG_LOGIT_FLOOR = 30.0
+NPG_VARIANCE_BONUS = 0.3
+NPG_ENTROPY = 0.0
+NPG_STEP_GROWTH = 1.02  # g of eta_k = eta g^k (measured: docs/optimistic_npg.md)
+NPG_STEP_CAP = 1e6  # eta_k's ceiling under step_growth (greedy in the last Q-hat well before)
+PSRL_PRIOR_MASS = 0.01
+
+
+BARRIER_FLOOR = 1e-6
+
+
+@dataclass(frozen=True)
+class OptimisticNpgConfig(ValueConfig):
+    """Optimistic NPG's step, schedule, update period, bonus, rewards, sweeps and barrier."""
+
+    step: float = option(NPG_STEP, "eta of pi <- pi exp(eta Q-hat), Q-hat normalized (1.11)",
+                         Num(0, lo_open=True), was="npg_step")
+    step_schedule: str = option(
+        "constant", "constant: step | theory: sqrt(2 ln A / U)/r_max for U updates",
+        OneOf(("constant", "theory")), was="npg_step_schedule")
+    step_growth: float = option(NPG_STEP_GROWTH, "g: eta_k = step g^k at the k-th update, capped "
+                                                 "at 1e6 (PMD's increasing steps; 1: constant; "
+                                                 "the theory step does not grow)",
+                                Num(1), was="npg_step_growth")
+    update_every: int = option(1, "K: one optimistic evaluation and step every K episodes",
+                               Int(), was="npg_update_every")
+    bonus_scale: float = option(NPG_BONUS_SCALE, "c of the bonus (c V_max sqrt(L/n), Hoeffding)",
+                                Num(0), was="npg_bonus_scale")
+    bonus: str = option("hoeffding", "hoeffding | bernstein (optimism.py)", OneOf(BONUSES),
+                        was="npg_bonus")
+    rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                  "| known: r(s, a) | empirical: the mean reward drawn",
+                          OneOf(REWARDS), was="npg_rewards")
+    sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started", Int(),
+                         was="npg_sweeps")
+    barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)", Num(0),
+                            was="npg_barrier")
+    logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best",
+                                Num(0, lo_open=True), was="npg_logit_floor")
+    entropy: float = option(NPG_ENTROPY, "tau: logits contracted by 1 - eta tau each step "
+                                         "(entropy-regularized NPG; 0: off)", Num(0),
+                            was="npg_entropy")
+    critic: str = option("optimistic", "optimistic: Q-hat on the counts' model with the "
+                                       "bonuses | posterior: Q on a model drawn from "
+                                       "PSRL's posterior, no bonus",
+                         OneOf(("optimistic", "posterior")), was="npg_critic")
+    prior_mass: float = option(PSRL_PRIOR_MASS, "the posterior critic's Dirichlet prior mass per "
+                                                "(s, a), as PSRL's prior_mass",
+                               Num(0, lo_open=True), was="npg_prior_mass")
+    variance_bonus: float = option(NPG_VARIANCE_BONUS, "c_v of the target's variance width c_v "
+                                                       "sqrt(2 L (Var_r + gamma^2 Var V)/n) "
+                                                       "(0: off)", Num(0), was="npg_variance_bonus")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.entropy > 0 and self.step_growth > 1:
+            raise InvalidArgumentError(f"entropy = {self.entropy} needs a constant step (its "
+                                       f"contraction 1 - eta tau must stay positive): set "
+                                       f"step_growth = 1, not {self.step_growth}")
+        if self.entropy * self.step >= 1:
+            raise InvalidArgumentError(f"entropy * step must be below 1 (the logits' "
+                                       f"contraction), got {self.entropy} * {self.step}")
+
+
+@dataclass(frozen=True)
+class PsrlConfig(ValueConfig):
+    """PSRL's priors, resampling period and planning sweeps."""
+
+    prior_mass: float = option(PSRL_PRIOR_MASS, "Dirichlet prior mass per (s, a), spread "
+                                                "evenly over the S states (alpha0 = mass/S)",
+                               Num(0, lo_open=True), was="psrl_prior_mass")
+    resample_every: int = option(1, "K: a new model from the posterior every K episodes", Int(),
+                                 was="psrl_resample_every")
+    sweeps: int | None = option(None, "value-iteration sweeps per sample (default H), "
+                                      "warm-started", Int(), was="psrl_sweeps")
+    rewards: str = option("auto", "auto: a Normal posterior on an MDP with reward noise, "
+                                  "else known | known | empirical", OneOf(REWARDS),
+                          was="psrl_rewards")
+    reward_prior_mean: float = option(0.0, "mu0 of each mean reward's Normal prior", Num(),
+                                      was="psrl_reward_prior_mean")
+    reward_prior_precision: float = option(1.0, "tau0 of each mean reward's Normal prior",
+                                           Num(0, lo_open=True), was="psrl_reward_prior_precision")
+    noise_precision: float = option(1.0, "tau: the reward noise precision the posterior "
+                                         "assumes", Num(0, lo_open=True), was="psrl_noise_precision")
+
+
+RLSVI_NOISE_SCALE = 0.1
+
+
+@dataclass(frozen=True)
+class RlsviConfig(ValueConfig):
+    """RLSVI's noise scale, prior and planning sweeps."""
+
+    noise_scale: float = option(RLSVI_NOISE_SCALE, "sigma: backup noise sigma r_max/sqrt(n + "
+                                                   "lambda)", Num(0), was="rlsvi_noise_scale")
+    prior_count: float = option(1.0, "lambda: the prior's pseudo-count", Num(0, lo_open=True),
+                                was="rlsvi_prior_count")
+    prior_mean: float = option(0.0, "mu0: each Q's prior mean, a normalized value (x V_max)",
+                               Num(), was="rlsvi_prior_mean")
+    sweeps: int | None = option(None, "value-iteration sweeps per episode (default H), "
+                                      "warm-started", Int(), was="rlsvi_sweeps")
+    rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
+                                  "| known | empirical", OneOf(REWARDS), was="rlsvi_rewards")

@@ -1,0 +1,170 @@
+"""``psrl``: posterior sampling for reinforcement learning (Osband, Russo and Van Roy 2013,
+PSRL), tabular, in discounted form, on pgexplore's sampler.
+
+Every K episodes (``resample_every``, default 1: each episode, as the paper) it samples
+one MDP from the posterior, plans its optimal Q by value iteration, and acts greedily on it
+for the episode (ties split evenly, as every value-based method's pi_k).
+
+**Transitions.** The prior of each P(.|s, a) is Dirichlet(alpha0 1_S) over the S states with
+alpha0 = ``prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/LOG.md) against 0.1
+and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
+visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
+state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0
++ n(s, a, .)). The run's counts sit in the successor slots of the tables, so a sample is drawn
+in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
+successor slots and of "elsewhere" (the S - K states no draw has reached) are Dirichlet(alpha0
++ n(s, a, k) for each slot, (S - K) alpha0). The elsewhere mass is then put on one state
+drawn uniformly, fresh for each (s, a) and sample; the exact posterior spreads it as
+Dirichlet(alpha0 1_{S-K}), which has the same mean but would cost S draws per pair. So the
+sampler's successor lists are not a prior the method is told: an unvisited pair's sample puts
+almost all its mass on a random state, and the mass elsewhere falls as 1/(n + 1) with visits.
+
+**Rewards** (``rewards``): ``auto`` (the default) takes the table's r(s, a) on an MDP
+without reward noise and, on one with noise, a Normal posterior per pair with known noise
+precision tau (``noise_precision``, default 1, TabulaRL's) and prior N(mu0, 1/tau0)
+(``reward_prior_mean`` 0, ``reward_prior_precision`` 1, TabulaRL's):
+tau_n = tau0 + n tau, mu_n = (tau0 mu0 + tau sum r)/tau_n, and a sample r ~ N(mu_n, 1/tau_n).
+
+**Planning** reuses the optimistic backup with no bonus (``optimism.optimistic_sweeps`` with
+c = 0 and the sampled probabilities as the model): ``sweeps`` sweeps (default H, the
+episode's horizon: the sampled model's H-step values, what an episode can act on) of
+V(s) = max_a Q(s, a), warm-started from the last plan's Q. The model's random numbers come from
+the run's episode key (``value_based.PLAN_STREAM``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pgexplore.methods.value import family as value_based
+from pgexplore.methods.value.config import PsrlConfig
+from pgexplore.methods.value.family import act_greedy
+from pgexplore.methods.value.optimism import MODEL, optimistic_sweeps
+
+# Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
+# each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
+# below 0.05^8 = 4e-11, and the last proposal is then taken. It replaced jax.random.loggamma
+# for a speed gain that was not there when measured (220 DeepSea-10 episodes at 20 runs: 5.8 s
+# against 6.0 s); it stays because the benchmark's PSRL cells were drawn with it.
+GAMMA_PROPOSALS = 8
+
+
+
+
+class PsrlStatic(NamedTuple):
+    every: int
+    sweeps: int | None
+
+
+class PsrlParams(NamedTuple):
+    alpha0: jax.Array  # prior mass / S
+    mu0: jax.Array
+    tau0: jax.Array
+    tau: jax.Array
+
+
+class Posterior(NamedTuple):
+    """One run's posterior: Dirichlet concentrations of the K slots (S, A, K; 0 on padding)
+    and of elsewhere (S, A); the mean rewards' Normal means and precisions (S, A)."""
+
+    slots: jax.Array
+    elsewhere: jax.Array
+    mean: jax.Array
+    precision: jax.Array
+
+
+def real_slots(env) -> jax.Array:
+    """(S, A, K) bool: the slots that hold a successor (padding repeats the last one with
+    probability 0)."""
+    return jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) > 0
+
+
+def posterior(trans, visits, reward_sum, real, n_states: int, p: PsrlParams) -> Posterior:
+    """The posterior of the module docstring from the counts n(s, a, k) (S, A, K), n(s, a) and
+    the reward sums."""
+    slots = jnp.where(real, p.alpha0 + trans, 0.0)
+    elsewhere = p.alpha0 * (n_states - real.sum(axis=-1))
+    precision = p.tau0 + visits * p.tau
+    return Posterior(slots, elsewhere, (p.tau0 * p.mu0 + p.tau * reward_sum) / precision, precision)
+
+
+def log_gamma(key, alpha: jax.Array) -> jax.Array:
+    """log G with G ~ Gamma(alpha, 1), alpha > 0 elementwise: Marsaglia and Tsang's (2000)
+    method for shape alpha + 1 with GAMMA_PROPOSALS proposals drawn at once, and G(alpha) =
+    G(alpha + 1) U^(1/alpha) for the shape itself, in log space (a small alpha's draw
+    underflows float32 otherwise)."""
+    k_x, k_u, k_b = jax.random.split(key, 3)
+    shape = (GAMMA_PROPOSALS, *alpha.shape)
+    d = alpha + 1.0 - 1.0 / 3.0
+    c = 1.0 / jnp.sqrt(9.0 * d)
+    x = jax.random.normal(k_x, shape, alpha.dtype)
+    v = (1.0 + c * x) ** 3
+    log_u = jnp.log(jax.random.uniform(k_u, shape, alpha.dtype, minval=1e-38))
+    log_v = jnp.log(jnp.maximum(v, 1e-38))
+    ok = (v > 0) & (log_u < 0.5 * x * x + d - d * v + d * log_v)
+    first = jnp.where(ok.any(axis=0), jnp.argmax(ok, axis=0), GAMMA_PROPOSALS - 1)
+    log_g1 = jnp.log(d) + jnp.take_along_axis(log_v, first[None], axis=0)[0]
+    boost = jnp.log(jax.random.uniform(k_b, alpha.shape, alpha.dtype, minval=1e-38)) / alpha
+    return log_g1 + boost
+
+
+def sample_model(key, post: Posterior, n_states: int):
+    """One MDP from the posterior: weights (S, A, K + 1) of the slots and of elsewhere (a
+    Dirichlet draw as normalized Gamma draws, in log space so that small concentrations do
+    not underflow), the elsewhere state (S, A), and mean rewards (S, A)."""
+    k_p, k_j, k_r = jax.random.split(key, 3)
+    conc = jnp.concatenate([post.slots, post.elsewhere[..., None]], axis=-1)
+    log_g = log_gamma(k_p, jnp.maximum(conc, 1e-30))
+    weights = jax.nn.softmax(jnp.where(conc > 0, log_g, -jnp.inf), axis=-1)
+    elsewhere = jax.random.randint(k_j, post.elsewhere.shape, 0, n_states)
+    r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
+    return weights, elsewhere, r
+
+
+def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.max(Q, axis=-1)):
+    """The sampled model's optimal Q (S, A), unnormalized, by ``sweeps`` sweeps from Q0 (the
+    optimistic backup with no bonus over the K slots plus the elsewhere state); ``value(Q)``
+    -> V (S,) (default the greedy max; a policy's sum_a pi Q evaluates that policy)."""
+    model_env = env._replace(succ=jnp.concatenate([env.succ, elsewhere[..., None]], axis=-1))
+    ones = jnp.ones(r.shape, r.dtype)
+    r_max = jnp.maximum(jnp.max(jnp.abs(r)), 1e-30)
+    return optimistic_sweeps(Q0, value, weights, ones, model_env, 0.0, r_max, 0.0, sweeps,
+                             "hoeffding", r)
+
+
+def _plan(static, params, states, n, keys):
+    env, own, opts = params.env, params.own.extra, static.own.options
+    sweeps = opts.sweeps or static.max_horizon
+    real = real_slots(env)
+
+    def one(st, key):
+        post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, static.n_states,
+                         own)
+        weights, elsewhere, r = sample_model(key, post, static.n_states)
+        r = static.own.rewards.of_sample(env.r, r)
+        return st._replace(table=plan_model(st.table, weights, elsewhere, r, env, sweeps))
+
+    plan_all = jax.vmap(one)
+    if opts.every == 1:
+        return plan_all(states, keys)
+    return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys)
+
+
+def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
+    """The priors of ``config`` (a PsrlConfig) as the posterior's numbers."""
+    return PsrlParams(jnp.float32(config.prior_mass / n_states),
+                      jnp.float32(config.reward_prior_mean),
+                      jnp.float32(config.reward_prior_precision),
+                      jnp.float32(config.noise_precision))
+
+
+def _host(config, ctx, schedule) -> value_based.Host:
+    return value_based.Host(prior_params(config, ctx.n_states),
+                            PsrlStatic(config.resample_every, config.sweeps),
+                            config.rewards)
+
+
+METHOD = value_based.make_method("psrl", PsrlConfig, act_greedy, MODEL, host=_host, plan=_plan)

@@ -1,0 +1,182 @@
+"""``pgexplore benchmark``'s offline page: the matrix, each family's figures, every cell.
+
+The matrix has one row per MDP and one column per method; a cell reads "runs solved ·
+median calls to solve" over its 95% interval, bold where the method ties for best
+(``experiments.benchmark_table``). The page states the provenance of the measurements once
+and marks every cell measured otherwise (another pgexplore, commit, library or core count).
+"""
+
+from __future__ import annotations
+
+import collections
+import html
+import json
+from pathlib import Path
+
+from pgexplore.experiments.matrix_table import COLUMNS, display_row, matrix, sorted_rows
+from pgexplore.experiments.provenance import COMPARED, differing
+from pgexplore.experiments.store import atomic_write_bytes
+from pgexplore.report.html import PROBE, STYLE, _img
+
+PAGE_STYLE = STYLE + """
+body { max-width: 1400px; }
+table.matrix { font-size: 12px; } table.matrix td, table.matrix th { padding: .25em .45em; }
+table.matrix td { white-space: nowrap; text-align: right; vertical-align: top; }
+table.matrix td:first-child { text-align: left; }
+.ci { color: #555; font-size: 11px; }
+.best { font-weight: bold; }
+.mark { color: #D55E00; }
+table.cells { font-size: 11px; } table.cells td { white-space: nowrap; }
+"""
+
+# Lets a headless browser report the matrix's layout: its width against the page's, and the
+# most text lines any of its cells takes.
+LAYOUT_PROBE = """
+window.addEventListener('load', function () {
+  var t = document.querySelector('table.matrix');
+  var lines = 0;
+  t.querySelectorAll('td, th').forEach(function (c) {
+    var lh = parseFloat(getComputedStyle(c).lineHeight) || 1.4 * parseFloat(getComputedStyle(c).fontSize);
+    var pad = parseFloat(getComputedStyle(c).paddingTop) + parseFloat(getComputedStyle(c).paddingBottom);
+    lines = Math.max(lines, Math.round((c.clientHeight - pad) / lh));
+  });
+  document.body.setAttribute('data-layout', JSON.stringify({
+    matrix: t.getBoundingClientRect().width, page: document.body.clientWidth, lines: lines}));
+});
+"""
+
+MEASURES = (
+    "<p>Every method on the same sampler from an s0-reset model: one call is one reset of the "
+    "real model, every call counted. Every measure is read from the exact error "
+    "err(&pi;<sub>k</sub>) (1.29) of every episode's policy, none from a grid. Calls to solve: "
+    "the first call after which err &le; 0.1 V*(s0) in every later episode to the end of the "
+    "budget (median over runs; a run not solved counts as never, and the cell shows only the "
+    "runs solved where most runs are not). Runs solved: the method's final policy has err "
+    "&le; 0.1 V*(s0). Regret (1.30): the sum over every episode of err(&pi;<sub>k</sub>). "
+    "Intervals are 95%: Wilson's for the runs solved, the percentile bootstrap over runs "
+    "(10,000 resamples, seed 0) for the median calls and the mean regret, Student's t for "
+    "the regret curves' bands. Lower bound (crossroads): 1 + H (A - 1)/2 episodes. DeepSea "
+    "score (bsuite): share of runs solved within min(2^N + 100, 10,000) calls.</p>"
+    "<p>Each matrix cell: runs solved &middot; median calls to solve, and below it the "
+    "median's 95% interval. <b>Bold</b>: tied for best in its row (the fewest median calls, "
+    "and every method whose interval overlaps that one's). explore and maxent, which "
+    "reuse their exploration, are measured on the task policy they learn while they explore, "
+    "not on their exploring episodes' policies; every other method, pcpg included, on the "
+    "policy each episode executes (docs/baselines.md, \"Which policy\").</p>")
+
+
+def _reference(table: list[dict]) -> dict:
+    """The provenance most cells share (the date aside)."""
+    counts = collections.Counter(json.dumps({k: r.get("provenance", {}).get(k) for k in COMPARED})
+                                 for r in table)
+    return json.loads(counts.most_common(1)[0][0])
+
+
+def _odd(r: dict, reference: dict) -> list[str]:
+    prov = r.get("provenance") or {}
+    return sorted(set(differing(reference, prov)) | set(prov.get("mixed", [])))
+
+
+def _matrix_html(table: list[dict], marked: set[tuple[str, str]]) -> str:
+    header, rows = matrix(table)
+    algorithms = header[3:]
+    out = ["<table class='matrix'><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header)
+           + "</tr>"]
+    for mdp, budget, bound, cells in rows:
+        tds = [f"<td>{html.escape(mdp)}</td><td>{budget}</td><td>{bound}</td>"]
+        for a, cell in zip(algorithms, cells, strict=True):
+            if cell is None:
+                tds.append("<td>-</td>")
+                continue
+            solved, median, ci, best = cell
+            text = html.escape(solved + (f" · {median}" if median else ""))
+            mark = "<span class='mark'>&dagger;</span>" if (mdp, a) in marked else ""
+            below = f"<br><span class='ci'>{html.escape(ci)}</span>" if ci else ""
+            tds.append(f"<td><span class='{'best' if best else ''}'>{text}</span>{mark}{below}</td>")
+        out.append("<tr>" + "".join(tds) + "</tr>")
+    return "".join(out) + "</table>"
+
+
+def _cells_html(table: list[dict]) -> str:
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in display_row(r)) + "</tr>"
+                   for r in sorted_rows(table))
+    return ("<table class='cells'><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
+            + f"</tr>{body}</table>")
+
+
+def _provenance_html(table: list[dict], reference: dict, marked: set) -> str:
+    dates = sorted({d for r in table if (d := (r.get("provenance") or {}).get("date"))})
+    when = "unknown dates" if not dates else dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
+    text = ", ".join(f"{k} {reference.get(k)}" for k in COMPARED) + f", measured {when}"
+    # the cells measured otherwise, grouped by their provenance (one line per group: a list of
+    # every cell filled a screen when a whole method was measured on another commit)
+    groups: dict[str, list[str]] = {}
+    for r in sorted_rows(table):
+        if (r["mdp"], r["algorithm"]) in marked:
+            prov = r.get("provenance") or {}
+            fields = ", ".join(f"{k} {prov.get(k)}" for k in _odd(r, reference))
+            groups.setdefault(fields, []).append(f"{r['algorithm']} on {r['mdp']}")
+    lines = "".join(
+        f"<li>{html.escape(fields)}: {len(cells)} cell{'s' if len(cells) > 1 else ''} "
+        f"<details><summary>which</summary>{html.escape('; '.join(cells))}</details></li>"
+        for fields, cells in groups.items())
+    note = (f"<div class='mark'>&dagger; measured otherwise:<ul>{lines}</ul></div>" if groups
+            else "<p>Every cell has this provenance.</p>")
+    return f"<p>Provenance: {html.escape(text)}.</p>{note}"
+
+
+def _method_settings_html(table: list[dict], settings: dict) -> str:
+    """Each method's options as its cells ran them: its config's defaults with the grid's
+    ``--set`` options that belong to it."""
+    from pgexplore.engine import registry
+    from pgexplore.engine.options import defaults
+
+    given = settings.get("options") or {}
+    rows = []
+    for algorithm in dict.fromkeys(r["algorithm"] for r in sorted_rows(table)):
+        if algorithm not in registry.names():
+            continue
+        own = defaults(registry.get(algorithm).config)
+        own.update({k: v for k, v in given.items() if k in own})
+        text = ", ".join(f"{k} = {v}" for k, v in own.items() if k not in ("episodes", "runs"))
+        rows.append(f"<tr><td>{html.escape(algorithm)}</td><td>{html.escape(text)}</td></tr>")
+    return ("<section><h2>Each method's settings</h2><p>Every method runs with these on every "
+            "row (no per-row option).</p><table><tr><th>method</th><th>options</th></tr>"
+            + "".join(rows) + "</table></section>")
+
+
+def write_benchmark_page(out: Path, table: list[dict], settings: dict) -> Path:
+    """Write each family's figures and ``out``/benchmark.html (atomic); returns the page."""
+    from pgexplore.plots.matrix import calls_to_solve_plot, family_name, regret_plot
+
+    quick = bool(settings.get("quick"))
+    reference = _reference(table)
+    marked = {(r["mdp"], r["algorithm"]) for r in table if _odd(r, reference)}
+    sections = []
+    for family in dict.fromkeys(r["family"] for r in sorted_rows(table)):
+        rows = [r for r in table if r["family"] == family]
+        name = family_name(family)
+        for what, plot, stem in (("calls to solve", calls_to_solve_plot, "calls_to_solve"),
+                                 ("regret", regret_plot, "regret")):
+            images = plot(rows, family, out / f"{stem}_{family}")
+            png = next(p for p in images if p.suffix == ".png")
+            sections.append(f"<section><h2>{html.escape(name)}: {what}</h2>{_img(png)}</section>")
+    title = "pgexplore benchmark" + (" (quick grid)" if quick else "")
+    heading = ("Exploration from s0: pgexplore's methods and the baselines"
+               + (" &mdash; quick grid (4 runs a cell, reduced budgets): not the full benchmark"
+                  if quick else ""))
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{title}</title>"
+             f"<style>{PAGE_STYLE}</style><script>{PROBE}</script><script>{LAYOUT_PROBE}</script>"
+             f"</head><body><header><h1>{heading}</h1>", MEASURES,
+             _provenance_html(table, reference, marked), _matrix_html(table, marked), "</header>",
+             *sections,
+             "<section><h2>Every cell</h2><p>regret / (V* K): the regret (1.30) over the budget's "
+             "K calls as a share of V*(s0) times K, the mean shortfall of an episode: comparable "
+             "across MDPs, where the plain regret is on each MDP's own reward scale (RiverSwim's "
+             "10,000 makes it 1e5-1e6).</p>" + _cells_html(table) + "</section>",
+             _method_settings_html(table, settings),
+             "<section><h2>Settings</h2><pre>" + html.escape(json.dumps(settings, indent=1))
+             + "</pre></section></body></html>"]
+    path = out / "benchmark.html"
+    atomic_write_bytes(path, "\n".join(parts).encode())
+    return path
