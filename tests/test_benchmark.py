@@ -54,12 +54,17 @@ def test_the_grid_shares_layouts_and_seeds_across_algorithms():
 def test_set_gives_each_cell_its_methods_option():
     from pgexplore.cli.common import parse_settings
 
-    options = parse_settings(["bonus=bernstein", "bonus_scale=1e-4", "step=30"])
-    assert options == {"bonus": "bernstein", "bonus_scale": 1e-4, "step": 30}
-    grid = cells(QUICK_ROWS[:1], ("ucbvi", "optimistic-npg"), runs=2, groups=1, options=options)
-    ucbvi, npg = (c.config.resolved() for c in grid)
+    options = parse_settings(["ucbvi.bonus=bernstein", "bonus_scale=1e-4", "step=30"])
+    assert options == {"ucbvi.bonus": "bernstein", "bonus_scale": 1e-4, "step": 30}
+    grid = cells(QUICK_ROWS[:1], ("ucbvi", "optimistic-npg", "psrl"), runs=2, groups=1,
+                 options=options)
+    ucbvi, npg, psrl = (c.config.resolved() for c in grid)
+    # a flat key goes to every method that takes it, METHOD.key to that method only
     assert (ucbvi.options.bonus, ucbvi.options.bonus_scale) == ("bernstein", 1e-4)
-    assert npg.options.step == 30 and not hasattr(npg.options, "bonus")
+    assert (npg.options.step, npg.options.bonus, npg.options.bonus_scale) == (30, "hoeffding", 1e-4)
+    assert not hasattr(psrl.options, "bonus")
+    with pytest.raises(InvalidArgumentError, match="'ucbv' is not a method"):
+        cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"ucbv.bonus": 1})
     with pytest.raises(InvalidArgumentError, match="unknown key 'ucbvi_bonuz'"):
         cells(QUICK_ROWS[:1], ("ucbvi",), runs=1, groups=1, options={"ucbvi_bonuz": 1})
 

@@ -273,3 +273,33 @@ def test_run_input_errors_answer_before_jax_loads(argv, tmp_path):
                           cwd=tmp_path, timeout=120)
     assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
     assert proc.stderr.startswith("pgexplore: error: ") and proc.stderr.count("\n") == 1
+
+
+def test_resume_of_a_missing_directory_is_refused_naming_it(tmp_path, capsys):
+    missing = tmp_path / "typo"
+    code, _, err = run(capsys, "run", "riverswim", "--resume", "--out", str(missing))
+    assert code == 2 and str(missing) in err and "without --resume" in err
+    assert not missing.exists()
+
+
+def test_a_config_files_type_error_names_the_file(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('runs = "3"\n')
+    code, _, err = run(capsys, "run", "riverswim", "--config", str(path))
+    assert code == 2 and f"{path}: config key 'runs' must be int" in err
+
+
+def test_an_old_prefixed_key_is_read_with_a_note(tmp_path, capsys):
+    """``--ucbvi-bonus-scale`` (before options lived in their method's table) is read as
+    UCBVI's ``bonus_scale``, with one note, and written under its new name."""
+    out = tmp_path / "r"
+    code, _, err = run(capsys, "run", "riverswim", "--algorithm", "ucbvi", "--runs", "1",
+                       "--episodes", "5", "--ucbvi-bonus-scale", "0.01", "--out", str(out),
+                       "--json")
+    assert code == 0, err
+    assert "note: command line: ucbvi_bonus_scale is now bonus_scale in [ucbvi]" in err
+    assert "bonus_scale = 0.01" in (out / "config.toml").read_text()
+    config = tmp_path / "old.toml"
+    config.write_text('[psrl]\nucbvi_bonus_scale = 0.01\n')
+    code, _, err = run(capsys, "run", "riverswim", "--algorithm", "psrl", "--config", str(config))
+    assert code == 2 and "an option of 'ucbvi', not of 'psrl'" in err

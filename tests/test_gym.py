@@ -98,3 +98,13 @@ def test_a_gymnasium_toy_text_id_is_a_spec(env_id, spec):
     np.testing.assert_array_equal(a.P, b.P)
     np.testing.assert_array_equal(a.r, b.r)
     np.testing.assert_array_equal(a.start, b.start)
+
+
+def test_the_readme_names_every_registered_gymnasium_id():
+    from pathlib import Path
+
+    from pgexplore.gym.finite_env import REGISTERED
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    line = next(x for x in readme.splitlines() if "pgexplore/NAME-v0" in x)
+    assert all(name in line for name in REGISTERED), line

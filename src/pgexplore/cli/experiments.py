@@ -82,7 +82,9 @@ def benchmark(
     as_json: Annotated[bool, Opt("--json", help="the table as JSON on stdout")] = False,
     markdown: Annotated[bool, Opt("--markdown", help="the summary and the full table as Markdown")] = False,
     set_: Annotated[list[str] | None, Opt("--set", help="KEY=VALUE: a method option for every "
-                                                        "cell (repeatable; use a new --out)")] = None,
+                                                        "cell of a method that takes it, or "
+                                                        "METHOD.KEY=VALUE for that method's "
+                                                        "(repeatable; use a new --out)")] = None,
     remeasure: Annotated[bool, Opt("--remeasure", help="run again the cells of OUT measured on "
                                                        "the old metric grid")] = False,
 ) -> None:

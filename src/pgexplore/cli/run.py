@@ -163,6 +163,9 @@ def run_cmd(
     from pgexplore.engine.options import field_name
     from pgexplore.mdp.io import load_mdp
 
+    if resume and out is not None and not out.exists():
+        raise InvalidArgumentError(f"--resume: {out} does not exist, so there is no run to continue "
+                                   f"(a typo in --out?); without --resume, --out {out} starts one")
     given = {("lambda" if k == "lambda_" else k): v for k, v in options.items() if v is not None}
     if mdp is not None:
         given["mdp"] = mdp

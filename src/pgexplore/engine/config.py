@@ -196,13 +196,21 @@ def config_from_mapping(data: dict, source: str = "config", table: str | None = 
         if key in old:
             method, new = read_renamed(key, table, source)
             tab = out if table is not None else out.setdefault(f"<table> {method}", {})
-            tab[new] = coerce(key, value, types_[new])
+            tab[new] = _coerce(key, value, types_[new], source)
             continue
         name = field_name(key)
         if name not in types_ or key == "lambda_":
             raise unknown("key", key, all_keys(), source)
-        out[name] = coerce(key, value, types_[name])
+        out[name] = _coerce(key, value, types_[name], source)
     return out
+
+
+def _coerce(key: str, value, ann, source: str):
+    """``options.coerce``, its error naming the file (or "command line") it came from."""
+    try:
+        return coerce(key, value, ann)
+    except InvalidArgumentError as exc:
+        raise InvalidArgumentError(f"{source}: {exc}") from None
 
 
 def build(*layers: dict) -> RunConfig:

@@ -109,9 +109,11 @@ def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
                 options: dict | None = None) -> RunConfig:
     """One cell's run: ``runs`` runs of ``algorithm`` on ``row`` (layout ``layout`` where the
     family has layouts) from s0, the row's budget, the error at every episode (``EXACT``);
-    ``options`` (``--set``) are the method's own and may not change the measurement."""
-    fixed = sorted(set(options or {}) & {*EXACT, "episodes", "runs", "sampling", "seed", "mdp",
-                                          "algorithm"})
+    ``options`` (``--set``) are the method's own and may not change the measurement: a flat
+    key goes to every method that takes it, ``METHOD.key`` to that method's cells only."""
+    options = own_options(options or {}, algorithm)
+    fixed = sorted(set(options) & {*EXACT, "episodes", "runs", "sampling", "seed", "mdp",
+                                   "algorithm"})
     if fixed:
         raise InvalidArgumentError(f"--set {fixed[0]} is fixed by the benchmark (every cell reads "
                                    "the error of every episode from s0 on its row's budget)")
@@ -119,7 +121,25 @@ def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
         else row.spec
     return RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=runs,
                      episodes=row.budget, seed=seed, checkpoint_every=min(row.budget, 20_000),
-                     **EXACT, **(options or {}))
+                     **EXACT, **options)
+
+
+def own_options(options: dict, algorithm: str) -> dict:
+    """The ``--set`` options of ``algorithm``'s cells: the flat keys and its ``METHOD.key``
+    ones (``ucbvi.bonus=bernstein``); another method's qualified keys are left out."""
+    from pgexplore.engine import registry
+
+    out = {}
+    for key, value in options.items():
+        method, dot, name = key.rpartition(".")
+        if not dot:
+            out[key] = value
+        elif method not in registry.names():
+            raise InvalidArgumentError(f"--set {key}: {method!r} is not a method (one of "
+                                       f"{', '.join(registry.names())})")
+        elif method == algorithm:
+            out[name] = value
+    return out
 
 
 def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups: int,
