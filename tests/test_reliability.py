@@ -72,7 +72,8 @@ def test_sigkill_at_random_moments_then_resume_is_byte_identical(tmp_path):
     killed = 0
     for _ in range(3):
         before = ckpt.stat().st_mtime_ns if ckpt.exists() else 0
-        p = _cli([*args, "--out", str(out), "--resume"])
+        # the first start makes the directory (--resume on a missing one is refused)
+        p = _cli([*args, "--out", str(out), *(["--resume"] if out.exists() else [])])
         deadline = time.time() + 120
         # Kill shortly after a new checkpoint lands: mid-run, sometimes between two writes.
         while p.poll() is None and time.time() < deadline:
