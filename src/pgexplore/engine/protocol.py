@@ -29,7 +29,7 @@ class EpisodeOut(NamedTuple):
 
 
 class Method(NamedTuple):
-    """A method, as the loop and the driver call it (one module under ``algorithms.methods``
+    """A method, as the loop and the driver call it (one module under ``pgexplore.methods``
     builds one). ``config``: the frozen dataclass of its options (``RunConfig.options``). Its
     state is a NamedTuple of arrays, one run's leaves without the run axis, naming its own
     tables, with at least ``counters`` (``sampling.models.Counters``: calls and steps so far).

@@ -91,7 +91,7 @@ class ModelCounts(NamedTuple):
 
 
 def model_counts(static, start=None) -> ModelCounts:
-    """Zero counts for one run (a ``value_based.Learner``'s ``tables``)."""
+    """Zero counts for one run (a ``family.Learner``'s ``tables``)."""
     S, A = static.n_states, static.n_actions
     return ModelCounts(np.zeros((S, A, static.own.successors), np.float32),
                        np.zeros((S, A), np.float32))
