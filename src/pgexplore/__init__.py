@@ -22,6 +22,7 @@ from pgexplore.envs.registry import from_spec, make
 from pgexplore.errors import PgexploreError
 from pgexplore.exact.optimality import solve
 from pgexplore.gym.finite_env import register_envs
+from pgexplore.lazy import lazy_getattr
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp, save
 
@@ -34,14 +35,7 @@ _LAZY = {"RunConfig": "pgexplore.engine.config", "run": "pgexplore.engine.driver
          "run_experiment": "pgexplore.experiments.runner", "reproduce": "pgexplore.report.reproduce"}
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        from importlib import import_module
-
-        value = getattr(import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pgexplore' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 __all__ = ["FiniteMDP", "PgexploreError", "RunConfig", "__version__", "from_spec", "load_mdp",
            "make", "read_results", "register_envs", "reproduce", "run", "run_experiment",

@@ -3,17 +3,8 @@ stage of 5, and the field's baselines): the public entry points of ``pgexplore.e
 ``RunConfig``, ``load_toml``, ``prepare``, ``run`` and ``summarize``, imported on first use (so
 that importing this module imports no JAX)."""
 
-_NAMES = ("RunConfig", "load_toml", "prepare", "run", "summarize")
+from pgexplore.engine import _LAZY
+from pgexplore.lazy import lazy_getattr
 
-
-def __getattr__(name: str):
-    if name in _NAMES:
-        from pgexplore import engine
-
-        value = getattr(engine, name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pgexplore.algorithms' has no attribute {name!r}")
-
-
-__all__ = list(_NAMES)
+__getattr__ = lazy_getattr(__name__, _LAZY)
+__all__ = list(_LAZY)

@@ -7,19 +7,14 @@ The names below are imported on first use, so that ``pgexplore.engine.options`` 
 exact side's command line reads) does not import JAX.
 """
 
+from pgexplore.lazy import lazy_getattr
+
 _LAZY = {"RunConfig": "pgexplore.engine.config", "load_toml": "pgexplore.engine.config",
          "prepare": "pgexplore.engine.program", "run": "pgexplore.engine.driver",
          "summarize": "pgexplore.engine.summary"}
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        from importlib import import_module
-
-        value = getattr(import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pgexplore.engine' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 
 __all__ = ["RunConfig", "load_toml", "prepare", "run", "summarize"]
