@@ -50,7 +50,8 @@ CASES: dict[str, dict] = {
     "ucb-q": dict(SMALL, algorithm="ucb-q"),
     "ucbvi": dict(SMALL, algorithm="ucbvi"),
     "optimistic-npg": dict(SMALL, algorithm="optimistic-npg"),
-    "psrl": dict(SMALL, algorithm="psrl"),
+    "psrl": dict(SMALL, algorithm="psrl", acts="stationary"),  # recorded before the H-step plan
+    "psrl-plan": dict(SMALL, algorithm="psrl"),
     "rlsvi": dict(SMALL, algorithm="rlsvi"),
     # the other branches of the engine
     "pg-one-run-rms": dict(SMALL, algorithm="pg", runs=1, step_rule="rms", minibatch=2),
@@ -67,7 +68,10 @@ CASES: dict[str, dict] = {
     "qlearning-sparse": dict(SMALL, mdp="crossroads:depth=40", algorithm="qlearning", episodes=120),
     "optimistic-npg-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
                                       algorithm="optimistic-npg"),
-    "psrl-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl"),
+    "psrl-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
+                            acts="stationary"),
+    "psrl-plan-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
+                                 resample_every=2),
     "rlsvi-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="rlsvi"),
 }
 

@@ -119,6 +119,32 @@ def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
     # the empty posterior instead plans a random model (not tested: its policy is random).
 
 
+def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_optimally():
+    """The plan PSRL acts on (``backward_plan``) from a posterior concentrated on the true
+    model (counts 10^9 P) is the exact H-step plan of ``exact.horizon`` (float64 backward
+    induction, itself checked against a plain loop), stage by stage, and its greedy rule at
+    every step is optimal, the first episode's included; dense kernel and lists alike."""
+    from pgexplore.exact.horizon import optimal_stages
+    from pgexplore.methods.value.psrl import backward_plan
+
+    mdp = from_spec("riverswim:variant=osband")
+    env = env_tables(mdp, mdp.gamma)
+    prob = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0)
+    counts = jnp.asarray(prob * 1e9, jnp.float32)
+    S, A = mdp.n_states, mdp.n_actions
+    post = posterior(counts, counts.sum(-1), jnp.zeros((S, A)), real_slots(env), S,
+                     PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
+                                jnp.float32(1.0)))
+    w, j, _ = sample_model(jax.random.key(2), post, S)
+    H = 20
+    stages = np.asarray(backward_plan(w, j, env.r, env, H), np.float64)  # k + 1 steps to go
+    _, Q = optimal_stages(mdp, H, mdp.gamma)  # Q[h]: step h of H, H - h steps to go
+    np.testing.assert_allclose(stages[::-1], Q, rtol=1e-3, atol=1e-6)
+    gap = np.sort(Q, axis=-1)
+    clear = gap[..., -1] - gap[..., -2] > 1e-3 * np.abs(Q).max()
+    assert np.array_equal(np.argmax(stages[::-1], -1)[clear], np.argmax(Q, -1)[clear])
+
+
 def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0):
     """PSRL's plan in NumPy: the posterior and model by hand, the draws from the same JAX
     calls (their bits are JAX's), value iteration and the greedy policy in float64."""
@@ -145,14 +171,16 @@ def _np_value_iteration(Q, w, succ, r, g, term, sweeps, fixed=None, weight=None)
     return Q
 
 
-@pytest.mark.parametrize("algorithm", ["psrl", "rlsvi"])
-def test_a_numpy_replay_reproduces_a_small_run(algorithm):
+@pytest.mark.parametrize("algorithm,acts", [("psrl", "plan"), ("psrl", "stationary"),
+                                           ("rlsvi", None)])
+def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts):
     """A plain loop over 25 episodes of one run on RiverSwim: keys fold_in(run key, n) and the
-    engine's uniforms, the plan in NumPy float64 (``_np_*``), the greedy policy's rollout by
-    ``reference.rollout``, the successor slots counted by hand; its visit counts n(s, a, s')
-    equal the run's."""
+    engine's uniforms, the plan in NumPy float64 (``_np_*``; PSRL's H-step plan by backward
+    induction from 0, its stationary variant by warm-started sweeps), the greedy policy's
+    rollout by ``reference.rollout`` (the plan's rule of each step), the successor slots
+    counted by hand; its visit counts n(s, a, s') equal the run's."""
     cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=1, episodes=25, seed=3,
-                    metrics=False)
+                    metrics=False, **({"acts": acts} if acts else {}))
     program = prepare(cfg)
     static, params = program.static, program.params
     env, S, A = params.env, static.n_states, static.n_actions
@@ -171,7 +199,11 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm):
         if algorithm == "psrl":
             w, succ, r, g, term = _np_psrl_plan(plan_key, trans, visits, env, S, A, sweeps,
                                                 float(params.own.extra.alpha0))
-            Q = _np_value_iteration(Q, w, succ, r, g, term, sweeps)
+            if acts == "plan":  # Q_k, k + 1 steps to go, k = 0..H-1; step t acts on Q_{H-t-1}
+                stages = [_np_value_iteration(np.zeros((S, A)), w, succ, r, g, term, k + 1)
+                          for k in range(H)]
+            else:
+                Q = _np_value_iteration(Q, w, succ, r, g, term, sweeps)
         else:
             eps = np.asarray(jax.random.normal(plan_key, (S, A), jnp.float32), np.float64)
             own = params.own.extra  # sigma r_max and lambda, as the config resolved them
@@ -182,7 +214,8 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm):
             Q = _np_value_iteration(Q, w, succ_np, np.asarray(env.r, np.float64),
                                     float(env.gamma), np.asarray(env.terminal), sweeps, fixed,
                                     weight)
-        best = Q.max(-1, keepdims=True) <= Q
+        tables = ([stages[H - t - 1] for t in range(H)] if acts == "plan" else Q)
+        best = np.max(tables, -1, keepdims=True) <= tables
         pi = best / best.sum(-1, keepdims=True)
         s0 = int(np.searchsorted(np.asarray(params.mu_cdf), float(noise.u_reset[0, 0]),
                                  side="right"))

@@ -21,15 +21,17 @@ def rollout(P_cdf, r, terminal, pi_cdf, s0, u_action, u_next, succ=None):
 
     ``P_cdf`` is (S, A, S) dense rows, or with ``succ`` (S, A, K) the CDFs over each pair's
     successor list (``pgexplore.sampling.successor_lists``); K = 1 needs no draw (u_next unused).
+    ``pi_cdf``: (S, A), or (T, S, A) for a non-stationary policy (step t acts by pi_cdf[t]).
     """
     states, actions, rewards = [], [], []
     s = int(s0)
     terminated = bool(terminal[s])
-    for ua, us in zip(u_action, u_next, strict=True):
+    per_step = np.ndim(pi_cdf) == 3
+    for t, (ua, us) in enumerate(zip(u_action, u_next, strict=True)):
         if terminal[s]:
             terminated = True
             break
-        a = sample_index(pi_cdf[s], ua)
+        a = sample_index(pi_cdf[t][s] if per_step else pi_cdf[s], ua)
         states.append(s)
         actions.append(a)
         rewards.append(float(r[s, a]))

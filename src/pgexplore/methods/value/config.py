@@ -146,6 +146,9 @@ class OptimisticNpgConfig(ValueConfig):
                                        f"contraction), got {self.entropy} * {self.step}")
 
 
+PSRL_ACTS = ("plan", "stationary")
+
+
 @dataclass(frozen=True)
 class PsrlConfig(ValueConfig):
     """PSRL's priors, resampling period and planning sweeps."""
@@ -155,8 +158,12 @@ class PsrlConfig(ValueConfig):
                                Num(0, lo_open=True), was="psrl_prior_mass")
     resample_every: int = option(1, "K: a new model from the posterior every K episodes", Int(),
                                  was="psrl_resample_every")
-    sweeps: int | None = option(None, "value-iteration sweeps per sample (default H), "
-                                      "warm-started", Int(), was="psrl_sweeps")
+    acts: str = option("plan", "plan: the sampled model's H-step plan, a rule per step "
+                               "(Osband et al. 2013) | stationary: one greedy policy of "
+                               "warm-started sweeps for the episode", OneOf(PSRL_ACTS))
+    sweeps: int | None = option(None, "with acts = stationary: value-iteration sweeps per "
+                                      "sample (default H), warm-started", Int(),
+                                was="psrl_sweeps")
     rewards: str = option("auto", "auto: a Normal posterior on an MDP with reward noise, "
                                   "else known | known | empirical", OneOf(REWARDS),
                           was="psrl_rewards")
@@ -166,6 +173,13 @@ class PsrlConfig(ValueConfig):
                                            Num(0, lo_open=True), was="psrl_reward_prior_precision")
     noise_precision: float = option(1.0, "tau: the reward noise precision the posterior "
                                          "assumes", Num(0, lo_open=True), was="psrl_noise_precision")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.acts == "plan" and self.sweeps is not None:
+            raise InvalidArgumentError(
+                f"sweeps = {self.sweeps}: the H-step plan (acts = 'plan') is H backward "
+                "steps; sweeps applies to acts = 'stationary'")
 
 
 RLSVI_NOISE_SCALE = 0.1

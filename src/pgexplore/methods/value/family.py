@@ -183,9 +183,13 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
                 policy: Policy = GREEDY) -> Method:
     """A value-based method: act(params, values_s) -> action probabilities (A,); how it learns
     (``Learner``); host(config, ctx, schedule) -> ``Host``, what its build reads from its
-    config; plan(static, params, states, n, keys) -> states for the R runs at episode n's start
-    (keys (R,) the runs' own, fresh for the plan); ``optimistic``: the table starts at V_max
-    (else 0); pi_k = policy.jax(table) (``Policy``; default the greedy policy)."""
+    config; plan(static, params, states, n, keys) -> (states, stages) for the R runs at episode
+    n's start (keys (R,) the runs' own, fresh for the plan): ``stages`` None, and the episode
+    acts on the table, or (R, H, S, A) with stages[:, k] the values with k + 1 steps to go
+    (H = the schedule's longest episode), and step t of an episode of horizon h acts on
+    stages[h - t - 1] (a non-stationary plan) and the table becomes stages[h - 1], the first
+    step's; ``optimistic``: the table starts at V_max (else 0); pi_k = policy.jax(table)
+    (``Policy``; default the greedy policy)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
@@ -195,7 +199,7 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
                           counters=Counters(np.zeros((), np.int32), np.zeros((), np.int32)),
                           extra=learner.tables(static, float(params.own.start)))
 
-    def one_run(static, params, st: ValueState, s0, u_action, u_next, eps, horizon):
+    def one_run(static, params, st: ValueState, s0, u_action, u_next, eps, horizon, stages):
         env = params.env
         gamma = env.gamma
         noisy = has_reward_noise(env)
@@ -204,7 +208,8 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
             st, s, alive, ret, discount, length = carry
             t, u_a, u_s, e = x
             alive = alive & ~env.terminal[s] & (t < horizon)
-            a = sample_from_cdf(jnp.cumsum(act(params, st.table[s])), u_a)
+            values = st.table[s] if stages is None else stages[jnp.clip(horizon - t - 1, 0), s]
+            a = sample_from_cdf(jnp.cumsum(act(params, values)), u_a)
             nxt, st = learner.moves(static, params, st, s, a, u_s, alive)
             r = env.r[s, a] + env.r_noise[s, a] * e if noisy else env.r[s, a]
             st = learner.learn(static, params, st, s, a, r, nxt, alive)
@@ -225,13 +230,17 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
 
     def episode(static, params, states: ValueState, row, noise, n):
         s0 = real_reset(static, params, noise, n)
+        stages = None
         if plan is not None:  # plan at the episode's start; pi_k acts on the plan
             keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(noise.key, PLAN_STREAM)
-            states = plan(static, params, states, n, keys)
+            states, stages = plan(static, params, states, n, keys)
+        if stages is not None:  # pi_k: the plan's first step
+            states = states._replace(table=stages[:, row["horizon"] - 1])
         pis = jax.vmap(policy.jax)(states.table)
-        run = lambda st, nz, s: one_run(static, params, st, s, nz.u_action, nz.u_next,  # noqa: E731
-                                        nz.eps, row["horizon"])
-        states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0))(states, noise, s0)
+        run = lambda st, nz, s, sg: one_run(static, params, st, s, nz.u_action,  # noqa: E731
+                                            nz.u_next, nz.eps, row["horizon"], sg)
+        states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0, 0))(states, noise, s0,
+                                                                           stages)
         return states, EpisodeOut(ret, length, pis)
 
     def build(config, run, ctx: Context) -> Built:

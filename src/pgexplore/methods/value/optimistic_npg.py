@@ -232,8 +232,8 @@ def _plan(static, params, states, n, keys):
         return st._replace(table=logits, extra=st.extra._replace(q=q))
 
     if opts.every == 1:
-        return jax.vmap(one)(states, keys)
-    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s, k: s, states, keys)
+        return jax.vmap(one)(states, keys), None
+    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s, k: s, states, keys), None
 
 
 def posterior_q(key, Q0, pi, st, env, static, prior: PsrlParams, sweeps: int) -> jax.Array:

@@ -1,9 +1,19 @@
 """``psrl``: posterior sampling for reinforcement learning (Osband, Russo and Van Roy 2013,
-PSRL), tabular, in discounted form, on pgexplore's sampler.
+PSRL), tabular, on pgexplore's sampler.
 
 Every K episodes (``resample_every``, default 1: each episode, as the paper) it samples
-one MDP from the posterior, plans its optimal Q by value iteration, and acts greedily on it
-for the episode (ties split evenly, as every value-based method's pi_k).
+one MDP from the posterior. ``acts`` says how an episode acts on it:
+
+- ``plan`` (the default; the paper's Algorithm 1): the sampled model's optimal H-step plan by
+  backward induction (``backward_plan``; ``exact.horizon``'s recursion, discounted by the
+  MDP's gamma, H the episode's horizon), step t acting greedily on Q with H - t steps to go.
+  The policy the metrics score, pi_k, is the plan's first step (greedy on Q with H steps to
+  go): the thesis' error (1.29) is that of a stationary policy, and this is what the
+  reference figures in benchmarks/peers/ score. With K > 1 the episodes between samples act
+  on the same model's plan (kept in the run's tables).
+- ``stationary`` (pgexplore's earlier variant, not the paper's): value iteration on the
+  sample (below) and one greedy policy for the whole episode (ties split evenly, as every
+  value-based method's pi_k).
 
 **Transitions.** The prior of each P(.|s, a) is Dirichlet(alpha0 1_S) over the S states with
 alpha0 = ``prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/LOG.md) against 0.1
@@ -25,10 +35,10 @@ precision tau (``noise_precision``, default 1, TabulaRL's) and prior N(mu0, 1/ta
 (``reward_prior_mean`` 0, ``reward_prior_precision`` 1, TabulaRL's):
 tau_n = tau0 + n tau, mu_n = (tau0 mu0 + tau sum r)/tau_n, and a sample r ~ N(mu_n, 1/tau_n).
 
-**Planning** reuses the optimistic backup with no bonus (``optimism.optimistic_sweeps`` with
-c = 0 and the sampled probabilities as the model): ``sweeps`` sweeps (default H, the
-episode's horizon: the sampled model's H-step values, what an episode can act on) of
-V(s) = max_a Q(s, a), warm-started from the last plan's Q. The model's random numbers come from
+**Planning** with ``acts = stationary`` reuses the optimistic backup with no bonus
+(``optimism.optimistic_sweeps`` with c = 0 and the sampled probabilities as the model):
+``sweeps`` sweeps (default H, the episode's horizon) of V(s) = max_a Q(s, a), warm-started
+from the last plan's Q. The model's random numbers come from
 the run's episode key (``value_based.PLAN_STREAM``).
 """
 
@@ -38,11 +48,12 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import PsrlConfig
 from pgexplore.methods.value.family import act_greedy
-from pgexplore.methods.value.optimism import MODEL, optimistic_sweeps
+from pgexplore.methods.value.optimism import MODEL, model_counts, optimistic_sweeps
 
 # Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
 # each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
@@ -57,6 +68,34 @@ GAMMA_PROPOSALS = 8
 class PsrlStatic(NamedTuple):
     every: int
     sweeps: int | None
+    acts: str = "plan"
+
+
+class SampledModel(NamedTuple):
+    """The model drawn at the last resample (``sample_model``): weights (S, A, K + 1), the
+    elsewhere state (S, A), mean rewards (S, A); kept so that K > 1 episodes act on one
+    model's plan."""
+
+    weights: jax.Array
+    elsewhere: jax.Array
+    r: jax.Array
+
+
+class PsrlTables(NamedTuple):
+    """A PSRL run's own tables: the model's counts (``optimism.ModelCounts``' fields) and the
+    last sampled model."""
+
+    trans: jax.Array
+    reward_sum: jax.Array
+    model: SampledModel
+
+
+def _tables(static, start=None) -> PsrlTables:
+    counts = model_counts(static)
+    S, A, K = counts.trans.shape
+    model = SampledModel(np.zeros((S, A, K + 1), np.float32), np.zeros((S, A), np.int32),
+                         np.zeros((S, A), np.float32))
+    return PsrlTables(counts.trans, counts.reward_sum, model)
 
 
 class PsrlParams(NamedTuple):
@@ -135,22 +174,53 @@ def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.
                              "hoeffding", r)
 
 
+def backward_plan(weights, elsewhere, r, env, H: int) -> jax.Array:
+    """The sampled model's H-step plan by backward induction (``exact.horizon``'s recursion on
+    the model of ``sample_model``): (H, S, A), stages[k] the Q values, unnormalized and
+    discounted by env.gamma, with k + 1 steps to go (Q_1 = r, Q_{k+1} = r + gamma sum_j w_j
+    V_k(succ_j), V_k = max_a Q_k, terminal states worth 0)."""
+    succ = jnp.concatenate([env.succ, elsewhere[..., None]], axis=-1)
+
+    def back(V, _):
+        Q = r + env.gamma * jnp.sum(weights * V[succ], axis=-1)
+        return jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1)), Q
+
+    return jax.lax.scan(back, jnp.zeros(r.shape[0], r.dtype), None, length=H)[1]
+
+
 def _plan(static, params, states, n, keys):
     env, own, opts = params.env, params.own.extra, static.own.options
-    sweeps = opts.sweeps or static.max_horizon
     real = real_slots(env)
 
-    def one(st, key):
+    def draw(st, key):
         post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, static.n_states,
                          own)
         weights, elsewhere, r = sample_model(key, post, static.n_states)
-        r = static.own.rewards.of_sample(env.r, r)
-        return st._replace(table=plan_model(st.table, weights, elsewhere, r, env, sweeps))
+        return weights, elsewhere, static.own.rewards.of_sample(env.r, r)
 
-    plan_all = jax.vmap(one)
+    if opts.acts == "stationary":
+        sweeps = opts.sweeps or static.max_horizon
+
+        def one(st, key):
+            return st._replace(table=plan_model(st.table, *draw(st, key), env, sweeps))
+
+        plan_all = jax.vmap(one)
+        if opts.every == 1:
+            return plan_all(states, keys), None
+        return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys), None
+
+    def resample(st, key):
+        return st._replace(extra=st.extra._replace(model=SampledModel(*draw(st, key))))
+
     if opts.every == 1:
-        return plan_all(states, keys)
-    return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys)
+        states = jax.vmap(resample)(states, keys)
+    else:
+        states = jax.lax.cond(n % opts.every == 0, jax.vmap(resample), lambda s, k: s, states,
+                              keys)
+    m = states.extra.model
+    stages = jax.vmap(lambda w, j, r: backward_plan(w, j, r, env, static.max_horizon))(
+        m.weights, m.elsewhere, m.r)
+    return states, stages
 
 
 def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
@@ -163,8 +233,10 @@ def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
 
 def _host(config, ctx, schedule) -> value_based.Host:
     return value_based.Host(prior_params(config, ctx.n_states),
-                            PsrlStatic(config.resample_every, config.sweeps),
+                            PsrlStatic(config.resample_every, config.sweeps, config.acts),
                             config.rewards)
 
 
-METHOD = value_based.make_method("psrl", PsrlConfig, act_greedy, MODEL, host=_host, plan=_plan)
+METHOD = value_based.make_method("psrl", PsrlConfig, act_greedy,
+                                value_based.Learner(MODEL.learn, _tables, MODEL.moves),
+                                host=_host, plan=_plan)

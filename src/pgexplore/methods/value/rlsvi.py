@@ -68,7 +68,7 @@ def _plan(static, params, states, n, keys):
         return st._replace(table=rlsvi_plan(st.table, eps, st.extra.trans, st.visits, env,
                                             env.r if r is None else r, own, sweeps))
 
-    return jax.vmap(one)(states, keys)
+    return jax.vmap(one)(states, keys), None
 
 
 def _host(config, ctx, schedule) -> value_based.Host:

@@ -58,7 +58,7 @@ def _plan(static, params, states, n, keys):
                                             UCBVI_SWEEPS, static.own.options,
                                             model_rewards(static, st)))
 
-    return jax.vmap(one)(states)
+    return jax.vmap(one)(states), None
 
 
 def _host(config, ctx, schedule) -> value_based.Host:

@@ -1,0 +1,182 @@
+"""Conformance harness: rlberry-research's PSRL (Osband, Russo and Van Roy 2013, as
+``rlberry_research.agents.psrl.PSRLAgent`` implements it) and pgexplore's ``psrl`` on the same
+MDP, horizon H, discount, prior and budget, each episode scored by pgexplore's own criterion,
+and printed side by side with 95% intervals.
+
+Run in the harness's environment (``setup.sh``):
+
+    .venv-peers/bin/python benchmarks/peers/run.py --seeds 20 --json benchmarks/peers/psrl.json
+
+The common ground, and where the two differ by construction:
+
+- **The MDP** is pgexplore's (its spec), handed to rlberry as ``pgexplore.gym.FiniteMDPEnv``
+  with the rewards divided by max |r| (rlberry's reward posterior is a Beta on [0, 1]; the
+  greedy policies, hence every measure below, do not change).
+- **Known rewards** on both sides: pgexplore's ``rewards = known`` (its ``auto`` on an MDP
+  without reward noise), and for rlberry a Beta prior concentrated on each pair's true reward
+  (pseudo-counts 10^12 r and 10^12 (1 - r)), which its updates leave unchanged to 1e-9.
+- **The prior**: Dirichlet(m/S) per (s, a) on both sides, m = ``--prior-mass`` (rlberry's
+  default ``scale_prior_transition = 1/S`` is m = 1). pgexplore draws the mass of the states no
+  draw has reached on one of them (``methods/value/psrl.py``), rlberry spreads it over all S.
+- **Scoring** (the discounted setting): after each episode the greedy policy (ties split
+  evenly) of the episode's plan at its first step, Q_0 for rlberry, evaluated exactly,
+  err = V*(rho) - V^pi(rho) in the normalized convention (1.11); calls to solve
+  (``experiments.measures.calls_to_solve``) and the regret (1.30) summed over the budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import time
+from datetime import date
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+
+gymnasium.logger.set_level = getattr(gymnasium.logger, "set_level", lambda level: None)  # rlberry 0.7.3 calls it; gymnasium 1 removed it
+
+ROWS = {  # name: (pgexplore spec, H, budget in episodes)
+    "riverswim-6": ("riverswim", 60, 4000),
+    "riverswim-12": ("riverswim:n_states=12", 60, 8000),
+}
+KNOWN = 1e12
+
+
+def reference_errors(spec: str, H: int, episodes: int, seed: int, prior_mass: float,
+                     score) -> np.ndarray:
+    """rlberry-research's PSRL for ``episodes`` episodes of H steps: err of each episode's
+    plan's first-step greedy policy (``score``)."""
+    from rlberry.spaces import Discrete
+    from rlberry_research.agents.psrl import PSRLAgent
+
+    from pgexplore.envs import from_spec
+    from pgexplore.gym import FiniteMDPEnv
+
+    mdp = from_spec(spec)
+    scale = float(np.abs(mdp.r).max())
+    env = FiniteMDPEnv(mdp.replace(r=mdp.r / scale))
+    env.reward_range = (0.0, 1.0)
+    S = mdp.n_states
+    env.observation_space, env.action_space = Discrete(S), Discrete(mdp.n_actions)  # rlberry's
+    agent = PSRLAgent(env, gamma=mdp.gamma, horizon=H, scale_prior_transition=prior_mass / S,
+                      bernoullized_reward=False, seeder=seed)
+    r01 = mdp.r / scale
+    agent.M_sa[..., 0] = KNOWN * r01 + 1.0
+    agent.M_sa[..., 1] = KNOWN * (1.0 - r01) + 1.0
+    err = np.empty(episodes)
+    for k in range(episodes):
+        agent._run_episode()  # samples, plans Q (H, S, A) by backward induction, acts on it
+        err[k] = score(agent.Q[0])
+    return err
+
+
+def scorer(spec: str):
+    """err(greedy(Q)) on the unscaled MDP, exact (``exact.solver``), cached per policy."""
+    from pgexplore.envs import from_spec
+    from pgexplore.exact.solver import solver
+
+    mdp = from_spec(spec)
+    sol = solver(mdp)
+    V_star, _ = sol.optimal(mdp.gamma)
+    v_star = float(mdp.start @ V_star)
+    cache: dict[bytes, float] = {}
+
+    def score(Q: np.ndarray) -> float:
+        best = Q >= Q.max(axis=-1, keepdims=True)
+        pi = best / best.sum(axis=-1, keepdims=True)
+        key = best.tobytes()
+        if key not in cache:
+            cache[key] = v_star - float(mdp.start @ sol.policy_values(pi, mdp.gamma))
+        return cache[key]
+
+    return score, v_star
+
+
+def ours(spec: str, H: int, episodes: int, seeds: int, prior_mass: float, acts: str):
+    """pgexplore's psrl on the same row: (err (R, K), calls (R, K))."""
+    from pgexplore.algorithms import RunConfig, run
+
+    cfg = RunConfig(mdp=spec, algorithm="psrl", runs=seeds, episodes=episodes, seed=0,
+                    horizon=H, prior_mass=prior_mass, acts=acts, rewards="known",
+                    metrics=True, metrics_every=1, record_every=1, regret="full",
+                    checkpoint_every=episodes)
+    _, _, curves = run(cfg)
+    return np.asarray(curves["error"], np.float64), np.asarray(curves["calls"])
+
+
+def measure(err: np.ndarray, calls: np.ndarray, v_star: float) -> dict:
+    from pgexplore.experiments import measures
+
+    solve = np.array([measures.calls_to_solve(e, c, v_star) for e, c in zip(err, calls,
+                                                                          strict=True)])
+    total = err.sum(axis=1)
+    return {"solved": float(np.mean(np.isfinite(solve))),
+            "median_calls_to_solve": float(np.median(solve)),
+            "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
+            "regret_mean": float(total.mean()),
+            "regret_mean_ci95": measures.bootstrap_interval(total, np.mean),
+            "runs": int(err.shape[0])}
+
+
+def provenance(args) -> dict:
+    import rlberry
+
+    here = Path(__file__).resolve().parents[2]
+    commit = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True).stdout.strip()
+    return {"date": date.today().isoformat(), "machine": platform.processor() or platform.machine(),
+            "pgexplore_commit": commit, "rlberry": rlberry.__version__,
+            "rlberry_research_snapshot": args.snapshot, "seeds": args.seeds,
+            "prior_mass": args.prior_mass, "command": "benchmarks/peers/run.py " + " ".join(
+                f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rows", default=",".join(ROWS), help="comma-separated: " + ", ".join(ROWS))
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--prior-mass", type=float, default=1.0)
+    ap.add_argument("--snapshot", default=None, help="the rlberry-research commit installed")
+    ap.add_argument("--json", default=None, help="write the results here")
+    args = ap.parse_args()
+    out = {"provenance": provenance(args), "rows": {}}
+    for name in args.rows.split(","):
+        spec, H, K = ROWS[name]
+        score, v_star = scorer(spec)
+        t = time.perf_counter()
+        ref = np.stack([reference_errors(spec, H, K, seed, args.prior_mass, score)
+                        for seed in range(args.seeds)])
+        t_ref = time.perf_counter() - t
+        row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
+        calls = None
+        for acts in ("plan", "stationary"):
+            t = time.perf_counter()
+            err, calls = ours(spec, H, K, args.seeds, args.prior_mass, acts)
+            row[f"pgexplore psrl, acts = {acts}"] = measure(err, calls, v_star) | {
+                "seconds": time.perf_counter() - t}
+        row["rlberry-research PSRL"] = measure(ref, calls, v_star) | {"seconds": t_ref}
+        out["rows"][name] = row
+        print(f"\n{name} ({spec}, H = {H}, {K} episodes, {args.seeds} seeds, prior mass "
+              f"{args.prior_mass})")
+        print("| method | solved | median calls to solve [95% CI] | mean regret [95% CI] |")
+        print("| --- | --- | --- | --- |")
+        for who, m in row.items():
+            if isinstance(m, dict):
+                lo, hi = m["median_calls_to_solve_ci95"]
+                rlo, rhi = m["regret_mean_ci95"]
+                print(f"| {who} | {m['solved']:.0%} | {m['median_calls_to_solve']:,.1f} "
+                      f"[{lo:,.0f}-{hi:,.0f}] | {m['regret_mean']:,.0f} [{rlo:,.0f}-{rhi:,.0f}] |",
+                      flush=True)
+    if args.json:
+        path = Path(args.json)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(out, indent=1, default=float) + "\n")
+        tmp.replace(path)
+
+
+if __name__ == "__main__":
+    main()
