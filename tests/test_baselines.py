@@ -96,7 +96,8 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
     ("ucbvi", {"bonus": "bernstein"}),
     ("optimistic-npg", {"update_every": 3, "bonus": "bernstein", "rewards": "empirical",
                         "barrier": 0.01}),
-    ("psrl", {}), ("rlsvi", {}), ("psrl", {"resample_every": 3}),
+    ("psrl", {}), ("rlsvi", {}), ("psrl", {"resample_every": 3}), ("psrl", {"elsewhere": "all"}),
+    ("psrl", {"acts": "stationary"}),
     # reward noise: the learned rewards and the Normal posterior
     *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi", "optimistic-npg")),
     # optimistic-npg's posterior critic (its model drawn from the plan stream) and entropy step

@@ -1,6 +1,8 @@
 """PSRL and RLSVI (``algorithms.methods.psrl``, ``rlsvi``) against hand computations, the true
 model, and a plain-NumPy replay of a small run."""
 
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -125,7 +127,7 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     induction, itself checked against a plain loop), stage by stage, and its greedy rule at
     every step is optimal, the first episode's included; dense kernel and lists alike."""
     from pgexplore.exact.horizon import optimal_stages
-    from pgexplore.methods.value.psrl import backward_plan
+    from pgexplore.methods.value.psrl import backward_plan, sample_spread
 
     mdp = from_spec("riverswim:variant=osband")
     env = env_tables(mdp, mdp.gamma)
@@ -137,12 +139,21 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
                                 jnp.float32(1.0)))
     w, j, _ = sample_model(jax.random.key(2), post, S)
     H = 20
-    stages = np.asarray(backward_plan(w, j, env.r, env, H), np.float64)  # k + 1 steps to go
+    succ = jnp.concatenate([env.succ, j[..., None]], axis=-1)
+    stages = np.asarray(backward_plan(w, succ, env.r, env, H), np.float64)  # k + 1 steps to go
     _, Q = optimal_stages(mdp, H, mdp.gamma)  # Q[h]: step h of H, H - h steps to go
     np.testing.assert_allclose(stages[::-1], Q, rtol=1e-3, atol=1e-6)
     gap = np.sort(Q, axis=-1)
     clear = gap[..., -1] - gap[..., -2] > 1e-3 * np.abs(Q).max()
     assert np.array_equal(np.argmax(stages[::-1], -1)[clear], np.argmax(Q, -1)[clear])
+    # elsewhere = all: the exact Dirichlet over every state, from the same counts
+    st = SimpleNamespace(extra=SimpleNamespace(trans=counts, reward_sum=jnp.zeros((S, A))),
+                         visits=counts.sum(-1))
+    params = PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0), jnp.float32(1.0))
+    w_all, succ_all, _ = sample_spread(jax.random.key(3), st, env, real_slots(env), S, params)
+    np.testing.assert_allclose(np.asarray(w_all).sum(-1), 1.0, rtol=1e-5)
+    spread = np.asarray(backward_plan(w_all, succ_all, env.r, env, H), np.float64)
+    np.testing.assert_allclose(spread[::-1], Q, rtol=1e-3, atol=1e-6)
 
 
 def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0):

@@ -37,7 +37,8 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-gymnasium.logger.set_level = getattr(gymnasium.logger, "set_level", lambda level: None)  # rlberry 0.7.3 calls it; gymnasium 1 removed it
+# rlberry 0.7.3 calls gymnasium.logger.set_level, which gymnasium 1 removed
+gymnasium.logger.set_level = getattr(gymnasium.logger, "set_level", lambda level: None)
 
 ROWS = {  # name: (pgexplore spec, H, budget in episodes)
     "riverswim-6": ("riverswim", 60, 4000),
@@ -86,7 +87,7 @@ def scorer(spec: str):
     cache: dict[bytes, float] = {}
 
     def score(Q: np.ndarray) -> float:
-        best = Q >= Q.max(axis=-1, keepdims=True)
+        best = Q.max(axis=-1, keepdims=True) <= Q
         pi = best / best.sum(axis=-1, keepdims=True)
         key = best.tobytes()
         if key not in cache:
@@ -96,12 +97,14 @@ def scorer(spec: str):
     return score, v_star
 
 
-def ours(spec: str, H: int, episodes: int, seeds: int, prior_mass: float, acts: str):
+def ours(spec: str, H: int, episodes: int, seeds: int, prior_mass: float, acts: str,
+         elsewhere: str):
     """pgexplore's psrl on the same row: (err (R, K), calls (R, K))."""
     from pgexplore.algorithms import RunConfig, run
 
     cfg = RunConfig(mdp=spec, algorithm="psrl", runs=seeds, episodes=episodes, seed=0,
-                    horizon=H, prior_mass=prior_mass, acts=acts, rewards="known",
+                    horizon=H, prior_mass=prior_mass, acts=acts, elsewhere=elsewhere,
+                    rewards="known",
                     metrics=True, metrics_every=1, record_every=1, regret="full",
                     checkpoint_every=episodes)
     _, _, curves = run(cfg)
@@ -153,10 +156,12 @@ def main() -> None:
         t_ref = time.perf_counter() - t
         row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
         calls = None
-        for acts in ("plan", "stationary"):
+        for acts, elsewhere in (("plan", "one"), ("stationary", "one"), ("plan", "all")):
             t = time.perf_counter()
-            err, calls = ours(spec, H, K, args.seeds, args.prior_mass, acts)
-            row[f"pgexplore psrl, acts = {acts}"] = measure(err, calls, v_star) | {
+            err, calls = ours(spec, H, K, args.seeds, args.prior_mass, acts, elsewhere)
+            name_ = f"pgexplore psrl, acts = {acts}" + (", elsewhere = all" if elsewhere == "all"
+                                                        else "")
+            row[name_] = measure(err, calls, v_star) | {
                 "seconds": time.perf_counter() - t}
         row["rlberry-research PSRL"] = measure(ref, calls, v_star) | {"seconds": t_ref}
         out["rows"][name] = row

@@ -147,6 +147,7 @@ class OptimisticNpgConfig(ValueConfig):
 
 
 PSRL_ACTS = ("plan", "stationary")
+PSRL_ELSEWHERE = ("one", "all")
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,10 @@ class PsrlConfig(ValueConfig):
     acts: str = option("plan", "plan: the sampled model's H-step plan, a rule per step "
                                "(Osband et al. 2013) | stationary: one greedy policy of "
                                "warm-started sweeps for the episode", OneOf(PSRL_ACTS))
+    elsewhere: str = option("one", "with acts = plan: the posterior mass of the states no "
+                                   "draw reached, on one random state (one) or spread over "
+                                   "them as the exact Dirichlet (all; S^2 A memory)",
+                            OneOf(PSRL_ELSEWHERE))
     sweeps: int | None = option(None, "with acts = stationary: value-iteration sweeps per "
                                       "sample (default H), warm-started", Int(),
                                 was="psrl_sweeps")
@@ -176,6 +181,9 @@ class PsrlConfig(ValueConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.acts == "stationary" and self.elsewhere != "one":
+            raise InvalidArgumentError(f"elsewhere = {self.elsewhere!r} applies to acts = "
+                                       "'plan'; the stationary variant samples with 'one'")
         if self.acts == "plan" and self.sweeps is not None:
             raise InvalidArgumentError(
                 f"sweeps = {self.sweeps}: the H-step plan (acts = 'plan') is H backward "

@@ -69,15 +69,17 @@ class PsrlStatic(NamedTuple):
     every: int
     sweeps: int | None
     acts: str = "plan"
+    elsewhere: str = "one"
 
 
 class SampledModel(NamedTuple):
-    """The model drawn at the last resample (``sample_model``): weights (S, A, K + 1), the
-    elsewhere state (S, A), mean rewards (S, A); kept so that K > 1 episodes act on one
-    model's plan."""
+    """The model drawn at the last resample: weights (S, A, J) on successors succ (S, A, J)
+    (``sample_model``'s K slots and the elsewhere state, J = K + 1; with ``elsewhere = all``
+    every state, J = S), mean rewards (S, A); kept so that K > 1 episodes act on one model's
+    plan."""
 
     weights: jax.Array
-    elsewhere: jax.Array
+    succ: jax.Array
     r: jax.Array
 
 
@@ -93,7 +95,8 @@ class PsrlTables(NamedTuple):
 def _tables(static, start=None) -> PsrlTables:
     counts = model_counts(static)
     S, A, K = counts.trans.shape
-    model = SampledModel(np.zeros((S, A, K + 1), np.float32), np.zeros((S, A), np.int32),
+    J = S if static.own.options.elsewhere == "all" else K + 1
+    model = SampledModel(np.zeros((S, A, J), np.float32), np.zeros((S, A, J), np.int32),
                          np.zeros((S, A), np.float32))
     return PsrlTables(counts.trans, counts.reward_sum, model)
 
@@ -163,6 +166,24 @@ def sample_model(key, post: Posterior, n_states: int):
     return weights, elsewhere, r
 
 
+def sample_spread(key, st, env, real, n_states: int, p: PsrlParams):
+    """One MDP from the exact posterior, Dirichlet(alpha0 + n(s, a, .)) over all S states
+    (``elsewhere = all``): weights (S, A, S), successors (S, A, S) = every state, and the
+    rewards as ``sample_model`` draws them. S Gamma draws per pair: for small MDPs."""
+    S = n_states
+    post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, S, p)
+    k_p, _, k_r = jax.random.split(key, 3)
+    A = post.mean.shape[1]
+    s_i = jnp.arange(S)[:, None, None]
+    a_i = jnp.arange(A)[None, :, None]
+    conc = jnp.full((S, A, S), p.alpha0).at[s_i, a_i, env.succ].max(
+        jnp.where(real, post.slots, p.alpha0))  # a padding slot repeats a real one: max keeps it
+    weights = jax.nn.softmax(log_gamma(k_p, conc), axis=-1)
+    r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
+    succ = jnp.broadcast_to(jnp.arange(S, dtype=jnp.int32), (S, A, S))
+    return weights, succ, r
+
+
 def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.max(Q, axis=-1)):
     """The sampled model's optimal Q (S, A), unnormalized, by ``sweeps`` sweeps from Q0 (the
     optimistic backup with no bonus over the K slots plus the elsewhere state); ``value(Q)``
@@ -174,12 +195,11 @@ def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.
                              "hoeffding", r)
 
 
-def backward_plan(weights, elsewhere, r, env, H: int) -> jax.Array:
+def backward_plan(weights, succ, r, env, H: int) -> jax.Array:
     """The sampled model's H-step plan by backward induction (``exact.horizon``'s recursion on
-    the model of ``sample_model``): (H, S, A), stages[k] the Q values, unnormalized and
-    discounted by env.gamma, with k + 1 steps to go (Q_1 = r, Q_{k+1} = r + gamma sum_j w_j
-    V_k(succ_j), V_k = max_a Q_k, terminal states worth 0)."""
-    succ = jnp.concatenate([env.succ, elsewhere[..., None]], axis=-1)
+    a sampled model, weights (S, A, J) on successors succ (S, A, J)): (H, S, A), stages[k]
+    the Q values, unnormalized and discounted by env.gamma, with k + 1 steps to go (Q_1 = r,
+    Q_{k+1} = r + gamma sum_j w_j V_k(succ_j), V_k = max_a Q_k, terminal states worth 0)."""
 
     def back(V, _):
         Q = r + env.gamma * jnp.sum(weights * V[succ], axis=-1)
@@ -210,7 +230,14 @@ def _plan(static, params, states, n, keys):
         return jax.lax.cond(n % opts.every == 0, plan_all, lambda s, k: s, states, keys), None
 
     def resample(st, key):
-        return st._replace(extra=st.extra._replace(model=SampledModel(*draw(st, key))))
+        if opts.elsewhere == "all":
+            weights, succ, r = sample_spread(key, st, env, real, static.n_states, own)
+            model = SampledModel(weights, succ, static.own.rewards.of_sample(env.r, r))
+        else:
+            weights, elsewhere, r = draw(st, key)
+            model = SampledModel(weights, jnp.concatenate([env.succ, elsewhere[..., None]],
+                                                          axis=-1), r)
+        return st._replace(extra=st.extra._replace(model=model))
 
     if opts.every == 1:
         states = jax.vmap(resample)(states, keys)
@@ -219,7 +246,7 @@ def _plan(static, params, states, n, keys):
                               keys)
     m = states.extra.model
     stages = jax.vmap(lambda w, j, r: backward_plan(w, j, r, env, static.max_horizon))(
-        m.weights, m.elsewhere, m.r)
+        m.weights, m.succ, m.r)
     return states, stages
 
 
@@ -233,7 +260,8 @@ def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
 
 def _host(config, ctx, schedule) -> value_based.Host:
     return value_based.Host(prior_params(config, ctx.n_states),
-                            PsrlStatic(config.resample_every, config.sweeps, config.acts),
+                            PsrlStatic(config.resample_every, config.sweeps, config.acts,
+                                       config.elsewhere),
                             config.rewards)
 
 
