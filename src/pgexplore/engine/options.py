@@ -142,15 +142,16 @@ def coerce(key: str, value: object, ann: object) -> object:
 
 def read_toml(path: str | Path) -> dict:
     """A TOML file as a dict; a missing, unreadable or invalid file is an error naming it."""
+    from pgexplore.inputs import read_text
+
     path = Path(path)
+    text = read_text(path, InvalidArgumentError, "config file")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidArgumentError(f"no such config file: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidArgumentError(f"cannot read {path}: {exc}") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidArgumentError(f"{path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise InvalidArgumentError(f"{path} nests too deep to parse") from None
 
 
 def toml_value(value) -> str:

@@ -36,6 +36,7 @@ from pgexplore.envs.registry import check_spec
 from pgexplore.errors import DirectoryBusyError, InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
+from pgexplore.inputs import read_text
 
 BUSY_WAIT_S = 0.5  # how often a cell another process holds is tried again
 
@@ -55,12 +56,13 @@ def _name(values: dict) -> str:
 def load_sweep(path: str | Path) -> list[Cell]:
     """Parse and validate a sweep file into its cells (errors name the key)."""
     path = Path(path)
+    text = read_text(path, InvalidArgumentError, "sweep file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidArgumentError(f"no such sweep file: {path}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidArgumentError(f"{path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise InvalidArgumentError(f"{path} nests too deep to parse") from None
     unknown = sorted(set(data) - {"run", "grid"})
     if unknown:
         raise InvalidArgumentError(f"{path}: unknown table {unknown[0]!r}; use [run] and [grid]")

@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.errors import InvalidMDPError, MDPFileError
+from pgexplore.inputs import checked, read_text
+from pgexplore.inputs import kind as _kind
 from pgexplore.mdp.checks import MAX_DENSE_BYTES, check_dense_size
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.sparse import SPARSE_FROM_BYTES, SparseMDP, sparse_mdp
@@ -244,10 +246,7 @@ def _index_triplet(key: str, k: int, values: tuple, bounds: tuple) -> tuple[int,
 def load_json(path: str | os.PathLike) -> FiniteMDP:
     """Read an MDP from a JSON file in the documented format."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MDPFileError(f"cannot read {path}: {exc}") from None
+    text = read_text(path, MDPFileError)
     if not text.strip():
         raise MDPFileError(f"{path} is empty")
     try:
@@ -255,19 +254,29 @@ def load_json(path: str | os.PathLike) -> FiniteMDP:
     except json.JSONDecodeError as exc:
         raise MDPFileError(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}, "
                            f"column {exc.colno}") from None
+    except RecursionError:
+        raise MDPFileError(f"{path} nests too deep to parse (an MDP file nests 3 levels)") \
+            from None
     return mdp_from_dict(data, str(path))
 
 
 def load_npz(path: str | os.PathLike) -> FiniteMDP:
     """Read an MDP from an .npz archive with the JSON format's key names (no pickles)."""
-    path = Path(path)
+    path = checked(Path(path), MDPFileError)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise MDPFileError(f"{path} holds one bare array (.npy), not an .npz archive of "
+                               "named arrays")
+        with z:
             data = {k: z[k] for k in z.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise MDPFileError(f"cannot read {path} as .npz: {exc}") from None
     for key in ("n_states", "n_actions", "gamma", "name"):
         if key in data:
+            if data[key].size != 1:
+                raise MDPFileError(f"{path}: {key!r} must hold one value, got an array of "
+                                   f"shape {data[key].shape}")
             data[key] = data[key].item()
     if "terminal" in data:
         data["terminal"] = data["terminal"].tolist()
@@ -322,12 +331,10 @@ def load_mdp(spec_or_file: str | os.PathLike, gamma: float | None = None) -> Fin
     text = os.fspath(spec_or_file)
     path = Path(text)
     if path.suffix in (".json", ".npz"):
-        if not path.exists():
-            raise MDPFileError(f"no such file: {path}")
         mdp = load_json(path) if path.suffix == ".json" else load_npz(path)
-    elif path.exists() and path.is_file():
+    elif _kind(path) == "file":
         raise MDPFileError(f"{path}: MDP files must end in .json or .npz")
-    else:
+    else:  # a spec, however long: a name no file can have is not looked up as a path
         mdp = from_spec(text)
     if gamma is not None:
         mdp = mdp.replace(gamma=gamma)
