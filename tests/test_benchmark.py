@@ -211,6 +211,7 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     assert page.count("<li>pgexplore 0.1.0") == 1 and "pgexplore 0.1.0: 1 cell " in page
 
 
+@pytest.mark.slow  # CI runs Ray through the faults suite's sweep on Ray
 def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     import subprocess
     import sys

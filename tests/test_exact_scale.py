@@ -78,14 +78,16 @@ def _random_sparse_file(path, S, A=4, K=5, seed=0):
     return path
 
 
-def test_solve_takes_a_20000_state_transitions_file_and_says_what_it_skipped(tmp_path, capsys):
-    path = _random_sparse_file(tmp_path / "big.json", 20_000)
+@pytest.mark.parametrize("S", [4_000, pytest.param(20_000, marks=pytest.mark.slow)])
+def test_solve_takes_a_large_transitions_file_and_says_what_it_skipped(tmp_path, capsys, S):
+    """Beyond the coefficient's 3,000 states (CI: 4,000; ``-m slow``: 20,000)."""
+    path = _random_sparse_file(tmp_path / "big.json", S)
     assert main(["solve", str(path), "--json"]) == 0
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err
     out = json.loads(captured.out)
-    assert len(out["V_star"]) == 20_000 and out["exploitation_coefficient"] is None
-    assert "20,000 states" in out["skipped"]["exploitation_coefficient"]
+    assert len(out["V_star"]) == S and out["exploitation_coefficient"] is None
+    assert f"{S:,} states" in out["skipped"]["exploitation_coefficient"]
     assert out["d_star"] is not None and out["mismatch_coefficient_uniform"] >= 1.0
     # the same values as the successor-list solver called directly
     from pgexplore.mdp.io import load_mdp

@@ -292,7 +292,7 @@ def test_the_final_stage_resets_from_the_last_ensemble():
     assert np.asarray(states.own.members).tolist() == [cfg.options.explore_steps + 1] * cfg.runs
 
 
-# One run per target row of the exploration issue, reduced to 4 runs (2 at depth 50) and on
+# One run per target row of the exploration issue, reduced to 4 runs (depth 50: slow only) and on
 # layouts and seeds that were not used to choose the defaults; ``-m slow`` runs the rows as
 # stated (10 runs).
 # The rows of docs/exploration.md ("Measured"), with the defaults.
@@ -314,9 +314,11 @@ def _solved(spec, episodes, runs, seed, options):
     return sum(s["solved"])
 
 
-@pytest.mark.parametrize(("spec", "episodes", "share", "options"), TARGETS)
+@pytest.mark.parametrize(("spec", "episodes", "share", "options"),
+                         [t for t in TARGETS if "depth=50" not in t[0]])
 def test_target_row_reduced(spec, episodes, share, options):
-    runs = 2 if "depth=50" in spec else 4
+    """CI's reduced rows (depth 50 only in the slow ``test_target_row``)."""
+    runs = 4
     assert _solved(spec, episodes, runs, 3, options) >= int(share * runs)
 
 

@@ -111,3 +111,131 @@ def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) <= 3 and str(path) in err[-1] and "Traceback" not in "\n".join(err)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("kw,message", [
+    (dict(runs=10**9, episodes=20), "GiB, over the cap"),
+    (dict(episodes=10**12), "GiB, over the cap"),
+    (dict(seed=2**40), "seed = 1099511627776 is over its cap"),
+    (dict(horizon=10**9), "horizon = 1000000000 is over its cap"),
+    (dict(nstep=10**9), "nstep = 1000000000 is over its cap"),
+    (dict(minibatch=10**9, episodes=20), "no update would ever happen"),
+])
+def test_resources_are_bounded_before_anything_is_allocated(kw, message):
+    from pgexplore.algorithms import RunConfig
+
+    with pytest.raises(InvalidArgumentError, match=message):
+        RunConfig(**kw)
+
+
+@pytest.mark.parametrize("gamma", [0.9999999, 0.999999999])
+def test_a_discount_with_an_unbounded_horizon_is_refused_before_the_solve(gamma, tmp_path,
+                                                                         capsys):
+    out = tmp_path / "out"
+    assert main(["run", "crossroads:depth=3", "--gamma", str(gamma), "--episodes", "20",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "effective horizon" in err and f"gamma = {gamma}" in err and not out.exists()
+
+
+def test_user_text_with_markup_is_printed_as_text(tmp_path, capsys):
+    """A "[/]" in a path or a state name is text, not a rich closing tag (it raised after the
+    results were written, exit 1)."""
+    from pgexplore.mdp.finite import FiniteMDP
+
+    m = crossroads(depth=2)
+    names = [f"s[/]{i}" for i in range(m.n_states)]
+    path = save(FiniteMDP(m.P, m.r, start=m.start, gamma=m.gamma, terminal=m.terminal,
+                          state_names=names), tmp_path / "odd[bold]name.json")
+    out = tmp_path / "out[/]dir"
+    assert main(["run", str(path), "--episodes", "20", "--runs", "2", "--out", str(out)]) == 0
+    assert "[/]" in capsys.readouterr().out
+    assert main(["solve", str(path)]) == 0
+    assert "s[/]0" in capsys.readouterr().out
+
+
+RUN = ["run", "crossroads:depth=3", "--episodes", "40", "--runs", "2", "--checkpoint-every",
+       "20"]
+
+
+@pytest.mark.parametrize("name", ["final.npz", "curves.parquet"])
+def test_resume_over_a_damaged_finished_run_names_the_file(tmp_path, capsys, name):
+    out = tmp_path / "out"
+    assert main([*RUN, "--out", str(out)]) == 0
+    path = out / name
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # truncated
+    capsys.readouterr()
+    assert main([*RUN, "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) <= 3 and name in err[-1] and "damaged" in err[-1]
+    assert "without --resume" in err[-1]
+
+
+def test_resume_over_a_truncated_checkpoint_names_it_and_stale_temporaries_go(tmp_path,
+                                                                               capsys):
+    from pgexplore.algorithms import RunConfig
+    from pgexplore.experiments.runner import run_experiment
+
+    out = tmp_path / "out"
+    cfg = RunConfig(mdp="crossroads:depth=3", episodes=40, runs=2, checkpoint_every=20)
+
+    class StopError(Exception):
+        pass
+
+    def stop_after_first_chunk(done, total):
+        if done >= 20:
+            raise StopError
+
+    with pytest.raises(StopError):
+        run_experiment(cfg, out, progress=stop_after_first_chunk)
+    assert (out / "checkpoint.npz").exists()
+    stale = out / ".summary.json.4242.1.tmp"
+    stale.write_text("left by a killed writer")
+    ck = out / "checkpoint.npz"
+    ck.write_bytes(ck.read_bytes()[:100])
+    with pytest.raises(InvalidArgumentError, match=r"checkpoint\.npz is damaged"):
+        run_experiment(cfg, out, resume=True)
+    assert not stale.exists()
+
+
+@pytest.mark.parametrize("text,message", [
+    ('[pg]\nbonus_scale = 0.1\n', r"'bonus_scale' is not an option of pg"),
+    ('[run]\n[run.run]\nruns = 2\n', "a table inside a table"),
+    ('[ucbvi]\n[ucbvi.pg]\nruns = 2\n', "a table inside a table"),
+])
+def test_configs_are_strict_about_tables(tmp_path, text, message):
+    from pgexplore.engine.config import load_toml
+
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(InvalidArgumentError, match=message):
+        load_toml(path)
+
+
+def test_a_sweep_with_no_mdp_is_refused(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[run]\nruns = 2\n[grid]\nseed = [0, 1]\n')
+    with pytest.raises(InvalidArgumentError, match="no mdp"):
+        load_sweep(path)
+
+
+def test_rewards_and_noise_beyond_float32_range_are_refused_naming_the_pair():
+    from pgexplore.errors import InvalidMDPError
+    from pgexplore.mdp.finite import FiniteMDP
+
+    m = crossroads(depth=2)
+    r = m.r.copy()
+    r[1, 0] = 1e308
+    with pytest.raises(InvalidMDPError, match=r"r\[1, 0\] = 1e\+308 is beyond"):
+        FiniteMDP(m.P, r, start=m.start, gamma=m.gamma)
+    with pytest.raises(InvalidMDPError, match=r"reward_noise\[0, 0\]"):
+        FiniteMDP(m.P, m.r, start=m.start, gamma=m.gamma, reward_noise=1e31)
+
+
+def test_an_out_below_a_file_is_exit_3_with_one_line(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", "crossroads:depth=3", "--episodes", "20", "--out",
+                 str(blocker / "sub")]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Not a directory" in err[0] and str(blocker / "sub") in err[0]

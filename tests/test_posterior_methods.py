@@ -243,19 +243,24 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts):
     np.testing.assert_array_equal(np.asarray(states.own.extra.trans)[0], trans)
 
 
-@pytest.mark.parametrize("algorithm", ["psrl", "rlsvi"])
-def test_the_issues_rows_are_solved_within_4000_calls(algorithm):
+ROWS = [pytest.param(algorithm, spec, marks=[pytest.mark.slow] if spec != "riverswim" else [])
+        for algorithm in ("psrl", "rlsvi")
+        for spec in ("riverswim", "deepsea:size=10", "stochastic-chain:n_states=10")]
+
+
+@pytest.mark.parametrize("algorithm,spec", ROWS)
+def test_the_issues_rows_are_solved_within_4000_calls(algorithm, spec):
     """The acceptance rows: 10 runs from s0 with 4,000 calls, at least 9 solved (calls to
     solve, read at every episode, within the budget: the episodes from then on all have
-    err <= 0.1 V*(s0)), with the defaults; fixed seed 0."""
+    err <= 0.1 V*(s0)), with the defaults; fixed seed 0. CI runs RiverSwim; ``-m slow`` the
+    DeepSea and stochastic-chain rows too."""
     from pgexplore.experiments import measures
 
-    for spec in ("riverswim", "deepsea:size=10", "stochastic-chain:n_states=10"):
-        cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=4000, sampling="start",
-                        metrics=True, metrics_every=1, record_every=1, regret="full")
-        program = prepare(cfg)
-        v_star = float(program.rho @ program.optimum.V)
-        _, _, curves = run(cfg)
-        err, calls = np.asarray(curves["error"]), np.asarray(curves["calls"])
-        solve = [measures.calls_to_solve(e, c, v_star) for e, c in zip(err, calls, strict=True)]
-        assert sum(s <= 4000 for s in solve) >= 9, (spec, solve)
+    cfg = RunConfig(mdp=spec, algorithm=algorithm, runs=10, episodes=4000, sampling="start",
+                    metrics=True, metrics_every=1, record_every=1, regret="full")
+    program = prepare(cfg)
+    v_star = float(program.rho @ program.optimum.V)
+    _, _, curves = run(cfg)
+    err, calls = np.asarray(curves["error"]), np.asarray(curves["calls"])
+    solve = [measures.calls_to_solve(e, c, v_star) for e, c in zip(err, calls, strict=True)]
+    assert sum(s <= 4000 for s in solve) >= 9, (spec, solve)

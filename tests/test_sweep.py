@@ -66,6 +66,7 @@ def test_local_sweep_and_summary(tmp_path, capsys):
     assert {"final_error_mean", "final_error_std", "regret_mean", "regret_std"} <= set(rows[0])
 
 
+@pytest.mark.slow  # CI runs Ray through the faults suite's sweep on Ray
 def test_a_ray_cluster_started_before_the_ray_tests_still_runs_after_them(tmp_path):
     """A user's Ray head (its own temp dir and port, in this machine's namespaces) is started;
     then the Ray tests' isolated cluster starts, runs and stops with ``ray stop --force``; the

@@ -12,11 +12,10 @@ import warnings
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from pgexplore import __version__
-from pgexplore.cli.common import app, fmt_default
+from pgexplore.cli.common import app, fmt_default, text_console
 from pgexplore.errors import EXIT_STORAGE, PgexploreError, StorageError
 
 
@@ -59,7 +58,7 @@ def list_mdps() -> None:
         params = ", ".join(f"{p.name}: {p.type_name} = {fmt_default(p.default)}"
                            for p in params_of(name))
         table.add_row(name, params, summary_of(name))
-    Console(width=160).print(table)
+    text_console(width=160).print(table)
 
 
 def _flags_without_a_type() -> None:

@@ -32,10 +32,8 @@ def progress_log(quiet: bool = False):
 
     if quiet or not sys.stderr.isatty():
         return lambda message: None
-    from rich.console import Console
-
-    err = Console(stderr=True)
-    return lambda message: err.print(message, highlight=False)
+    err = text_console(stderr=True)
+    return lambda message: err.print(message)
 
 
 def fmt_default(x: object) -> str:
@@ -112,3 +110,11 @@ def parse_settings(items: list[str]) -> dict:
             value = text
         out[key.strip()] = value
     return out
+
+
+def text_console(**kwargs):
+    """A rich Console that prints user text (paths, specs, state names) as text: no markup
+    (a "[/]" in a name is not a closing tag), no highlighting."""
+    from rich.console import Console
+
+    return Console(markup=False, highlight=False, **kwargs)

@@ -10,7 +10,6 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from pgexplore.cli.common import (
@@ -21,6 +20,7 @@ from pgexplore.cli.common import (
     finite,
     need_mdp,
     require,
+    text_console,
     with_config_file,
 )
 from pgexplore.experiments.jsontext import strict_json
@@ -72,7 +72,7 @@ def solve(
         mismatch = float(S * d_star.max())  # (3.6) with mu uniform: max_s d*(s) / (1/S)
         if coefficients or S <= COEFFICIENT_MAX_STATES:
             if S > COEFFICIENT_MAX_STATES:
-                Console(stderr=True).print(
+                text_console(stderr=True).print(
                     f"exploitation coefficient: {S:,} control problems of up to {S:,} states "
                     "(time: about S^2 A K products, growing as S^2: a random MDP of 2,000 states "
                     "took 28 s on 2 cores; memory: 256 S floats, or one sparse LU of S states)")
@@ -91,7 +91,7 @@ def solve(
         }
         sys.stdout.write(json.dumps(strict_json(out), allow_nan=False) + "\n")
         return
-    console = Console()
+    console = text_console()
     names, actions = _names(m, "state"), _names(m, "action")
     shown = range(min(S, 200))
     table = Table(title=f"{getattr(m, 'name', 'mdp')}: V* (normalized, (1.11)), gamma = {g:g}"
@@ -193,7 +193,7 @@ def gradcheck(
             z = (mean[s_, a] - exact[s_, a]) / se[s_, a] if se[s_, a] > 0 else 0.0
             table.add_row(m.state_names[s_], m.action_names[a], f"{exact[s_, a]:.4g}",
                           f"{mean[s_, a]:.4g}", f"{se[s_, a]:.2g}", f"{z:+.2f}")
-    console = Console()
+    console = text_console()
     console.print(table)
     c2 = rep["C2_observed"]
     console.print(f"bias norm {rep['bias_norm']:.3g}   max |z| {rep['max_abs_z']:.2f}   "

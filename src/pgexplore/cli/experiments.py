@@ -8,10 +8,17 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
-from pgexplore.cli.common import Opt, app, parse_settings, progress_log, require, with_config_file
+from pgexplore.cli.common import (
+    Opt,
+    app,
+    parse_settings,
+    progress_log,
+    require,
+    text_console,
+    with_config_file,
+)
 from pgexplore.engine.records import plotted
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.jsontext import strict_json
@@ -50,7 +57,7 @@ def sweep(
     if summary is None:
         if file is None:
             raise InvalidArgumentError("give a sweep FILE.toml, or --summary DIR")
-        err = Console(stderr=True)
+        err = text_console(stderr=True)
         run_sweep(file, out, backend=backend, address=address, log=lambda m: err.print(m),
                   resume=resume)
         summary = out
@@ -65,7 +72,7 @@ def sweep(
     for row in rows:
         table.add_row(*[f"{row[c]:.4g}" if isinstance(row.get(c), float) else str(row.get(c, ""))
                         for c in cols])
-    Console(width=200).print(table)
+    text_console(width=200).print(table)
 
 
 @app.command()
@@ -157,7 +164,7 @@ def bench(
         table.add_column(c)
     for row in rows:
         table.add_row(*[cell(row, c) for c in cols])
-    Console(width=200).print(table)
+    text_console(width=200).print(table)
 
 
 
@@ -226,6 +233,6 @@ def compare(
         table.add_column(c)
     for row in rows:
         table.add_row(*cells(row))
-    Console(width=200).print(table)
+    text_console(width=200).print(table)
     if out is not None:
         typer.echo(f"wrote {out}")

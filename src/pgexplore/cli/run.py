@@ -12,9 +12,8 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 
-from pgexplore.cli.common import Opt, app, fmt_default
+from pgexplore.cli.common import Opt, app, fmt_default, text_console
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments.jsontext import strict_json
 
@@ -32,7 +31,7 @@ def progress_bar(total: int):
     bar = Progress(TextColumn("{task.fields[phase]}"), BarColumn(),
                    TextColumn("{task.completed}/{task.total} episodes"),
                    TextColumn("{task.fields[rate]}"), TimeRemainingColumn(),
-                   console=Console(stderr=True))
+                   console=text_console(stderr=True))
     task = bar.add_task("run", total=total, phase="compiling", rate="")
     seen: list[tuple[float, int]] = []  # (time, episodes done) after each chunk
 
@@ -182,7 +181,7 @@ def run_cmd(
     ignored = sorted(k for k in given if field_name(k) not in applied
                      and old.get(k, ("",))[0] != cfg.algorithm)
     if ignored:
-        Console(stderr=True).print(f"note: {', '.join('--' + k.replace('_', '-') for k in ignored)} "
+        text_console(stderr=True).print(f"note: {', '.join('--' + k.replace('_', '-') for k in ignored)} "
                                    f"not an option of {cfg.algorithm}; ignored")
     if out is None:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in cfg.mdp)
@@ -209,7 +208,7 @@ def run_cmd(
         return
     fe = np.asarray(summary["final_error"])
     regret = [r for r in summary["regret"] if r is not None]
-    console = Console()
+    console = text_console()
     console.print(f"{cfg.algorithm} on {cfg.mdp} ({cfg.sampling} resets), {cfg.runs} runs x "
                   f"{cfg.episodes} calls: final err_rho {fe.mean():.4g} +- {fe.std():.2g}, "
                   f"regret {np.mean(regret) if regret else float('nan'):.4g}, solved (err <= 0.1 V*) in "

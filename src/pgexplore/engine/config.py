@@ -36,6 +36,19 @@ from pgexplore.engine.options import (
 from pgexplore.errors import InvalidArgumentError
 
 SAMPLINGS = ("start", "uniform", "generative")
+# A run's curves hold about this many bytes per run and recorded episode (eight float64
+# columns), checked against the memory cap before anything runs.
+CURVE_BYTES = 64
+MAX_MEMORY_BYTES = 16 << 30
+
+
+def max_memory_bytes() -> int:
+    """The cap on a run's estimated memory: ``PGEXPLORE_MAX_MEMORY_BYTES`` if set (bytes),
+    else MAX_MEMORY_BYTES (16 GiB)."""
+    import os
+
+    text = os.environ.get("PGEXPLORE_MAX_MEMORY_BYTES", "")
+    return int(text) if text.isdigit() else MAX_MEMORY_BYTES
 
 
 @dataclass(frozen=True, init=False)
@@ -55,7 +68,7 @@ class RunConfig:
                                  Num(0, 1, hi_open=True))
     runs: int = option(10, "independent runs R (one batch)", Int())
     episodes: int = option(1000, "budget: calls to the real sampling model", Int())
-    seed: int = option(0, "root seed; run i uses fold_in(seed, i)", Int(0))
+    seed: int = option(0, "root seed; run i uses fold_in(seed, i)", Int(0, 2**32 - 1))
     metrics: bool = option(True, "exact V^pi_k(rho), err and regret on a grid of episodes")
     metrics_every: int | None = option(None, "metric grid: every K-th episode and the last (default: "
                                              "at most ~500 points and about 20% of the run's time)",
@@ -81,6 +94,13 @@ class RunConfig:
         check_fields(self)
         if not isinstance(self.mdp, str) or not self.mdp:
             raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
+        points = self.runs * -(-self.episodes // self.record_every)
+        if points * CURVE_BYTES > max_memory_bytes():
+            raise InvalidArgumentError(
+                f"runs = {self.runs:,} x episodes = {self.episodes:,} / record_every = "
+                f"{self.record_every:,} gives curves of about {points * CURVE_BYTES / 2**30:,.1f} "
+                f"GiB, over the cap of {max_memory_bytes() / 2**30:,.1f} GiB (set "
+                "PGEXPLORE_MAX_MEMORY_BYTES to lift it, or keep fewer points with record_every)")
         check = getattr(self.options, "check_run", None)
         if check is not None:
             check(self)
@@ -172,7 +192,8 @@ def key_types() -> dict[str, object]:
     return out
 
 
-def config_from_mapping(data: dict, source: str = "config", table: str | None = None) -> dict:
+def config_from_mapping(data: dict, source: str = "config", table: str | None = None,
+                        nested: bool = False) -> dict:
     """Validate a mapping of config keys (TOML names, flat or in ``[run]`` / ``[<method>]``
     tables) and return RunConfig keyword arguments. A method's table is kept whole under
     ``"<table> NAME"`` until the run's algorithm is known (``build``); an old, prefixed key
@@ -181,9 +202,17 @@ def config_from_mapping(data: dict, source: str = "config", table: str | None = 
     names = registry.names()
     old = renamed()
     out: dict = {}
+    mine = None
+    if table is not None:  # a method's table holds the shared keys and its own options
+        mine = ({f.name for f in fields(RunConfig)} - {"options"}) | {
+            f.name for f in fields(registry.config_of(table))}
     for key, value in data.items():
+        if isinstance(value, dict) and nested:
+            raise InvalidArgumentError(f"{source}: [{key}] is a table inside a table; tables "
+                                       "do not nest (use [run] and one [METHOD] each)")
         if isinstance(value, dict) and table is None and (key == "run" or key in names):
-            inner = config_from_mapping(value, f"{source} [{key}]", None if key == "run" else key)
+            inner = config_from_mapping(value, f"{source} [{key}]", None if key == "run" else key,
+                                        nested=True)
             if key == "run":
                 out.update(inner)
             else:
@@ -201,6 +230,11 @@ def config_from_mapping(data: dict, source: str = "config", table: str | None = 
         name = field_name(key)
         if name not in types_ or key == "lambda_":
             raise unknown("key", key, all_keys(), source)
+        if mine is not None and name not in mine:
+            owners = sorted(n for n, c in all_configs().items()
+                            if name in {f.name for f in fields(c)})
+            raise InvalidArgumentError(f"{source}: {key!r} is not an option of {table} (it is "
+                                       f"{', '.join(owners)}'s); move it to that table")
         out[name] = _coerce(key, value, types_[name], source)
     return out
 

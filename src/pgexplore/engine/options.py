@@ -61,13 +61,16 @@ class OneOf(NamedTuple):
 
 
 class Int(NamedTuple):
-    """An integer option's least value."""
+    """An integer option's least value, and optionally its largest."""
 
     low: int = 1
+    high: int | None = None
 
     def __call__(self, key: str, value) -> None:
         if isinstance(value, bool) or not isinstance(value, int) or value < self.low:
             raise InvalidArgumentError(f"{key} = {value!r} must be an integer >= {self.low}")
+        if self.high is not None and value > self.high:
+            raise InvalidArgumentError(f"{key} = {value!r} is over its cap of {self.high:,}")
 
 
 class Num(NamedTuple):

@@ -13,7 +13,7 @@ import numpy as np
 from pgexplore.engine import registry
 from pgexplore.engine.config import RunConfig
 from pgexplore.engine.protocol import Context, Params, Static
-from pgexplore.engine.schedule import Schedule
+from pgexplore.engine.schedule import Schedule, check_discount
 from pgexplore.exact import as_distribution, control, optimal_policy_uniform
 from pgexplore.exact.solver import solver
 from pgexplore.mdp.finite import FiniteMDP
@@ -170,6 +170,7 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
     ``SparseMDP`` alike), the mismatch coefficient (3.6) from that d, schedule, params."""
     mdp = load_mdp(config.mdp) if mdp is None else mdp
     g = mdp.resolve_gamma(config.gamma)
+    check_discount(g)
     sol = solver(mdp)
     V, Q = sol.optimal(g)
     rho = as_distribution(mdp, config.rho)
@@ -192,6 +193,7 @@ def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None
     """
     S, A = int(env.succ.shape[0]), int(env.succ.shape[1])
     g = float(next(x for x in (config.gamma, gamma, env.gamma) if x is not None))
+    check_discount(g)
     uniform = np.full(S, 1.0 / S)
     mu_cdf = (jnp.asarray(exact_cdf(uniform), jnp.float32)
               if config.sampling in ("uniform", "generative") else env.start_cdf)

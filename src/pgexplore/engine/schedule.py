@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from pgexplore.errors import InvalidArgumentError
+
 
 @dataclass(frozen=True)
 class Schedule:
@@ -56,6 +58,24 @@ def log_horizons(gamma: float, k: np.ndarray, scale: float, min_horizon: int) ->
         return np.full(k.shape, max(1, min_horizon), dtype=np.int32)
     h = np.ceil(scale * np.log(k + 1.0) / np.log(1.0 / gamma))
     return np.maximum(h, min_horizon).astype(np.int32)
+
+
+# The longest horizon a run takes: episodes of H steps hold H-step buffers per run, and
+# ceil(3 / (1 - gamma)) passes int32 near gamma = 1 - 1e-9. Also the discount's bound: an
+# effective horizon 3 / (1 - gamma) beyond it makes V* (value iteration) and every
+# episode's rollout unboundedly long.
+MAX_HORIZON = 1_000_000
+
+
+def check_discount(gamma: float) -> None:
+    """Refuse a discount whose effective horizon 3 / (1 - gamma) passes MAX_HORIZON, naming
+    both, before anything is solved or allocated."""
+    if gamma > 0 and 3.0 / (1.0 - gamma) > MAX_HORIZON:
+        raise InvalidArgumentError(
+            f"gamma = {gamma!r}: its effective horizon 3/(1 - gamma) = "
+            f"{3.0 / (1.0 - gamma):,.0f} steps is over the cap of {MAX_HORIZON:,} (episodes and "
+            "the exact solves would grow without bound); use gamma <= "
+            f"{1 - 3.0 / MAX_HORIZON}")
 
 
 def practical_horizon(gamma: float) -> int:

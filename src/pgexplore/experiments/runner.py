@@ -22,6 +22,7 @@ import os
 import platform
 import sys
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -43,6 +44,7 @@ from pgexplore.experiments.store import (
     atomic_write_bytes,
     atomic_write_json,
     atomic_write_npz,
+    make_directory,
     write_curves,
 )
 
@@ -101,7 +103,29 @@ def _layout(states) -> str:
     return f"{jax.tree.structure(states)} [{leaves}]"
 
 
+# What a damaged results file raises when it is read (truncated, not a zip, a member cut).
+DAMAGE = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+
+
+def damaged(path: Path, exc: Exception, out: Path) -> InvalidArgumentError:
+    """The error that names a damaged results file and the command that starts over."""
+    return InvalidArgumentError(
+        f"{path} is damaged ({type(exc).__name__}: {exc}); the run cannot resume from it: "
+        f"remove {out} (or pass another --out) and run the same command without --resume")
+
+
 def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
+    try:
+        return _read_checkpoint(out, template, every)
+    except InvalidArgumentError:
+        raise
+    except DAMAGE as exc:
+        name = getattr(exc, "filename", None) or "checkpoint files"
+        raise damaged(out / "checkpoint.npz" if name == "checkpoint files" else Path(name),
+                      exc, out) from None
+
+
+def _read_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
     with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
         if "layout" not in z.files or str(z["layout"]) != _layout(template):
             raise InvalidArgumentError(
@@ -146,7 +170,7 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
     # A new run resolves its config (the MDP, the options against it) before anything is
     # written: an input error leaves no directory and no lock.
     program = None if (out / "manifest.json").exists() else prepare(config, mdp)
-    out.mkdir(parents=True, exist_ok=True)
+    make_directory(out)
     with DirectoryLock(out):
         manifest_path = out / "manifest.json"
         if manifest_path.exists():
@@ -158,7 +182,9 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
             if diffs:
                 raise InvalidArgumentError(f"{out} holds a run with a different config ("
                                            + "; ".join(diffs[:3]) + ")")
+            remove_stale_temporaries(out)
             if (out / "summary.json").exists():
+                check_finished(out)
                 return json.loads((out / "summary.json").read_text())
             manifest = json.loads(manifest_path.read_text())
             changed = _version_change(manifest)
@@ -224,6 +250,36 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
                                               "status": "finished", "seconds": time.time() - t0})
     _drop_checkpoint(out)
     return summary
+
+
+def remove_stale_temporaries(out: Path) -> None:
+    """Remove the temporary files of writers that died (``store.atomic_write_bytes``'s
+    ``.NAME.PID.THREAD.tmp``); called on resume, while this process holds the lock."""
+    for tmp in [*out.glob(".*.tmp"), *out.glob(f"{CHUNKS}/.*.tmp")]:
+        tmp.unlink(missing_ok=True)
+
+
+def check_finished(out: Path) -> None:
+    """A finished run's results must read back whole: final.npz and curves.parquet (when
+    written) are opened and read; a damaged one is named (``damaged``), never passed over."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for name in ("final.npz", "curves.parquet", "summary.json"):
+        path = out / name
+        if not path.exists():
+            continue
+        try:
+            if name == "final.npz":
+                with np.load(path, allow_pickle=False) as z:
+                    for k in z.files:
+                        np.asarray(z[k])
+            elif name == "curves.parquet":
+                pq.read_table(path)
+            else:
+                json.loads(path.read_text())
+        except (*DAMAGE, pa.ArrowException) as exc:
+            raise damaged(path, exc, out) from None
 
 
 def _drop_checkpoint(out: Path) -> None:

@@ -138,6 +138,21 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def storage_error(path: Path, exc: OSError) -> StorageError:
+    """One line for an OS error on ``path``: what and where (read-only, not a directory, no
+    space), for exit status 3."""
+    return StorageError(f"cannot write {path}: {exc.strerror or exc} (errno {exc.errno})")
+
+
+def make_directory(path: Path) -> None:
+    """``mkdir -p path``, an OS error (a read-only parent, a file in the way) as a
+    ``StorageError`` naming it."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise storage_error(path, exc) from None
+
+
 class DirectoryLock:
     """An exclusive lock on a results directory, so two processes never write one: an
     ``flock`` on DIR/.lock, which holds the owner's pid for the message. The kernel drops the
@@ -148,7 +163,10 @@ class DirectoryLock:
         self._f = None
 
     def __enter__(self) -> DirectoryLock:
-        self._f = open(self.path, "a+")
+        try:
+            self._f = open(self.path, "a+")
+        except OSError as exc:
+            raise storage_error(self.path, exc) from None
         try:
             fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -157,10 +175,15 @@ class DirectoryLock:
             raise DirectoryBusyError(
                 f"{self.path.parent} is in use by another pgexplore process"
                 + (f" (pid {owner})" if owner else "")) from None
-        self._f.seek(0)
-        self._f.truncate()
-        self._f.write(str(os.getpid()))
-        self._f.flush()
+        try:
+            self._f.seek(0)
+            self._f.truncate()
+            self._f.write(str(os.getpid()))
+            self._f.flush()
+        except OSError as exc:  # a full disk: the lock is held, its pid note is not written
+            fcntl.flock(self._f.fileno(), fcntl.LOCK_UN)
+            self._f.close()
+            raise storage_error(self.path, exc) from None
         return self
 
     def _owner(self) -> str:

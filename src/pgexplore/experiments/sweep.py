@@ -36,7 +36,7 @@ from pgexplore.envs.registry import check_spec
 from pgexplore.errors import DirectoryBusyError, InvalidArgumentError
 from pgexplore.experiments.runner import run_experiment
 from pgexplore.experiments.store import atomic_write_json
-from pgexplore.inputs import read_text
+from pgexplore.inputs import checked, read_text
 
 BUSY_WAIT_S = 0.5  # how often a cell another process holds is tried again
 
@@ -81,10 +81,12 @@ def load_sweep(path: str | Path) -> list[Cell]:
         values = dict(zip(grid.keys(), combo, strict=True))
         cfg = build(base, config_from_mapping(values, f"{path} [grid]"))
         cells.append(Cell(_name(values), values, cfg))
+    if "mdp" not in fixed and "mdp" not in grid:
+        raise InvalidArgumentError(f"{path}: no mdp: a sweep names its MDP (mdp = \"SPEC\" in "
+                                   "[run], or a list of them in [grid])")
     for spec in dict.fromkeys(c.config.mdp for c in cells):  # before any cell runs
         if Path(spec).suffix in (".json", ".npz"):
-            if not Path(spec).exists():
-                raise InvalidArgumentError(f"{path}: no such MDP file {spec!r}")
+            checked(spec, InvalidArgumentError, "MDP file")
         else:
             check_spec(spec)
     if len({c.name for c in cells}) != len(cells):

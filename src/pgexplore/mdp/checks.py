@@ -89,11 +89,27 @@ def check_reward_noise(noise: object, n_states: int, n_actions: int,
     if bad.size:
         s, a = bad[0]
         raise InvalidMDPError(f"reward_noise[{s}, {a}] = {arr[s, a]} is not finite")
+    check_magnitude(arr, "reward_noise")
     arr = np.where(np.asarray(terminal, bool)[:, None], 0.0, arr)
     if not arr.any():
         return None
     arr.setflags(write=False)
     return arr
+
+
+# The largest reward or reward-noise magnitude an MDP may hold: the sampler, the learners'
+# tables and values run in float32 (largest 3.4e38), and values reach r_max / (1 - gamma)
+# with 1 - gamma down to 3e-6 (``engine.schedule.MAX_HORIZON``).
+MAX_MAGNITUDE = 1e30
+
+
+def check_magnitude(arr: np.ndarray, name: str) -> None:
+    """Refuse an entry of ``arr`` (S, A) beyond +-MAX_MAGNITUDE, naming it."""
+    bad = np.argwhere(np.abs(arr) > MAX_MAGNITUDE)
+    if bad.size:
+        s, a = bad[0]
+        raise InvalidMDPError(f"{name}[{s}, {a}] = {arr[s, a]:g} is beyond +-{MAX_MAGNITUDE:g}: "
+                              "runs sample in float32; rescale the rewards")
 
 
 def as_float_array(x: object, name: str) -> np.ndarray:

@@ -22,6 +22,7 @@ from pgexplore.mdp.checks import (
     check_dense_size,
     check_distribution,
     check_gamma,
+    check_magnitude,
     check_reward_noise,
     row_sum_tolerance,
 )
@@ -115,6 +116,7 @@ class FiniteMDP:
         if bad.size:
             s, a = bad[0]
             raise InvalidMDPError(f"r[{s}, {a}] = {r[s, a]} is not finite")
+        check_magnitude(np.where(live[:, None], r, 0.0), "r")
 
         # Rows within tolerance are renormalized so that exact solvers see sums of exactly 1.
         P[live] /= sums[live][..., None]

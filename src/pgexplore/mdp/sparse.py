@@ -14,7 +14,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
-from pgexplore.mdp.checks import check_distribution, check_gamma, check_reward_noise, row_sum_tolerance
+from pgexplore.mdp.checks import (
+    check_distribution,
+    check_gamma,
+    check_magnitude,
+    check_reward_noise,
+    row_sum_tolerance,
+)
 
 # A transitions file is loaded as a SparseMDP when its dense kernel would take more than this.
 SPARSE_FROM_BYTES = 256 * 2**20
@@ -90,6 +96,7 @@ def sparse_mdp(succ: object, prob: object, r: object, start: object = None,
         raise InvalidMDPError(f"r has shape {r.shape}, expected {(S, A)}")
     if not (np.isfinite(prob).all() and np.isfinite(r).all()):
         raise InvalidMDPError("prob and r must be finite")
+    check_magnitude(r, "r")
     if succ.min(initial=0) < 0 or succ.max(initial=0) >= S:
         s, a, _ = np.argwhere((succ < 0) | (succ >= S))[0]
         raise InvalidMDPError(f"succ[{s}, {a}] names a state outside 0..{S - 1}")

@@ -95,6 +95,7 @@ class ExploreOptions:
 
     def check_run(self, run) -> None:
         """The checks that need the run's shared options."""
+        super().check_run(run)
         if run.sampling == "generative":
             raise InvalidArgumentError(f"algorithm = {run.algorithm} simulates resets from the real "
                                        "reset model: use sampling = start or uniform, not generative")

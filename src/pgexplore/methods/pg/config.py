@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 from typing import ClassVar
 
 from pgexplore.engine.options import Int, Num, OneOf, check_fields, option
+from pgexplore.engine.schedule import MAX_HORIZON
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.estimators.names import BARRIER_STATES, BASELINES, ESTIMATORS
 from pgexplore.methods.pg.presets import PRACTICAL, THESIS
@@ -30,7 +31,7 @@ class PGConfig:
     baseline_window: int | None = option(None, "running baseline (4.12): the mean of a state's "
                                                "returns weighs its earlier visits as at most W "
                                                "(0: every visit)", Int(0))
-    nstep: int = option(3, "n of the nstep estimator", Int())
+    nstep: int = option(3, "n of the nstep estimator", Int(1, MAX_HORIZON))
     td_lambda: float = option(0.9, "lambda of TD(lambda)", Num(0, 1))
     critic_lr: float = option(0.1, "critic step size in [0, 1]", Num(0, 1))
     beta: float = option(1.0, "truncation beta of (4.10)", Num(0, 1))
@@ -42,7 +43,7 @@ class PGConfig:
     step_rule: str | None = option(None, "decay (Thm 5.1) | rms (running-scale step)",
                                    OneOf(RULES))
     minibatch: int | None = option(None, "trajectories per update, (4.13)", Int())
-    horizon: int | None = option(None, "constant trajectory length H", Int())
+    horizon: int | None = option(None, "constant trajectory length H", Int(1, MAX_HORIZON))
     lambda_: float | None = option(None, "regularization lambda of (4.1) (default: Corollary 5.4's "
                                          "formula from the mismatch coefficient)", Num(0))
     epsilon_pp: float | None = option(None, "restart floor on pi (default 1/(2|A|))",
@@ -57,6 +58,13 @@ class PGConfig:
         check_fields(self)
         if self.constant_step and self.step_size is None:
             raise InvalidArgumentError("constant_step = true needs a step_size")
+
+    def check_run(self, run) -> None:
+        """A minibatch larger than the budget would never update: refused."""
+        if self.minibatch is not None and self.minibatch > run.episodes:
+            raise InvalidArgumentError(
+                f"minibatch = {self.minibatch:,} trajectories per update is more than the "
+                f"budget of {run.episodes:,} episodes: no update would ever happen")
 
     def preset_values(self) -> dict:
         return self.PRESETS[self.preset]

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pgexplore.engine.options import Int, Num, OneOf, check_fields, option
+from pgexplore.engine.schedule import MAX_HORIZON
 from pgexplore.errors import InvalidArgumentError
 
 
@@ -17,7 +18,7 @@ class ValueConfig:
 
     preset: str = option("practical", "theory | practical: how the episodes' H is chosen",
                          OneOf(("theory", "practical")))
-    horizon: int | None = option(None, "constant trajectory length H", Int())
+    horizon: int | None = option(None, "constant trajectory length H", Int(1, MAX_HORIZON))
 
     def __post_init__(self) -> None:
         check_fields(self)
