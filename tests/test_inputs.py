@@ -239,3 +239,11 @@ def test_an_out_below_a_file_is_exit_3_with_one_line(tmp_path, capsys):
                  str(blocker / "sub")]) == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Not a directory" in err[0] and str(blocker / "sub") in err[0]
+
+
+def test_an_integer_beyond_float_range_in_a_file_is_refused(tmp_path):
+    """Found by tests/test_fuzz.py: np.asarray raised OverflowError."""
+    path = tmp_path / "m.json"
+    path.write_text('{"P": [[[1%s]]], "r": [[0]], "gamma": 0.5}' % ("0" * 400))
+    with pytest.raises(MDPFileError, match=r"P\[0\]\[0\]\[0\] = 1000.*401 digits"):
+        load_mdp(path)

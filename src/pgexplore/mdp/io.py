@@ -57,6 +57,9 @@ def _numbers(key: str, value: object) -> np.ndarray:
                 check(y, f"{path}[{i}]")
         elif isinstance(x, bool) or not isinstance(x, (int, float)):
             raise MDPFileError(f"{path} must be a number, got {x!r}")
+        elif isinstance(x, int) and abs(x) > FLOAT_MAX:
+            raise MDPFileError(f"{path} = {str(x)[:12]}... (an integer of {len(str(abs(x)))} "
+                               "digits) is beyond the range of a float64 number")
 
     if isinstance(value, np.ndarray):
         if not (np.issubdtype(value.dtype, np.floating) or np.issubdtype(value.dtype, np.integer)):
@@ -68,6 +71,9 @@ def _numbers(key: str, value: object) -> np.ndarray:
     except ValueError:
         raise MDPFileError(f"{key} is not a rectangular array (rows of unequal length)") from None
     return arr
+
+
+FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def _size(data: dict, key: str) -> int | None:
