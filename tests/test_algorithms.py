@@ -350,7 +350,8 @@ def test_only_algorithm_5_compiles_with_the_older_emitters(monkeypatch):
     assert emitter not in (driver.compiler_options(explore) or {})
 
 
-@pytest.mark.parametrize("mdp", ["crossroads:depth=5", "random:n_states=9,n_actions=3"])
+@pytest.mark.parametrize("mdp", ["crossroads:depth=5", pytest.param(
+    "random:n_states=9,n_actions=3", marks=pytest.mark.slow)])  # CI: the crossroads
 def test_algorithm_5_numbers_do_not_depend_on_the_fusion_emitters(mdp):
     """The emitters change compile time and speed, not a number: states and records of an
     Algorithm 5 chunk are the same bits with XLA's default emitters and its older ones."""

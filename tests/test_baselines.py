@@ -93,13 +93,15 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
 
 @pytest.mark.parametrize("algorithm,options", [
     *((a, {}) for a in ("qlearning", "ucb-q", "ucbvi", "pcpg", "pg-bonus", "optimistic-npg")),
-    ("ucbvi", {"bonus": "bernstein"}),
+    pytest.param("ucbvi", {"bonus": "bernstein"}, marks=pytest.mark.slow),
     ("optimistic-npg", {"update_every": 3, "bonus": "bernstein", "rewards": "empirical",
                         "barrier": 0.01}),
     ("psrl", {}), ("rlsvi", {}), ("psrl", {"resample_every": 3}), ("psrl", {"elsewhere": "all"}),
-    ("psrl", {"acts": "stationary"}),
-    # reward noise: the learned rewards and the Normal posterior
-    *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi", "ucbvi", "optimistic-npg")),
+    pytest.param("psrl", {"acts": "stationary"}, marks=pytest.mark.slow),
+    # reward noise: the learned rewards and the Normal posterior (CI: PSRL's and RLSVI's)
+    *((a, {"mdp": "stochastic-chain:n_states=6"}) for a in ("psrl", "rlsvi")),
+    *(pytest.param(a, {"mdp": "stochastic-chain:n_states=6"}, marks=pytest.mark.slow)
+      for a in ("ucbvi", "optimistic-npg")),
     # optimistic-npg's posterior critic (its model drawn from the plan stream) and entropy step
     ("optimistic-npg", {"critic": "posterior", "entropy": 1e-3, "step_growth": 1.0})])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
