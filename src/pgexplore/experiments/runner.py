@@ -114,34 +114,35 @@ def damaged(path: Path, exc: Exception, out: Path) -> InvalidArgumentError:
         f"remove {out} (or pass another --out) and run the same command without --resume")
 
 
-def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
+def read_npz(path: Path, out: Path) -> dict[str, np.ndarray]:
+    """Every array of the .npz at ``path``, read whole; a damaged file is named (``damaged``)."""
     try:
-        return _read_checkpoint(out, template, every)
-    except InvalidArgumentError:
-        raise
+        with np.load(path, allow_pickle=False) as z:
+            return {k: np.asarray(z[k]) for k in z.files}
     except DAMAGE as exc:
-        name = getattr(exc, "filename", None) or "checkpoint files"
-        raise damaged(out / "checkpoint.npz" if name == "checkpoint files" else Path(name),
-                      exc, out) from None
+        raise damaged(path, exc, out) from None
 
 
-def _read_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
-    with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
-        if "layout" not in z.files or str(z["layout"]) != _layout(template):
-            raise InvalidArgumentError(
-                f"{out}/checkpoint.npz holds run states of another layout (written by another "
-                "pgexplore version, before the per-method states): finish it with that version, "
-                "or start afresh in another --out")
-        treedef = jax.tree.structure(template)
-        n = treedef.num_leaves
-        states = jax.tree.unflatten(treedef, [np.asarray(z[f"state_{i}"]) for i in range(n)])
-        states = place(states, jax.tree.leaves(states)[0].shape[0])
+def _load_checkpoint(out: Path, template: RunState, every: int) -> tuple[RunState, dict, int]:
+    path = out / "checkpoint.npz"
+    z = read_npz(path, out)
+    if "layout" not in z or str(z["layout"]) != _layout(template):
+        raise InvalidArgumentError(
+            f"{out}/checkpoint.npz holds run states of another layout (written by another "
+            "pgexplore version, before the per-method states): finish it with that version, "
+            "or start afresh in another --out")
+    treedef = jax.tree.structure(template)
+    try:
+        leaves = [z[f"state_{i}"] for i in range(treedef.num_leaves)]
         done = int(z["episodes_done"])
+    except KeyError as exc:
+        raise damaged(path, exc, out) from None
+    states = jax.tree.unflatten(treedef, leaves)
+    states = place(states, jax.tree.leaves(states)[0].shape[0])
     parts: dict[str, list] = {}
     for start in range(0, done, every):
-        with np.load(out / CHUNKS / f"{start:012d}.npz", allow_pickle=False) as z:
-            for k in z.files:
-                parts.setdefault(k, []).append(z[k])
+        for k, v in read_npz(out / CHUNKS / f"{start:012d}.npz", out).items():
+            parts.setdefault(k, []).append(v)
     return states, {k: np.concatenate(v, axis=1) for k, v in parts.items()}, done
 
 
@@ -269,12 +270,11 @@ def check_finished(out: Path) -> None:
         path = out / name
         if not path.exists():
             continue
+        if name == "final.npz":
+            read_npz(path, out)
+            continue
         try:
-            if name == "final.npz":
-                with np.load(path, allow_pickle=False) as z:
-                    for k in z.files:
-                        np.asarray(z[k])
-            elif name == "curves.parquet":
+            if name == "curves.parquet":
                 pq.read_table(path)
             else:
                 json.loads(path.read_text())
