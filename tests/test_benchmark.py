@@ -88,6 +88,11 @@ def _recomputed_median_calls(cell_dir):
     return solve
 
 
+def _matrix_part(page: str) -> str:
+    start = page.index("<table class='matrix'>")
+    return page[start:page.index("</table>", start)]
+
+
 def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys):
     out = tmp_path / "b"
     argv = ["benchmark", "--quick", "--only", "crossroads:depth=5", "--only", "riverswim",
@@ -149,6 +154,8 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
     assert page.index("<th>lower bound</th><th>random</th><th>ucb-q</th>") < page.index("<table", first + 1)
     assert "<h2>Crossroads: calls to solve</h2>" in page and "<h2>RiverSwim: regret</h2>" in page
     assert "Every cell has this provenance." in page
+    assert "<code>+dirty</code> after it" in page  # what a provenance field means
+    assert "&Dagger;" not in _matrix_part(page)  # no row of this grid has random rewards
     assert "<h2>Each method's settings</h2>" in page and "bonus_scale = 0.0001" in page
     # the regret on a common scale: over V*(s0) (an independent exact solve) and the K calls
     from pgexplore import exact, load_mdp
@@ -158,8 +165,20 @@ def test_benchmark_writes_its_files_resumes_and_the_page_loads(tmp_path, capsys)
         v_star = float(m.start @ exact.solve(m).V)
         assert r["regret_share"] == pytest.approx(r["regret_mean"] / (v_star * r["budget"]), rel=1e-6)
         assert 0.0 <= r["regret_share"] <= 1.0
+    # the aggregates: rho(1) is the share of rows where the method has the lowest mean regret
+    agg = json.loads((out / "aggregates.json").read_text())
+    rows = ("crossroads:depth=5", "riverswim")
+    for a in ("ucb-q", "random"):
+        best = [by[(a, m)]["regret_mean"] <= min(by[(b, m)]["regret_mean"] for b in ("ucb-q", "random"))
+                for m in rows]
+        assert agg["profile"][a]["value"][agg["tau"].index(1.0)] == np.mean(best), a
+        assert len(by[(a, rows[0])]["regret_runs"]) == 4
+    assert agg["per_run"] and "<h2>Across rows: how often each method is near the best</h2>" in page
+    # every time-left estimate, kept with the actual end (benchmarks/progress_check.py)
+    record = json.loads((out / "progress.json").read_text())
+    assert record["items"] == 8 and record["total_s"] > 0 and len(record["estimates"]) == 8
     sizes, layout = loaded_images(out / "benchmark.html", tmp_path, probe="data-layout")
-    assert len(sizes) == 4
+    assert len(sizes) == 5
     for name, width, height, complete in sizes:
         assert complete and width > 0 and height > 0, name
     assert layout["matrix"] <= layout["page"] and layout["lines"] <= 2, layout
@@ -209,6 +228,26 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     assert "measured otherwise" in page and "pgexplore 0.1.0" in page and page.count("&dagger;") >= 2
     # one line per provenance, its cells folded: "pgexplore 0.1.0: 1 cell"
     assert page.count("<li>pgexplore 0.1.0") == 1 and "pgexplore 0.1.0: 1 cell " in page
+
+
+def test_the_page_marks_the_rows_with_random_rewards(tmp_path):
+    """The stochastic families' rows, and only they, carry the random-rewards mark; their
+    MDPs draw Gaussian reward noise and the others none."""
+    from pathlib import Path
+
+    from pgexplore.experiments.matrix import write_outputs
+    from pgexplore.report.matrix_page import random_rewards
+
+    _, table = read_table(Path(__file__).parents[1] / "benchmarks/exploration/latest/benchmark.json")
+    mdps = ("stochastic-chain:n_states=10", "deepsea:size=10,deterministic=false", "deepsea:size=10",
+            "riverswim:n_states=6")
+    table = [r for r in table if r["mdp"] in mdps and r["algorithm"] in ("ucbvi", "random")]
+    assert [random_rewards(m) for m in mdps] == [True, True, False, False]
+    write_outputs(tmp_path, table, {"runs": 20})
+    matrix_part = _matrix_part((tmp_path / "benchmark.html").read_text())
+    for mdp in mdps:
+        marked = f"<td>{mdp}<span class='noise'" in matrix_part
+        assert marked == random_rewards(mdp), mdp
 
 
 @pytest.mark.slow  # CI runs Ray through the faults suite's sweep on Ray

@@ -238,6 +238,53 @@ def test_progress_lines_count_items_and_estimate_the_time_left(monkeypatch):
     assert progress.duration(3725) == "1 h 02 min"
 
 
+def test_the_time_left_is_fitted_per_kind_with_a_fixed_cost_per_item(monkeypatch):
+    """Items of kind "a" cost 2 s + 0.01 s a unit, of kind "b" 0.1 s a unit: once each kind has
+    two items of two sizes done, the estimate is the truth."""
+    from pgexplore.experiments import progress
+
+    work, kinds = [100, 200, 100, 200, 300, 300], ["a", "a", "b", "b", "a", "b"]
+    cost = {"a": lambda w: 2 + 0.01 * w, "b": lambda w: 0.1 * w}
+    ends = np.cumsum([cost[k](w) for w, k in zip(work, kinds, strict=True)])
+    clock = iter([0.0, 0.0, *ends])  # the start, then item 0 at once
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
+    eta = progress.Eta(work, kinds)
+    for k in range(5):
+        eta.line(k, f"item {k}")
+    elapsed, done, left = eta.history[-1]
+    assert done == 4 and left == pytest.approx(ends[-1] - elapsed)  # (2 + 3) + 30 s
+    assert progress.fit_left([100, 200], [3.0, 4.0], [300, 300]) == pytest.approx(10.0)  # 2 + 0.01 w
+
+
+def test_off_a_terminal_progress_prints_a_line_every_period_and_quiet_prints_none():
+    """Under nohup, in CI or piped to a log a long item still prints a status line every
+    period (on main 95cbd6e nothing came for 100-224 s); item lines come at most once a period;
+    --quiet prints nothing."""
+    import io
+    import time as clock
+
+    from pgexplore.cli.common import ProgressLog
+    from pgexplore.experiments.progress import Eta, follow
+
+    for quiet in (False, True):
+        stream = io.StringIO()
+        log = ProgressLog(quiet=quiet, every=0.15, stream=stream)
+        eta = Eta([10, 10])
+        follow(log, eta)
+        log(eta.line(0, "cell a"))
+        log(eta.line(1, "cell b"))  # within the period: held back
+        clock.sleep(0.8)  # cell b runs long
+        eta.finish()
+        log.close()
+        lines = stream.getvalue().splitlines()
+        if quiet:
+            assert lines == []
+            continue
+        assert lines[0] == "[1/2] cell a; 0 s elapsed"
+        assert len(lines) >= 3 and all(x.startswith("[2/2] cell b; ") for x in lines[1:]), lines
+        assert all("elapsed, about" in x for x in lines[1:])  # the time left, from cell a's rate
+
+
 def test_run_progress_says_compiling_then_episodes_per_second(monkeypatch):
     import sys
 

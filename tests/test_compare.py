@@ -56,7 +56,12 @@ def test_compare_writes_its_table_and_plot_and_refuses_different_mdps(tmp_path, 
     assert code == 0, err
     assert "ucbvi on crossroads:depth=5" in out and "optimistic-npg" in out
     text = html.read_text()
-    assert text.count("<tr>") == 3 and "data:image/png;base64," in text
+    assert "data:image/png;base64," in text
+    assert "<title>pgexplore compare: 2 entries on crossroads:depth=5</title>" in text
+    assert "inf (inf" not in text and "inf" not in out.replace("info", "")
+    assert "Each column, as it is read." in text and "truncated (5.2)" in text
+    assert "<h2>Each entry's settings</h2>" in text and "algorithm = ucbvi" in text
+    assert "No aggregates" in text  # one MDP
     assert _run(capsys, "compare", str(a), "--metric", "regret", "--out", str(png))[0] == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
     other = tmp_path / "other"
@@ -81,3 +86,46 @@ def test_compare_pools_a_benchmarks_groups_as_its_table_does(tmp_path, capsys):
     for key in ("solved_share", "solved_share_ci95", "median_calls_to_solve",
                 "median_calls_to_solve_ci95"):
         assert row[key] == table[0][key], key
+
+
+def test_a_run_never_solved_reads_not_solved_and_its_band_stays_in_range(tmp_path, capsys):
+    """The tour's runs almost never solve: the page says "not solved" (on main 95cbd6e every
+    median read "inf (inf-inf)"), the error band stays at or above 0 (its t interval went
+    below), and the page loads in headless Chromium."""
+    from tests.helpers import loaded_images
+
+    from pgexplore.experiments.compare import band, load
+
+    a = _made(tmp_path, capsys, "a", "--algorithm", "random")
+    page = tmp_path / "c.html"
+    code, out, err = _run(capsys, "compare", str(a), "--out", str(page))
+    assert code == 0, err
+    assert "not solved (0 of 4 runs end solved)" in page.read_text()
+    assert "not solved" in out
+    (entry,) = entries(a)
+    curves, summaries = load(entry)
+    _, mean, lo, hi = band(curves, summaries, "error")
+    raw = measures.mean_band(curves["error"])
+    assert (raw[1] < 0).any() or (lo >= 0).all()  # the clip is what keeps it in range
+    assert (lo >= 0).all() and (hi >= lo).all() and np.array_equal(mean, raw[0])
+    vhi = band(curves, summaries, "value")[3]
+    assert (vhi <= summaries[0]["v_star"]).all()
+    sizes = loaded_images(page, tmp_path)
+    assert len(sizes) == 1 and sizes[0][1] > 0
+
+
+def test_compare_aggregates_methods_across_mdps(tmp_path, capsys):
+    dirs = [_made(tmp_path, capsys, f"{a}-5", "--algorithm", a, "--regret", "full")
+            for a in ("ucbvi", "random")]
+    for a in ("ucbvi", "random"):
+        out = tmp_path / f"{a}-4"
+        assert _run(capsys, "run", "crossroads:depth=4", "--algorithm", a, "--runs", "4", "--episodes",
+                    "200", "--regret", "full", "--out", str(out), "--json")[0] == 0
+        dirs.append(out)
+    page = tmp_path / "c.html"
+    code, _, err = _run(capsys, "compare", *map(str, dirs), "--allow-different-mdps", "--out", str(page))
+    assert code == 0, err
+    text = page.read_text()
+    assert "Across rows: how often each method is near the best" in text
+    # ucbvi has the lower regret on both MDPs: rho(1) = 1 for it, 0 for random
+    assert "<tr><td>ucbvi</td><td>1.00 " in text and "<tr><td>random</td><td>0.00 " in text

@@ -139,7 +139,10 @@ def test_a_benchmark_stopped_by_sigint_and_sigkill_resumes_to_the_same_table(tmp
     ref = tmp_path / "ref"
     assert main([*BENCH, "--out", str(ref)]) == 0
     out = tmp_path / "cut"
-    cells = sorted(p.name for p in (ref / "cells").iterdir())
+    # the cells in the order the benchmark runs them (its own fixed shuffle), read from when
+    # each of the reference's started
+    cells = sorted((p.name for p in (ref / "cells").iterdir()),
+                   key=lambda n: json.loads((ref / "cells" / n / "manifest.json").read_text())["started"])
     p = _cli([*BENCH, "--out", str(out)])
     assert _wait_for(out / "cells" / cells[0] / "summary.json", p)
     p.send_signal(signal.SIGINT)         # Ctrl-C

@@ -92,8 +92,35 @@ def test_resume_refuses_a_changed_config_and_reprints_a_finished_run(tmp_path):
     assert _same(run_experiment(CFG, out, resume=True), first)
     with pytest.raises(InvalidArgumentError, match="already holds a run"):
         run_experiment(CFG, out)
-    with pytest.raises(InvalidArgumentError, match=r"different config .*episodes: 400 there, 500 now"):
+    with pytest.raises(InvalidArgumentError, match=r"finished run \(episodes: 400 there, 500 now\).*"
+                       "cannot be extended"):
         run_experiment(CFG.replace(episodes=500), out, resume=True)
+    with pytest.raises(InvalidArgumentError, match=r"different config .*seed: 7 there, 1 now"):
+        run_experiment(CFG.replace(seed=1), out, resume=True)
+
+
+def test_a_moved_run_resumes_under_its_new_path(tmp_path):
+    import shutil
+
+    out = tmp_path / "r"
+    run_experiment(CFG.replace(runs=1, episodes=100), out)
+    moved = tmp_path / "moved"
+    shutil.move(out, moved)
+    assert run_experiment(CFG.replace(runs=1, episodes=100), moved, resume=True)["out"] == str(moved)
+
+
+def test_a_longer_budget_changes_the_first_episodes_so_a_run_is_not_extended(tmp_path):
+    """Why a finished run cannot be extended bit for bit (runner.NOT_EXTENDED): optimistic NPG's
+    schedule is set from its number of updates, so its first 100 episodes under a budget of 200
+    are not those under a budget of 100."""
+    from pgexplore.report.reproduce import load_curves
+
+    cfg = RunConfig(mdp="crossroads:depth=5", algorithm="optimistic-npg", runs=2, episodes=100,
+                    metrics_every=1)
+    run_experiment(cfg, tmp_path / "a")
+    run_experiment(cfg.replace(episodes=200), tmp_path / "b")
+    a, b = load_curves(tmp_path / "a")["error"], load_curves(tmp_path / "b")["error"][:, :100]
+    assert not np.array_equal(a, b)
 
 
 def test_resume_on_an_empty_directory_starts_the_run(tmp_path):

@@ -25,15 +25,93 @@ GammaOpt = Annotated[float | None, typer.Option("--gamma", help="Discount in [0,
 Opt = typer.Option
 
 
-def progress_log(quiet: bool = False):
-    """The progress lines' printer of a long command: stderr on a terminal; nothing under
-    ``--json`` (``quiet``) or when stderr is not a terminal (a log file, a pipe, CI)."""
-    import sys
+class ProgressLog:
+    """The progress printer of a long command (``reproduce``, ``benchmark``), on stderr.
 
-    if quiet or not sys.stderr.isatty():
-        return lambda message: None
-    err = text_console(stderr=True)
-    return lambda message: err.print(message)
+    On a terminal each line prints as it comes, and a followed ``Eta``
+    (``experiments.progress.follow``) also drives a rich bar (k of N, elapsed, time left).
+    Off a terminal (a log file, a pipe, CI, ``nohup``) a line prints at most every ``every``
+    seconds (30), and while an item runs longer a line with the time so far and the time left
+    comes every ``every`` seconds: a log is never silent for long. ``quiet``: nothing."""
+
+    def __init__(self, quiet: bool = False, every: float = 30.0, stream=None):
+        import sys
+
+        self.stream = stream or sys.stderr
+        self.quiet, self.every = quiet, every
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.last = float("-inf")
+        self.bar = self.task = self.eta = None
+        self._stop = None
+
+    def _print(self, message: str) -> None:
+        import time
+
+        self.last = time.monotonic()
+        if self.bar is not None:
+            self.bar.console.print(message)
+        elif self.tty:
+            text_console(stderr=True).print(message)
+        else:
+            self.stream.write(message + "\n")
+            self.stream.flush()
+
+    def __call__(self, message: str) -> None:
+        import time
+
+        if self.quiet:
+            return
+        if self.bar is not None and self.eta is not None and message.startswith("["):
+            self.bar.update(self.task, completed=self.eta.k, description=self.eta.label)
+            return
+        if self.tty or time.monotonic() - self.last >= self.every:
+            self._print(message)
+
+    def follow(self, eta) -> None:
+        """Follow ``eta``: a bar on a terminal, periodic status lines off one."""
+        import threading
+
+        if self.quiet:
+            return
+        self.eta = eta
+        if self.tty:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TimeElapsedColumn(), TextColumn("{task.fields[left]}"),
+                                console=text_console(stderr=True))
+            self.task = self.bar.add_task("", total=len(eta.work), left="")
+            self.bar.start()
+        self._stop = threading.Event()
+        threading.Thread(target=self._tick, args=(eta, self._stop), daemon=True).start()
+
+    def _tick(self, eta, stop) -> None:
+        import time
+
+        while not stop.wait(min(self.every, 5.0) if self.bar is not None else self.every / 3):
+            if eta.finished:
+                return
+            if self.bar is not None:
+                line = eta.status()
+                left = line.rpartition(", ")[2] if "left" in line else ""
+                self.bar.update(self.task, completed=eta.k, description=eta.label, left=left)
+            elif time.monotonic() - self.last >= self.every:
+                self._print(eta.status())
+
+    def close(self) -> None:
+        """Stop following: the bar ends at N of N."""
+        if self._stop is not None:
+            self._stop.set()
+        if self.bar is not None:
+            self.bar.update(self.task, completed=len(self.eta.work))
+            self.bar.stop()
+            self.bar = None
+
+
+def progress_log(quiet: bool = False) -> ProgressLog:
+    """The progress printer of a long command (``ProgressLog``); ``quiet``: nothing (``--json``,
+    ``--quiet``)."""
+    return ProgressLog(quiet)
 
 
 def fmt_default(x: object) -> str:

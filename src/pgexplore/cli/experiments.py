@@ -31,12 +31,18 @@ def reproduce(
     only: Annotated[list[str] | None, Opt("--only", help="figure number or name (repeatable)")] = None,
     out: Annotated[Path, Opt("--out", help="output directory")] = Path("reproduce"),
     jobs: Annotated[int, Opt("--jobs", help="processes running experiments in parallel")] = 1,
+    quiet: Annotated[bool, Opt("--quiet", help="no progress lines on stderr")] = False,
 ) -> None:
-    """Re-run every chapter-6 experiment and write figures and OUT/report.html."""
+    """Re-run every chapter-6 experiment and write figures and OUT/report.html (every figure
+    OUT holds: --only rebuilds those and keeps the others)."""
     from pgexplore.report.reproduce import reproduce as run_reproduce
 
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
-    path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=progress_log())
+    log = progress_log(quiet)
+    try:
+        path = run_reproduce(out, quick=quick, only=only, jobs=jobs, log=log)
+    finally:
+        log.close()
     typer.echo(f"wrote {path}")
 
 
@@ -94,6 +100,8 @@ def benchmark(
                                                         "(repeatable; use a new --out)")] = None,
     remeasure: Annotated[bool, Opt("--remeasure", help="run again the cells of OUT measured on "
                                                        "the old metric grid")] = False,
+    quiet: Annotated[bool, Opt("--quiet", help="no progress lines on stderr (--json: none "
+                                               "either)")] = False,
 ) -> None:
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved and
     regret, each read from the error of every episode, with 95% intervals; writes
@@ -104,9 +112,12 @@ def benchmark(
     require(jobs >= 1, f"--jobs {jobs} must be at least 1")
     require(runs is None or runs >= 1, f"--runs {runs} must be at least 1")
     options = parse_settings(set_ or [])
-    table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
-                          address=address, log=progress_log(as_json), options=options,
-                          remeasure=remeasure)
+    log = progress_log(quiet or as_json)
+    try:
+        table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
+                              address=address, log=log, options=options, remeasure=remeasure)
+    finally:
+        log.close()
     if as_json:
         sys.stdout.write(json.dumps(strict_json(table), allow_nan=False) + "\n")
     elif markdown:
@@ -169,13 +180,6 @@ def bench(
 
 
 
-def _interval(value: float, ci: list, fmt: str = "{:,.4g}") -> str:
-    def one(x):
-        return "-" if x is None or x != x else ("inf" if x == float("inf") else fmt.format(x))
-
-    return f"{one(value)} ({one(ci[0])}-{one(ci[1])})"
-
-
 @app.command()
 def compare(
     dirs: Annotated[list[Path], typer.Argument(metavar="DIR...", help="results directories: runs, "
@@ -189,11 +193,8 @@ def compare(
 ) -> None:
     """Put results directories side by side: runs solved, median calls to solve and regret,
     each with its 95% interval, and one plot of their curves (mean and band)."""
-    import base64
-    import html
-    import tempfile
-
     from pgexplore.experiments import compare as comparing
+    from pgexplore.report.compare_page import COLUMNS, cells, write_compare_page
 
     require(metric in plotted(), f"--metric {metric!r} must be one of {', '.join(plotted())}")
     require(out is None or out.suffix.lower() in (".png", ".html"),
@@ -201,30 +202,16 @@ def compare(
     found = comparing.compare(dirs, allow_different_mdps)
     loaded = [comparing.load(e) for e in found]  # each directory's curves read once
     rows = [comparing.measure(e, data) for e, data in zip(found, loaded, strict=True)]
-    columns = ("entry", "runs", "solved (95%)", "median calls to solve (95%)", "regret (95%)")
+    columns = COLUMNS
 
-    def cells(row: dict) -> list[str]:
-        res = row["calls_to_solve_resolution"]
-        solve = _interval(row["median_calls_to_solve"], row["median_calls_to_solve_ci95"],
-                          "{:,.6g}")
-        if res and res == res:
-            solve += f", read every {res:,.0f} calls"
-        return [row["label"], str(row["runs"]),
-                _interval(row["solved_share"], row["solved_share_ci95"], "{:.0%}"), solve,
-                _interval(row["regret_mean"], row["regret_mean_ci95"]) + f", {row['regret']}"]
+    def draw(png: Path) -> Path:
+        return comparing.plot(found, metric, png, loaded)
 
-    if out is not None:
-        png = out if out.suffix.lower() == ".png" else Path(tempfile.mkdtemp()) / "compare.png"
-        comparing.plot(found, metric, png, loaded)
-        if out.suffix.lower() == ".html":
-            head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
-            body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(r))
-                           + "</tr>" for r in rows)
-            image = base64.b64encode(png.read_bytes()).decode()
-            out.write_text(f"<!doctype html><meta charset='utf-8'><title>pgexplore compare</title>"
-                           f"<table border=1 cellpadding=4><tr>{head}</tr>{body}</table>"
-                           f"<p><img alt='{html.escape(metric)} against calls, mean and 95% band' "
-                           f"src='data:image/png;base64,{image}'></p>", encoding="utf-8")
+    if out is not None and out.suffix.lower() == ".png":
+        draw(out)
+    elif out is not None:
+        write_compare_page(out, rows, [comparing.settings(e) for e in found], metric,
+                           plotted()[metric], draw)
     if as_json:
         sys.stdout.write(json.dumps(strict_json(rows), allow_nan=False) + "\n")
         return

@@ -193,6 +193,11 @@ def run_cmd(
     from pgexplore.runtime import enable_compilation_cache
 
     enable_compilation_cache()
+    if resume and (out / "summary.json").exists():
+        text_console(stderr=True).print(
+            f"note: {out} holds a finished run of {cfg.runs} runs x {cfg.episodes} calls; it is "
+            "reported as it is. For more episodes or runs start a new run (--out NEW "
+            "--episodes N): a finished run cannot be extended, its budget set its schedule")
     bar, update = progress_bar(cfg.episodes)
     if bar is not None:
         with bar:

@@ -89,43 +89,56 @@ def load(entry: Entry) -> tuple[dict[str, np.ndarray], list[dict]]:
              if all(k in p for p in parts)}, summaries)
 
 
-def _solve_on_grid(error: np.ndarray, calls: np.ndarray, v_star: float) -> tuple[float, float]:
-    """(calls to solve, resolution): ``measures.calls_to_solve`` on the episodes the run
-    measured (every one, resolution 0; else its metric grid, resolution the largest step)."""
+def _solve_on_grid(error: np.ndarray, calls: np.ndarray, v_star: float) -> tuple[float, float, float]:
+    """(calls to solve, calls to first solve, resolution): ``measures.calls_to_solve`` and
+    ``calls_to_first_solve`` on the episodes the run measured (every one, resolution 0; else
+    its metric grid, resolution the largest step)."""
     seen = np.isfinite(error)
     if not seen.any():
-        return float("nan"), float("nan")
+        return float("nan"), float("nan"), float("nan")
     at = calls[seen]
     steps = np.diff(at)
     resolution = float(steps.max()) if seen.sum() < seen.size and steps.size else 0.0
-    return measures.calls_to_solve(error[seen], at, v_star), resolution
+    return (measures.calls_to_solve(error[seen], at, v_star),
+            measures.calls_to_first_solve(error[seen], at, v_star), resolution)
+
+
+def settings(entry: Entry) -> dict:
+    """The run settings of ``entry`` (its first directory's config.toml, the ``[run]`` table)."""
+    return _config(entry.dirs[0])
 
 
 def measure(entry: Entry, loaded: tuple | None = None) -> dict:
     """The table row of ``entry``: runs, solved share, median calls to solve and mean regret,
-    each with its 95% interval, and the calls-to-solve resolution (0: exact). The regret is the
-    runs' own (their summaries'): ``regret`` names it, truncated (5.2) or full (1.30)."""
+    each with its 95% interval, the median first solve, and the calls-to-solve resolution (0:
+    exact); the runs' regrets, V*(rho) and the calls of the budget (for the aggregates). The
+    regret is the runs' own (their summaries'): ``regret`` names it, truncated (5.2) or full
+    (1.30)."""
     curves, summaries = load(entry) if loaded is None else loaded
     v_star = summaries[0]["v_star"]
     solved = np.concatenate([np.asarray(s["solved"], bool) for s in summaries])
     regret = np.concatenate([np.asarray([np.nan if r is None else r for r in s["regret"]], float)
                              for s in summaries])
     if "error" in curves and v_star is not None:
-        solve, res = zip(*(_solve_on_grid(e, c, v_star)
-                           for e, c in zip(curves["error"], curves["calls"], strict=True)),
-                         strict=True)
-        solve = np.asarray(solve)
+        solve, first, res = zip(*(_solve_on_grid(e, c, v_star)
+                                  for e, c in zip(curves["error"], curves["calls"], strict=True)),
+                                strict=True)
+        solve, first = np.asarray(solve), np.asarray(first)
         resolution = float(max(res))
     else:
-        solve, resolution = np.full(solved.size, np.nan), float("nan")
+        solve = first = np.full(solved.size, np.nan)
+        resolution = float("nan")
     finite_regret = regret[np.isfinite(regret)]
     return {"label": entry.label, "mdp": entry.mdp, "algorithm": entry.algorithm,
             "runs": int(solved.size), "solved_share": float(solved.mean()),
             "solved_share_ci95": measures.wilson_interval(int(solved.sum()), solved.size),
             "median_calls_to_solve": float(np.median(solve)),
             "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
+            "median_calls_to_first_solve": float(np.median(first)),
             "calls_to_solve_resolution": resolution,
             "regret": _config(entry.dirs[0]).get("regret", "truncated"),
+            "regret_runs": regret.tolist(), "v_star": v_star, "budget": int(curves["calls"][0, -1])
+            if "calls" in curves else None,
             "regret_mean": float(finite_regret.mean()) if finite_regret.size else float("nan"),
             "regret_mean_ci95": measures.bootstrap_interval(finite_regret, np.mean)}
 
@@ -143,26 +156,43 @@ def compare(dirs: list[str | Path], allow_different_mdps: bool = False) -> list[
     return found
 
 
+def _range(metric: str, v_star: float | None) -> tuple[float | None, float | None]:
+    """The bounds the quantity cannot leave: err (1.29) and the regret are at least 0, the
+    value V^pi(rho) at most V*(rho)."""
+    return {"error": (0.0, None), "regret": (0.0, None), "value": (None, v_star)}.get(metric, (None, None))
+
+
+def band(curves: dict, summaries: list[dict], metric: str) -> tuple[np.ndarray, ...]:
+    """(calls, mean, lo, hi) of ``metric`` on the episodes every run measured: the mean over
+    runs and its 95% band (``measures.mean_band``) clipped to the quantity's range."""
+    y, x = curves[metric], curves["calls"].mean(axis=0)
+    cols = np.isfinite(y).all(axis=0)  # the grid's episodes
+    mean, lo, hi = measures.mean_band(y[:, cols])
+    low, high = _range(metric, summaries[0].get("v_star"))
+    if low is not None or high is not None:
+        lo, hi = np.clip(lo, low, high), np.clip(hi, low, high)
+    return x[cols], mean, lo, hi
+
+
 def plot(found: list[Entry], metric: str, path: str | Path, loaded: list | None = None) -> Path:
     """Mean and 95% band (``measures.mean_band``) of ``metric`` against the calls, one line
-    per entry, labelled with its method and MDP; a .png (and the plot of an .html).
-    ``loaded``: each entry's ``load``, when the caller has them."""
+    per entry, labelled with its method and MDP; the band clipped to the quantity's range
+    (``_range``: a t interval of a mean near 0 reaches below it); a .png (and the plot of an
+    .html). ``loaded``: each entry's ``load``, when the caller has them."""
     from pgexplore.plots.figures import METHOD_COLORS, plt
 
     if metric not in plotted():
         raise InvalidArgumentError(f"--metric {metric!r} must be one of {', '.join(plotted())}")
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, entry in enumerate(found):
-        curves, _ = load(entry) if loaded is None else loaded[i]
+        curves, summaries = load(entry) if loaded is None else loaded[i]
         if metric not in curves:
             continue
-        y, x = curves[metric], curves["calls"].mean(axis=0)
-        cols = np.isfinite(y).all(axis=0)  # the grid's episodes
-        mean, lo, hi = measures.mean_band(y[:, cols])
+        x, mean, lo, hi = band(curves, summaries, metric)
         color = METHOD_COLORS[i % len(METHOD_COLORS)]
-        ax.plot(x[cols], mean, color=color, label=entry.label)
-        if y.shape[0] > 1:
-            ax.fill_between(x[cols], lo, hi, color=color, alpha=0.2, lw=0)
+        ax.plot(x, mean, color=color, label=entry.label)
+        if curves[metric].shape[0] > 1:
+            ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
     ax.set_xlabel("calls to the sampling model")
     ax.set_ylabel(plotted()[metric])
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)  # below: no data hidden

@@ -37,7 +37,7 @@ import numpy as np
 from pgexplore.engine.config import RunConfig, build, load_toml
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
-from pgexplore.experiments.progress import Eta
+from pgexplore.experiments.progress import Eta, follow
 from pgexplore.experiments.provenance import differing, provenance
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
@@ -76,6 +76,8 @@ QUICK_ROWS = (
     Row("combination-lock", "combination-lock:horizon=6", 6000),
     Row("deepsea", "deepsea:size=10", 6000, sea_size=10),
     Row("riverswim", "riverswim", 4000, layouts=False),
+    # one stochastic row (reward noise and slipping moves), so the quick page shows that story
+    Row("stochastic-chain", "stochastic-chain:n_states=10", 2000, layouts=False),
 )
 
 
@@ -225,6 +227,7 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
                  "final_error_over_v_star": float(np.mean(cat("final_error")) / v_star),
                  "regret_mean": float(np.mean(total)),
                  "regret_mean_ci95": measures.bootstrap_interval(total, np.mean),
+                 "regret_runs": total.tolist(), "v_star": float(v_star),
                  "regret_share": float(np.mean(total) / (v_star * row.budget)),
                  "regret_curve": measures.regret_band(regret, np.concatenate([p["calls"] for p in parts])),
                  "wall_s": float(sum(p["seconds"] for p in parts)),
@@ -264,8 +267,9 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
                   runs: int | None = None, groups: int = 2, backend: str = "local",
                   jobs: int = 1, address: str | None = None, log=print,
                   options: dict | None = None, remeasure: bool = False) -> list[dict]:
-    """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots
-    and benchmark.html; returns the table. Cells of ``out`` measured on the old metric grid
+    """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots,
+    benchmark.html and progress.json (the time estimates against the end,
+    ``experiments.progress``); returns the table. Cells of ``out`` measured on the old metric grid
     are refused, or with ``remeasure`` run again."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
@@ -276,23 +280,34 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     _refuse_old_grid(grid, out, remeasure, log)
     (out / "cells").mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    todo = [(c.config, str(out / "cells" / c.name)) for c in grid]
+    # Cells run in a fixed shuffled order (seed 0; each cell's numbers do not depend on it):
+    # the cells done early are then a sample of the grid, and the time left is estimated from
+    # every method's cells from the first tenth on, not from the first method's alone.
+    order = np.random.default_rng(0).permutation(len(grid))
+    grid_run = [grid[i] for i in order]
+    todo = [(c.config, str(out / "cells" / c.name)) for c in grid_run]
+    eta = Eta([c.config.runs * c.config.episodes for c in grid_run], [c.algorithm for c in grid_run])
+    follow(log, eta)
     if backend == "ray":
         from pgexplore.experiments.sweep import on_ray
 
+        log(eta.line(0, f"{len(todo)} cells on Ray"))
         on_ray(run_cell, [(*t, BUSY_WAIT_S) for t in todo], address)
     elif jobs > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for c, _ in zip(grid, pool.map(run_cell, *zip(*todo, strict=True)), strict=True):
-                log(f"ran {c.name}")
+            log(eta.line(0, f"{len(todo)} cells in {jobs} processes"))
+            for k, (c, _) in enumerate(zip(grid_run, pool.map(run_cell, *zip(*todo, strict=True)),
+                                           strict=True)):
+                log(eta.line(k + 1, f"ran {c.name}") if k + 1 < len(grid) else f"ran {c.name}")
     else:
-        eta = Eta([c.config.runs * c.config.episodes for c in grid])
-        for k, (c, t) in enumerate(zip(grid, todo, strict=True)):
+        for k, (c, t) in enumerate(zip(grid_run, todo, strict=True)):
             log(eta.line(k, f"cell {c.name} ({c.config.runs} runs x {c.config.episodes} calls)"))
             run_cell(*t)
+    eta.finish()
+    atomic_write_json(out / "progress.json", eta.record())
     table = aggregate(grid, out)
     settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
                 "sampling": "start", "algorithms": list(algorithms),
@@ -328,15 +343,25 @@ def read_table(path: str | Path) -> tuple[dict, list[dict]]:
     return data.get("settings", {}), table
 
 
+def _v_star(r: dict) -> float:
+    """V*(s0) of a cell measured before the table held it, from its regret and regret share."""
+    return r["regret_mean"] / (r["regret_share"] * r["budget"]) if r.get("regret_share") else float("nan")
+
+
 def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
-    """benchmark.json, benchmark.parquet, the plots and benchmark.html."""
+    """benchmark.json, benchmark.parquet, aggregates.json (``experiments.aggregates``; null with
+    fewer than two methods on two common rows), the plots and benchmark.html."""
     import pyarrow as pa
 
+    from pgexplore.experiments.aggregates import aggregate
     from pgexplore.experiments.store import write_parquet
     from pgexplore.report.matrix_page import write_benchmark_page
 
     atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
     write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
-    write_benchmark_page(out, table, settings)
+    cells = [{**r, "v_star": r.get("v_star", _v_star(r))} for r in table]
+    agg = aggregate(cells)
+    atomic_write_json(out / "aggregates.json", agg)
+    write_benchmark_page(out, table, settings, agg)
 
 

@@ -158,6 +158,13 @@ def _version_change(manifest: dict) -> list[str]:
             if there.get(k) != here[k]]
 
 
+# Why ``--resume`` with more episodes (or runs) cannot extend a finished run bit for bit.
+NOT_EXTENDED = ("a finished run keeps its final policy, not the state a continuation needs "
+                "(optimizer, counts, keys), and the budget can set the schedule from the first "
+                "episode (optimistic NPG's number of updates), so a longer run's first episodes "
+                "can differ from this one's")
+
+
 def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
                    progress: Progress | None = None, allow_version_change: bool = False,
                    mdp=None) -> dict:
@@ -180,13 +187,19 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
             if not resume:
                 raise InvalidArgumentError(
                     f"{out} already holds a run: pass --resume to continue it, or another --out")
+            finished = (out / "summary.json").exists()
+            if diffs and finished and all(d.split(":")[0] in ("episodes", "runs") for d in diffs):
+                raise InvalidArgumentError(
+                    f"{out} holds a finished run ({'; '.join(diffs)}), and a finished run cannot "
+                    f"be extended: {NOT_EXTENDED}; start a new run with another --out")
             if diffs:
                 raise InvalidArgumentError(f"{out} holds a run with a different config ("
                                            + "; ".join(diffs[:3]) + ")")
             remove_stale_temporaries(out)
-            if (out / "summary.json").exists():
+            if finished:
                 check_finished(out)
-                return json.loads((out / "summary.json").read_text())
+                # where the run is now (a copied or moved directory), not where it was written
+                return {**json.loads((out / "summary.json").read_text()), "out": str(out)}
             manifest = json.loads(manifest_path.read_text())
             changed = _version_change(manifest)
             if changed and not allow_version_change:

@@ -117,3 +117,24 @@ def regret_plot(rows: list[dict], family: str, stem: Path) -> list[Path]:
                  fontsize=9)
     fig.tight_layout()
     return save(fig, stem)
+
+
+def profile_plot(agg: dict, stem: Path) -> list[Path]:
+    """The performance profile (``experiments.aggregates``): rho(tau) against tau on a log axis
+    from 1 to 10, one step line per method with its 95% band."""
+    fig, ax = plt.subplots(figsize=(6.8, 3.9))
+    tau = np.asarray(agg["tau"])
+    for i, (method, p) in enumerate(agg["profile"].items()):
+        st = _style(i)
+        ax.step(tau, p["value"], where="post", color=st["color"], ls=STYLES[i % len(STYLES)],
+                label=method)
+        ax.fill_between(tau, p["lo"], p["hi"], step="post", color=st["color"], alpha=0.12, lw=0)
+    ax.set_xscale("log")
+    ax.set_xlim(1, tau.max())
+    ax.set_xticks([1, 2, 5, 10], ["1", "2", "5", "10"])
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("tau: mean regret within tau times the row's best")
+    ax.set_ylabel(f"share of the {len(agg['rows'])} rows")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    fig.tight_layout()
+    return save(fig, stem)

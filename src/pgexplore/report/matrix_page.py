@@ -25,7 +25,8 @@ table.matrix td { white-space: nowrap; text-align: right; vertical-align: top; }
 table.matrix td:first-child { text-align: left; }
 .ci { color: #555; font-size: 11px; }
 .best { font-weight: bold; }
-.mark { color: #D55E00; }
+.mark { color: #D55E00; } .noise { color: #0072B2; }
+.legend { font-size: 12px; color: #333; }
 table.cells { font-size: 11px; } table.cells td { white-space: nowrap; }
 """
 
@@ -77,13 +78,21 @@ def _odd(r: dict, reference: dict) -> list[str]:
     return sorted(set(differing(reference, prov)) | set(prov.get("mixed", [])))
 
 
+def random_rewards(spec: str) -> bool:
+    """Whether the row's MDP draws its rewards at random (Gaussian noise on r(s, a))."""
+    from pgexplore.mdp.io import load_mdp
+
+    return getattr(load_mdp(spec), "reward_noise", None) is not None
+
+
 def _matrix_html(table: list[dict], marked: set[tuple[str, str]]) -> str:
     header, rows = matrix(table)
     algorithms = header[3:]
     out = ["<table class='matrix'><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header)
            + "</tr>"]
     for mdp, budget, bound, cells in rows:
-        tds = [f"<td>{html.escape(mdp)}</td><td>{budget}</td><td>{bound}</td>"]
+        noisy = "<span class='noise' title='random rewards'>&Dagger;</span>" if random_rewards(mdp) else ""
+        tds = [f"<td>{html.escape(mdp)}{noisy}</td><td>{budget}</td><td>{bound}</td>"]
         for a, cell in zip(algorithms, cells, strict=True):
             if cell is None:
                 tds.append("<td>-</td>")
@@ -94,7 +103,12 @@ def _matrix_html(table: list[dict], marked: set[tuple[str, str]]) -> str:
             below = f"<br><span class='ci'>{html.escape(ci)}</span>" if ci else ""
             tds.append(f"<td><span class='{'best' if best else ''}'>{text}</span>{mark}{below}</td>")
         out.append("<tr>" + "".join(tds) + "</tr>")
-    return "".join(out) + "</table>"
+    legend = ("<p class='legend'><span class='noise'>&Dagger;</span> random rewards: the row "
+              "draws r(s, a) with Gaussian noise (its moves slip at random too); the measures are "
+              "read from the exact err(&pi;<sub>k</sub>) of the mean reward, never from the "
+              "noisy returns. <span class='mark'>&dagger;</span> measured otherwise (below the "
+              "provenance).</p>")
+    return "".join(out) + "</table>" + legend
 
 
 def _cells_html(table: list[dict]) -> str:
@@ -122,7 +136,14 @@ def _provenance_html(table: list[dict], reference: dict, marked: set) -> str:
         for fields, cells in groups.items())
     note = (f"<div class='mark'>&dagger; measured otherwise:<ul>{lines}</ul></div>" if groups
             else "<p>Every cell has this provenance.</p>")
-    return f"<p>Provenance: {html.escape(text)}.</p>{note}"
+    meaning = ("<p class='legend'>commit: the git commit of the pgexplore checkout that measured "
+               "the cells; <code>+dirty</code> after it: that checkout had changes not yet "
+               "committed (the code that ran is that commit plus those changes); None: not run "
+               "from a git checkout (an installed package, or a cell measured before commits "
+               "were recorded). cores: the CPU cores JAX saw. <code>pgexplore benchmark</code> with a new "
+               "<code>--out</code>, from a clean checkout, measures every cell with one "
+               "provenance.</p>")
+    return f"<p>Provenance: {html.escape(text)}.</p>{note}{meaning}"
 
 
 def _method_settings_html(table: list[dict], settings: dict) -> str:
@@ -145,8 +166,61 @@ def _method_settings_html(table: list[dict], settings: dict) -> str:
             + "".join(rows) + "</table></section>")
 
 
-def write_benchmark_page(out: Path, table: list[dict], settings: dict) -> Path:
-    """Write each family's figures and ``out``/benchmark.html (atomic); returns the page."""
+def _interval_text(v: list) -> str:
+    pe, lo, hi = v
+    return f"{pe:.3f}" + ("" if lo != lo else f" <span class='ci'>[{lo:.3f}–{hi:.3f}]</span>")
+
+
+def aggregates_html(agg: dict | None, out: Path, stem: str = "profile") -> str:
+    """The aggregates section (``experiments.aggregates``): the performance profile's figure
+    and values at tau = 1, 2, 5, 10, the IQM of the normalized scores and the probability of
+    improvement, each with its 95% interval; a line saying why where there are none."""
+    from pgexplore.experiments.aggregates import TAUS
+    from pgexplore.plots.matrix import profile_plot
+
+    if agg is None:
+        return ("<section><h2>Across rows</h2><p>No aggregates: they need at least two methods "
+                "on at least two common rows.</p></section>")
+    png = next(p for p in profile_plot(agg, out / stem) if p.suffix == ".png")
+    tau = agg["tau"]
+    at = [tau.index(t) for t in TAUS]
+    how = (f"runs resampled within each row (the first {agg['runs']} runs of every cell)"
+           if agg["per_run"] else
+           "rows resampled, one score a cell (its mean: these cells hold no per-run regrets); "
+           "the probability of improvement is then the share of rows, with no interval")
+    head = ("<tr><th>method</th>" + "".join(f"<th>&rho;({t:g})</th>" for t in TAUS)
+            + "<th>IQM of the normalized score</th>"
+            + f"<th>P({html.escape(agg['improvement']['of'])} &gt; method)</th></tr>")
+    body = []
+    for method, prof in agg["profile"].items():
+        rho = "".join(f"<td>{prof['value'][i]:.2f} <span class='ci'>[{prof['lo'][i]:.2f}–"
+                      f"{prof['hi'][i]:.2f}]</span></td>" for i in at)
+        poi = agg["improvement"]["over"].get(method)
+        body.append(f"<tr><td>{html.escape(method)}</td>{rho}<td>{_interval_text(agg['iqm'][method])}"
+                    f"</td><td>{'-' if poi is None else _interval_text(poi)}</td></tr>")
+    left = (f" Left out, for a method without a cell there: {html.escape(', '.join(agg['left_out']))}."
+            if agg["left_out"] else "")
+    return (
+        "<section><h2>Across rows: how often each method is near the best</h2>"
+        f"<p>Over the {len(agg['rows'])} rows where every method has a cell.{left} "
+        "<b>Performance profile</b> (Dolan and Moré 2002): a method's ratio on a row is its mean "
+        "regret (1.30) over the row's best (the lowest mean regret of any method there); "
+        "&rho;(&tau;) is the share of rows where the ratio is at most &tau;, drawn exactly at "
+        "every step; its interval keeps the row's best at its point estimate, so near &tau; = 1 "
+        "the best method's interval reaches low (a resample of its runs can land above its own "
+        "mean). <b>Normalized score</b> of a run: 1 - regret / (V*(s0) K), the mean share "
+        "of V*(s0) its episodes' policies reached over the budget of K calls (1: optimal from "
+        "the first call); <b>IQM</b>: its interquartile mean over runs and rows. "
+        "<b>P(X &gt; Y)</b>: per row, the chance that a run of X scores higher than one of Y "
+        "(ties half), averaged over rows, for the method with the highest IQM. Computed with "
+        f"rliable (Agarwal et al. 2021); 95% intervals by its stratified bootstrap, {how}, "
+        f"{agg['reps']:,} resamples, seed {agg['seed']}.</p>{_img(png)}"
+        f"<table class='cells'>{head}{''.join(body)}</table></section>")
+
+
+def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict | None = None) -> Path:
+    """Write each family's figures and ``out``/benchmark.html (atomic); returns the page.
+    ``agg``: the aggregates across rows (``experiments.aggregates.aggregate``), or None."""
     from pgexplore.plots.matrix import calls_to_solve_plot, family_name, regret_plot
 
     quick = bool(settings.get("quick"))
@@ -169,7 +243,7 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict) -> Path:
              f"<style>{PAGE_STYLE}</style><script>{PROBE}</script><script>{LAYOUT_PROBE}</script>"
              f"</head><body><header><h1>{heading}</h1>", MEASURES,
              _provenance_html(table, reference, marked), _matrix_html(table, marked), "</header>",
-             *sections,
+             aggregates_html(agg, out), *sections,
              "<section><h2>Every cell</h2><p>regret / (V* K): the regret (1.30) over the budget's "
              "K calls as a share of V*(s0) times K, the mean shortfall of an episode: comparable "
              "across MDPs, where the plain regret is on each MDP's own reward scale (RiverSwim's "

@@ -1,8 +1,11 @@
 """``pgexplore reproduce``: run every chapter-6 experiment, draw its figures, write the report.
 
 Runs go through the resumable runner (OUT/runs/<panel>), so an interrupted reproduce picks up
-where it stopped. Each figure gets PNG + SVG + the data behind it (JSON) in OUT/figures, and
-a verdict measured on our data; OUT/report.html ties them together.
+where it stopped. Each figure gets PNG + SVG + the data behind it (JSON) in OUT/figures, a
+verdict measured on our data, and a record of what it was built from (``*.figure.json``: the
+verdict, the counts, quick or full, and when). OUT/report.html ties together every figure
+OUT holds a record of, not only this call's: ``reproduce --only 6.8`` after a full run
+rebuilds 6.8 and keeps the other figures, each marked with the counts it was built at.
 """
 
 from __future__ import annotations
@@ -33,6 +36,33 @@ class FigureResult:
     verdict: str
     holds: str  # "holds", "partly", "does not hold", "n/a"
     seconds: float
+    counts: str = "quick"  # "quick" or "full (thesis counts)": the runs the figure was built on
+    built: str = ""  # when, as the report writes dates
+
+
+def _record_path(spec: FigureSpec, figdir: Path) -> Path:
+    return figdir / f"fig{spec.number.replace('.', '_')}-{spec.name}.figure.json"
+
+
+def _write_record(result: FigureResult, figdir: Path) -> None:
+    atomic_write_json(_record_path(result.spec, figdir), {
+        "figure": result.spec.number, "images": [p.name for p in result.images],
+        "data": result.data.name, "verdict": result.verdict, "holds": result.holds,
+        "seconds": result.seconds, "counts": result.counts, "built": result.built})
+
+
+def _read_record(spec: FigureSpec, figdir: Path) -> FigureResult | None:
+    """The figure as an earlier call built it, or None: no record, a damaged one, or one whose
+    files are gone (the report then leaves the figure out rather than show a broken one)."""
+    try:
+        r = json.loads(_record_path(spec, figdir).read_text())
+        images, data = [figdir / n for n in r["images"]], figdir / r["data"]
+        if not all(p.is_file() for p in [*images, data]):
+            return None
+        return FigureResult(spec, images, data, r["verdict"], r["holds"], float(r["seconds"]),
+                            r["counts"], r["built"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def load_curves(out: Path) -> dict[str, np.ndarray]:
@@ -239,9 +269,13 @@ def build_figure(spec: FigureSpec, root: Path, quick: bool) -> FigureResult:
         images += _graph(spec.graph, figdir / f"fig{spec.number.replace('.', '_')}-graph")
     data_path = stem.with_suffix(".json")
     atomic_write_json(data_path, data)
-    return FigureResult(spec, images, data_path, verdict, holds, time.time() - t0)
+    result = FigureResult(spec, images, data_path, verdict, holds, time.time() - t0,
+                          COUNTS[quick], time.strftime("%Y-%m-%d %H:%M:%S %Z"))
+    _write_record(result, figdir)
+    return result
 
 
+COUNTS = {True: "quick", False: "full (thesis counts)"}
 _CARTPOLE: dict = {}
 
 
@@ -292,8 +326,9 @@ def _graph(spec: str, stem: Path) -> list[Path]:
 
 def reproduce(out: str | Path, quick: bool = False, only: list[str] | None = None, jobs: int = 1,
               log: Log = print) -> Path:
-    """Run the chosen chapter-6 experiments, build their figures and write OUT/report.html."""
-    from pgexplore.experiments.progress import Eta
+    """Run the chosen chapter-6 experiments, build their figures and write OUT/report.html
+    with every figure OUT holds (this call's and earlier calls', module docstring)."""
+    from pgexplore.experiments.progress import Eta, follow
     from pgexplore.report.html import write_report
 
     root = Path(out)
@@ -302,24 +337,33 @@ def reproduce(out: str | Path, quick: bool = False, only: list[str] | None = Non
     t0 = time.time()
     panels = {p.key: p for s in specs for p in s.panels}
     todo = [(p, quick, str(root)) for p in panels.values()]
+    configs = [p.resolved(quick) for p, *_ in todo]
+    eta = Eta([c.runs * c.episodes for c in configs])
+    follow(log, eta)
     if jobs > 1 and len(todo) > 1:
         import multiprocessing as mp
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for path in pool.map(_run_panel, todo):
-                log(f"ran {path}")
+            log(eta.line(0, f"running {len(todo)} experiments in {jobs} processes"))
+            for k, path in enumerate(pool.map(_run_panel, todo)):
+                log(eta.line(k + 1, f"ran {path}") if k + 1 < len(todo) else f"ran {path}")
     else:
-        configs = [p.resolved(quick) for p, *_ in todo]
-        eta = Eta([c.runs * c.episodes for c in configs])
         for k, item in enumerate(todo):
             log(eta.line(k, f"running {item[0].key} ({'quick' if quick else 'full'})"))
             _run_panel(item)
-    results = []
+    eta.finish()
+    built = {}
     for spec in specs:
         log(f"figure {spec.number}: {spec.caption}")
-        results.append(build_figure(spec, root, quick))
+        built[spec.number] = build_figure(spec, root, quick)
+    # every figure OUT holds, in the catalogue's order: this call's, then earlier calls'
+    results = [r for spec in figures(None)
+               if (r := built.get(spec.number) or _read_record(spec, root / "figures"))]
+    kept = len(results) - len(built)
     header = {"version": __version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
               "machine": f"{platform.node()} ({platform.machine()}, {platform.processor() or 'cpu'}, "
                          f"Python {platform.python_version()})",
-              "seconds": time.time() - t0, "settings": "quick" if quick else "full (thesis counts)"}
+              "seconds": time.time() - t0,
+              "settings": f"{COUNTS[quick]}, {len(built)} figure{'s' * (len(built) != 1)} built"
+                          + (f", {kept} kept from earlier calls" if kept else "")}
     return write_report(root / "report.html", results, header)
