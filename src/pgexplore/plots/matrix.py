@@ -126,8 +126,9 @@ def profile_plot(agg: dict, stem: Path) -> list[Path]:
     tau = np.asarray(agg["tau"])
     for i, (method, p) in enumerate(agg["profile"].items()):
         st = _style(i)
+        # a marker each (every tenth of the line) tells apart colours that look alike
         ax.step(tau, p["value"], where="post", color=st["color"], ls=STYLES[i % len(STYLES)],
-                label=method)
+                marker=st["marker"], markersize=3.5, markevery=0.1, label=method)
         ax.fill_between(tau, p["lo"], p["hi"], step="post", color=st["color"], alpha=0.12, lw=0)
     ax.set_xscale("log")
     ax.set_xlim(1, tau.max())
