@@ -25,7 +25,8 @@ if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if a != "--json"]
     if len(args) != 1:
         raise SystemExit("usage: python benchmarks/progress_check.py OUT/progress.json [--json]")
-    result = check(json.loads(open(args[0]).read()))
+    with open(args[0]) as f:
+        result = check(json.load(f))
     print(json.dumps(result, indent=1) if "--json" in sys.argv else
           f"{result['items']} items in {result['total_s']:.0f} s; after the first tenth "
           f"({result['estimates_after_first_tenth']} estimates) the predicted end was off by "

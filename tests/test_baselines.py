@@ -122,10 +122,10 @@ def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, option
     resumed = run_experiment(cfg, tmp_path / "b", resume=True)
     whole.pop("out"), resumed.pop("out")
     assert json.dumps(whole) == json.dumps(resumed)
+    # run 0 alone learns the table it learned beside runs 1 and 2 (final.npz: the three runs')
     program, one, _ = run(cfg.replace(runs=1))
-    _, three, _ = run(cfg)
-    table = program.method.table
-    np.testing.assert_array_equal(np.asarray(table(one.own))[0], np.asarray(table(three.own))[0])
+    with np.load(tmp_path / "a" / "final.npz") as three:
+        np.testing.assert_array_equal(np.asarray(program.method.table(one.own))[0], three["theta"][0])
 
 
 def test_riverswim_is_the_sources_table():

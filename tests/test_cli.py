@@ -322,6 +322,26 @@ def test_run_input_errors_answer_before_jax_loads(argv, tmp_path):
     assert proc.stderr.startswith("pgexplore: error: ") and proc.stderr.count("\n") == 1
 
 
+def test_a_finished_run_resumed_says_it_cannot_be_extended(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = ["run", "crossroads:depth=3", "--runs", "1", "--episodes", "20", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["run", "--resume", "--out", str(out), "--json"]) == 0
+    err = " ".join(capsys.readouterr().err.split())  # rich wraps the note at the console's width
+    assert "holds a finished run of 1 runs x 20 calls" in err and "cannot be extended" in err
+    assert main(["run", "--resume", "--out", str(out), "--episodes", "40"]) == 2
+    err = capsys.readouterr().err
+    assert "finished run (episodes: 20 there, 40 now)" in err and err.count("\n") == 1
+
+
+def test_the_quick_grid_has_a_stochastic_row():
+    from pgexplore.experiments.matrix import QUICK_ROWS
+    from pgexplore.report.matrix_page import random_rewards
+
+    assert [r.spec for r in QUICK_ROWS if random_rewards(r.spec)] == ["stochastic-chain:n_states=10"]
+
+
 def test_resume_of_a_missing_directory_is_refused_naming_it(tmp_path, capsys):
     missing = tmp_path / "typo"
     code, _, err = run(capsys, "run", "riverswim", "--resume", "--out", str(missing))

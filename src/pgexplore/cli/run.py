@@ -193,11 +193,7 @@ def run_cmd(
     from pgexplore.runtime import enable_compilation_cache
 
     enable_compilation_cache()
-    if resume and (out / "summary.json").exists():
-        text_console(stderr=True).print(
-            f"note: {out} holds a finished run of {cfg.runs} runs x {cfg.episodes} calls; it is "
-            "reported as it is. For more episodes or runs start a new run (--out NEW "
-            "--episodes N): a finished run cannot be extended, its budget set its schedule")
+    finished = resume and (out / "summary.json").exists()
     bar, update = progress_bar(cfg.episodes)
     if bar is not None:
         with bar:
@@ -206,6 +202,11 @@ def run_cmd(
     else:
         summary = run_experiment(cfg, out, resume=resume, allow_version_change=allow_version_change,
                                  mdp=mdp)
+    if finished:
+        text_console(stderr=True).print(
+            f"note: {out} holds a finished run of {cfg.runs} runs x {cfg.episodes} calls; it is "
+            "reported as it is. For more episodes or runs start a new run (--out NEW "
+            "--episodes N): a finished run cannot be extended, its budget set its schedule")
     keys = ("runs", "sampling_calls", "decision_epochs", "final_error", "regret", "greedy_optimal",
             "solved", "out")
     if as_json:
