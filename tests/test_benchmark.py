@@ -230,21 +230,19 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     assert page.count("<li>pgexplore 0.1.0") == 1 and "pgexplore 0.1.0: 1 cell " in page
 
 
-def test_the_page_marks_the_rows_with_random_rewards(tmp_path):
+def test_the_page_marks_the_rows_with_random_rewards():
     """The stochastic families' rows, and only they, carry the random-rewards mark; their
     MDPs draw Gaussian reward noise and the others none."""
     from pathlib import Path
 
-    from pgexplore.experiments.matrix import write_outputs
-    from pgexplore.report.matrix_page import random_rewards
+    from pgexplore.report.matrix_page import _matrix_html, random_rewards
 
     _, table = read_table(Path(__file__).parents[1] / "benchmarks/exploration/latest/benchmark.json")
     mdps = ("stochastic-chain:n_states=10", "deepsea:size=10,deterministic=false", "deepsea:size=10",
             "riverswim:n_states=6")
     table = [r for r in table if r["mdp"] in mdps and r["algorithm"] in ("ucbvi", "random")]
     assert [random_rewards(m) for m in mdps] == [True, True, False, False]
-    write_outputs(tmp_path, table, {"runs": 20})
-    matrix_part = _matrix_part((tmp_path / "benchmark.html").read_text())
+    matrix_part = _matrix_part(_matrix_html(table, set()))
     for mdp in mdps:
         marked = f"<td>{mdp}<span class='noise'" in matrix_part
         assert marked == random_rewards(mdp), mdp

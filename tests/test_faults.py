@@ -183,6 +183,9 @@ def _one_storage_line(proc, out: Path) -> str:
     return errors[0]
 
 
+# CI runs the run's own full-disk check (tests/test_reliability.py); the sweep's and the
+# benchmark's, 40 s, are here
+@pytest.mark.slow
 def test_a_full_disk_stops_a_sweep_cell_and_a_benchmark_then_resume_gives_the_same_bytes(tmp_path):
     toml = _sweep_file(tmp_path, episodes=3000, mdps=("crossroads:depth=10",), seeds=(0, 1))
     ref, out = tmp_path / "sweep-ref", tmp_path / "sweep-cut"

@@ -65,16 +65,17 @@ def write_compare_page(path: Path, rows: list[dict], settings: list[dict], metri
     settings, ``plot(png_path)``: draws the curves of ``metric`` (axis ``label``)."""
     from pgexplore.experiments.aggregates import aggregate
 
-    work = Path(tempfile.mkdtemp())
-    png = plot(work / "compare.png")
     mdps = list(dict.fromkeys(r["mdp"] for r in rows))
     kinds = sorted({r["regret"] for r in rows})
     once = len({(r["mdp"], r["algorithm"]) for r in rows}) == len(rows)
     agg = aggregate(rows) if len(mdps) > 1 and kinds == ["full"] and once else None
-    across = (aggregates_html(agg, work, "profile") if agg is not None else
-              "<section><h2>Across rows</h2><p>No aggregates: they need entries of at least two "
-              "methods on at least two MDPs, one entry per method and MDP, every one measured with "
-              "the full regret (1.30, <code>run --regret full</code>).</p></section>")
+    with tempfile.TemporaryDirectory() as work:  # the figures, embedded in the page
+        image = _img(plot(Path(work) / "compare.png"))
+        across = (aggregates_html(agg, Path(work), "profile") if agg is not None else
+                  "<section><h2>Across rows</h2><p>No aggregates: they need entries of at least "
+                  "two methods on at least two MDPs, one entry per method and MDP, every one "
+                  "measured with the full regret (1.30, <code>run --regret full</code>).</p>"
+                  "</section>")
     head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(r)) + "</tr>"
                    for r in rows)
@@ -99,7 +100,7 @@ def write_compare_page(path: Path, rows: list[dict], settings: list[dict], metri
              f"<table class='cells'><tr>{head}</tr>{body}</table></header>",
              f"<section><h2>{html.escape(label)} against the calls</h2><p>Mean over runs and its "
              "pointwise Student-t 95% band, clipped to the quantity's range (err and the regret "
-             "are at least 0, the value at most V*(&rho;)).</p>" + _img(png) + "</section>",
+             "are at least 0, the value at most V*(&rho;)).</p>" + image + "</section>",
              across, _settings_html(settings, rows), "</body></html>"]
     atomic_write_bytes(path, "\n".join(parts).encode())
     return path
