@@ -247,3 +247,20 @@ def test_an_integer_beyond_float_range_in_a_file_is_refused(tmp_path):
     path.write_text('{"P": [[[1%s]]], "r": [[0]], "gamma": 0.5}' % ("0" * 400))
     with pytest.raises(MDPFileError, match=r"P\[0\]\[0\]\[0\] = 1000.*401 digits"):
         load_mdp(path)
+
+
+@pytest.mark.parametrize("field,expected", [('"states": ["ok", "a\\ud800"]', 'states[1] "a\\ud800"'),
+                                            ('"name": "x\\udfffy"', 'name "x\\udfffy"')])
+def test_a_lone_surrogate_in_a_name_is_refused_naming_it(tmp_path, capsys, field, expected):
+    """JSON's escapes allow a lone surrogate, which no UTF-8 file or console holds (on main
+    95cbd6e: a traceback after the results were written)."""
+    from pgexplore.cli import main
+
+    path = tmp_path / "m.json"
+    path.write_text('{"P": [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]], "r": [[0, 1], [0, 0]], '
+                    + field + "}")
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--episodes", "5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and "not valid Unicode" in err and err.count("\n") == 1
+    assert not out.exists()

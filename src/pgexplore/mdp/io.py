@@ -145,11 +145,24 @@ def mdp_from_dict(data: dict, source: str = "<dict>") -> FiniteMDP:
             value = value.tolist() if isinstance(value, np.ndarray) else value
             if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
                 raise MDPFileError(f"{key} must be a list of strings")
-            names[key] = value
-    name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
+            names[key] = [_text(f"{key}[{i}]", x) for i, x in enumerate(value)]
+    name = _text("name", str(data.get("name", Path(source).stem if source != "<dict>" else "mdp")))
     return FiniteMDP(P=P, r=r, start=start, gamma=gamma, terminal=terminal,
                      state_names=names.get("states"), action_names=names.get("actions"), name=name,
                      reward_noise=_reward_noise(data, n_states, n_actions))
+
+
+def _text(key: str, value: str) -> str:
+    """A name as the results' files and the terminal write it: valid Unicode. JSON's escapes
+    allow a lone surrogate (``"\\ud800"``), which no UTF-8 file or console can hold: refused
+    here, naming the key, rather than as a traceback once results are written."""
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        shown = value.encode("utf-8", "backslashreplace").decode()
+        raise MDPFileError(f"{key} \"{shown}\" is not valid Unicode (a lone surrogate at character "
+                           f"{exc.start})") from None
+    return value
 
 
 def _reward_noise(data: dict, S: int, A: int) -> np.ndarray | float | None:
@@ -232,7 +245,7 @@ def _sparse_from_dict(data: dict, S: int, A: int, source: str) -> SparseMDP:
     given = np.asarray(data.get("terminal", ())).tolist()
     terminal = [_int(f"terminal[{i}]", t) for i, t in enumerate(given)]
     gamma = data.get("gamma")
-    name = str(data.get("name", Path(source).stem if source != "<dict>" else "mdp"))
+    name = _text("name", str(data.get("name", Path(source).stem if source != "<dict>" else "mdp")))
     return sparse_mdp(succ_l.reshape(S, A, K), prob_l.reshape(S, A, K), r, start, terminal, gamma,
                       name, reward_noise=_reward_noise(data, S, A))
 
