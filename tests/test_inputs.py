@@ -264,3 +264,35 @@ def test_a_lone_surrogate_in_a_name_is_refused_naming_it(tmp_path, capsys, field
     err = capsys.readouterr().err
     assert expected in err and "not valid Unicode" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_number_beyond_float32_is_refused_naming_its_key(tmp_path, capsys):
+    """The engine computes in float32: a step size of 1e308 became inf in the first step and
+    stopped the run inside the engine, leaving .lock, config.toml and manifest.json."""
+    from pgexplore.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", "crossroads:depth=3", "--step-size", "1e308", "--episodes", "5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "step_size = 1e+308 is beyond float32's range" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("given", [False, True])
+def test_a_run_stopped_by_a_nan_in_its_first_chunk_leaves_nothing(tmp_path, monkeypatch, given):
+    """A new directory goes again; an empty one the user gave stays, empty."""
+    from pgexplore.algorithms import RunConfig
+    from pgexplore.errors import NumericalError
+    from pgexplore.experiments import runner
+
+    def stopped(*args, **kwargs):
+        raise NumericalError("run 0: the method's table became NaN or infinite at episode 0")
+        yield
+
+    monkeypatch.setattr(runner, "chunks", stopped)
+    out = tmp_path / "out"
+    if given:
+        out.mkdir()
+    with pytest.raises(NumericalError):
+        runner.run_experiment(RunConfig(mdp="crossroads:depth=3", runs=1, episodes=20), out)
+    assert (out.exists() and not any(out.iterdir())) if given else not out.exists()

@@ -73,6 +73,9 @@ class Int(NamedTuple):
             raise InvalidArgumentError(f"{key} = {value!r} is over its cap of {self.high:,}")
 
 
+FLOAT32_MAX = 3.4028234663852886e38
+
+
 class Num(NamedTuple):
     """A number option's range: lo and hi (None: unbounded), each closed or open; ``finite``
     False lets +inf through (a bound that means "none")."""
@@ -87,6 +90,10 @@ class Num(NamedTuple):
         if (isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
                 or (self.finite and not math.isfinite(value))):
             raise InvalidArgumentError(f"{key} = {value!r} must be a {'finite ' * self.finite}number")
+        if math.isfinite(value) and abs(value) > FLOAT32_MAX:
+            # the engine computes in float32: 1e308 would become inf in its first step
+            raise InvalidArgumentError(f"{key} = {value!r} is beyond float32's range "
+                                       f"({FLOAT32_MAX:.3g}), in which the engine computes")
         if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
             raise InvalidArgumentError(f"{key} = {value!r} is out of range {self._range()}")
         if self.hi is not None and (value >= self.hi if self.hi_open else value > self.hi):

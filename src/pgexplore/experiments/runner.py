@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shutil
 import sys
 import time
 import zipfile
@@ -36,7 +37,7 @@ from pgexplore.engine.placement import place, run_keys
 from pgexplore.engine.program import prepare
 from pgexplore.engine.protocol import RunState
 from pgexplore.engine.summary import finish_curves, summarize
-from pgexplore.errors import InvalidArgumentError
+from pgexplore.errors import InvalidArgumentError, NumericalError
 from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.provenance import source_commit
 from pgexplore.experiments.store import (
@@ -178,7 +179,26 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
     # A new run resolves its config (the MDP, the options against it) before anything is
     # written: an input error leaves no directory and no lock.
     program = None if (out / "manifest.json").exists() else prepare(config, mdp)
+    existed = out.exists()
+    fresh = not existed or not any(out.iterdir())
     make_directory(out)
+    try:
+        return _locked(config, out, resume, progress, allow_version_change, mdp, program)
+    except NumericalError:
+        # A finite but huge input (a step size, a bonus of 1e308) can stop the engine in its
+        # first chunk: nothing worth keeping was written, so a new directory goes again (one
+        # with a checkpoint keeps it: its earlier chunks are sound).
+        if fresh and not (out / "checkpoint.npz").exists():
+            for child in (out.iterdir() if existed else ()):  # an empty directory given: kept
+                shutil.rmtree(child) if child.is_dir() else child.unlink(missing_ok=True)
+            if not existed:
+                shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _locked(config: RunConfig, out: Path, resume: bool, progress, allow_version_change: bool, mdp,
+            program) -> dict:
+    """``run_experiment`` under the directory's lock."""
     with DirectoryLock(out):
         manifest_path = out / "manifest.json"
         if manifest_path.exists():
