@@ -272,7 +272,8 @@ def test_a_number_beyond_float32_is_refused_naming_its_key(tmp_path, capsys):
     from pgexplore.cli import main
 
     out = tmp_path / "out"
-    assert main(["run", "crossroads:depth=3", "--step-size", "1e308", "--episodes", "5", "--out", str(out)]) == 2
+    argv = ["run", "crossroads:depth=3", "--step-size", "1e308", "--episodes", "5", "--out", str(out)]
+    assert main(argv) == 2
     err = capsys.readouterr().err
     assert "step_size = 1e+308 is beyond float32's range" in err and err.count("\n") == 1
     assert not out.exists()
