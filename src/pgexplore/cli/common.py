@@ -92,9 +92,11 @@ class ProgressLog:
             if eta.finished:
                 return
             if self.bar is not None:
-                line = eta.status()
-                left = line.rpartition(", ")[2] if "left" in line else ""
-                self.bar.update(self.task, completed=eta.k, description=eta.label, left=left)
+                from pgexplore.experiments.progress import duration
+
+                left = eta.remaining()
+                self.bar.update(self.task, completed=eta.k, description=eta.label,
+                                left="" if left != left else f"about {duration(left)} left")
             elif time.monotonic() - self.last >= self.every:
                 self._print(eta.status())
 

@@ -67,9 +67,7 @@ def score_matrix(cells: list[dict]) -> dict:
     n = min((len(by[(m, a)]["regret_runs"]) for m in rows for a in methods), default=0) if per_run else 1
 
     def runs(c: dict) -> np.ndarray:
-        x = (np.asarray(c["regret_runs"], float)[:n] if per_run
-             else np.asarray([c["regret_mean"]], float))
-        return x
+        return np.asarray(c["regret_runs"][:n] if per_run else [c["regret_mean"]], float)
 
     regret = {a: np.stack([runs(by[(m, a)]) for m in rows], axis=1) for a in methods} if rows else {}
     scale = np.asarray([by[(m, methods[0])]["v_star"] * by[(m, methods[0])]["budget"] for m in rows])

@@ -359,7 +359,7 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
 
     atomic_write_json(out / "benchmark.json", {"settings": settings, "table": table})
     write_parquet(out / "benchmark.parquet", pa.Table.from_pylist(table))
-    cells = [{**r, "v_star": r.get("v_star", _v_star(r))} for r in table]
+    cells = [r if "v_star" in r else {**r, "v_star": _v_star(r)} for r in table]
     agg = aggregate(cells)
     atomic_write_json(out / "aggregates.json", agg)
     write_benchmark_page(out, table, settings, agg)

@@ -39,9 +39,8 @@ def fit_left(done_work: list[float], done_seconds: list[float], left_work: list[
     if w.size == 0:
         return float("nan")
     left = np.asarray(left_work, float)
-    if w.size == 1 or np.ptp(w) == 0:  # one size: its mean time per item, scaled by work
-        rate = t.sum() / w.sum() if w.sum() > 0 else 0.0
-        return float(rate * left.sum()) if w.sum() > 0 else float(t.mean() * left.size)
+    if w.size == 1 or np.ptp(w) == 0:  # one size: its rate per unit of work (per item if none)
+        return float(t.sum() / w.sum() * left.sum() if w.sum() > 0 else t.mean() * left.size)
     (a, b), *_ = np.linalg.lstsq(np.stack([np.ones_like(w), w], axis=1), t, rcond=None)
     if a < 0:  # no fixed cost: the rate through the origin
         a, b = 0.0, float(t @ w / (w @ w))
@@ -64,6 +63,8 @@ class Eta:
 
     def _left(self) -> float:
         n = len(self.ends)
+        if n == 0:
+            return float("nan")
         seconds = np.diff([0.0, *self.ends]).tolist()
         done, kinds = self.work[:n], self.kinds[:n]
         left = 0.0
@@ -74,7 +75,7 @@ class Eta:
                 left += fit_left([done[i] for i in mine], [seconds[i] for i in mine], todo)
             else:
                 left += fit_left(done, seconds, todo)
-        return left if n else float("nan")
+        return left
 
     def line(self, k: int, label: str) -> str:
         elapsed = time.perf_counter() - self.t0
@@ -85,13 +86,15 @@ class Eta:
         self.history.append((elapsed, k, left))
         return self._text(elapsed, left)
 
+    def remaining(self) -> float:
+        """Seconds left now: the estimate less the time spent on the current item so far (at
+        least 0; NaN before the first item is done)."""
+        since = time.perf_counter() - self.t0 - (self.ends[-1] if self.ends else 0.0)
+        return max(0.0, self._left() - since) if self.ends else float("nan")
+
     def status(self) -> str:
-        """The current item's line at the current time: the time left less the time spent on
-        the item so far (at least 0)."""
-        elapsed = time.perf_counter() - self.t0
-        left = self._left()
-        since = elapsed - (self.ends[-1] if self.ends else 0.0)
-        return self._text(elapsed, max(0.0, left - since) if left == left else left)
+        """The current item's line at the current time (``remaining``)."""
+        return self._text(time.perf_counter() - self.t0, self.remaining())
 
     def _text(self, elapsed: float, left: float) -> str:
         text = f"[{self.k + 1}/{len(self.work)}] {self.label}; {duration(elapsed)} elapsed"
