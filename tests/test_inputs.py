@@ -241,6 +241,49 @@ def test_an_out_below_a_file_is_exit_3_with_one_line(tmp_path, capsys):
     assert len(err) == 1 and "Not a directory" in err[0] and str(blocker / "sub") in err[0]
 
 
+def test_a_read_only_out_is_exit_3_with_one_line_and_writes_nothing(tmp_path, capsys,
+                                                                    monkeypatch):
+    """Root ignores file modes here, so the read-only file system is the kernel's answer to
+    mkdir, raised as it would be (EROFS)."""
+    import errno
+    import pathlib
+
+    ro = tmp_path / "ro"
+    real = pathlib.Path.mkdir
+
+    def mkdir(self, *args, **kwargs):
+        if self == ro or ro in self.parents:
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(self))
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    out = ro / "out"
+    assert main(["run", "crossroads:depth=3", "--episodes", "20", "--out", str(out)]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Read-only file system" in err[0] and str(out) in err[0], err
+    assert not ro.exists()
+
+
+def test_a_disk_full_before_the_lock_is_written_is_exit_3_and_leaves_nothing(tmp_path):
+    """A file-size limit of 0 (RLIMIT_FSIZE, as a full disk) fails the lock's first write: one
+    line naming DIR/.lock, exit 3, and the new DIR goes again. Before, closing the lock's
+    buffered file raised the error a second time, as a traceback, and DIR/.lock stayed."""
+    import shlex
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    command = shlex.join([sys.executable, "-m", "pgexplore", "run", "crossroads:depth=3",
+                          "--episodes", "20", "--out", str(out)])
+    # stderr is a pipe: a file would itself be over the limit
+    proc = subprocess.run(["bash", "-c", f"ulimit -f 0 && exec {command}"], capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PGEXPLORE_CACHE_DIR": "off"})
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 3 and len(lines) == 1, proc.stderr[-2000:]
+    assert f"cannot write {out / '.lock'}" in lines[0] and "errno 27" in lines[0]
+    assert not out.exists()
+
+
 def test_an_integer_beyond_float_range_in_a_file_is_refused(tmp_path):
     """Found by tests/test_fuzz.py: np.asarray raised OverflowError."""
     path = tmp_path / "m.json"

@@ -137,10 +137,6 @@ def grid_for_points(episodes: int, points: int) -> int:
     return max(-(-(episodes - 1) // (points - 2)), 1)
 
 
-def _mu(mdp, sampling: str) -> np.ndarray:
-    return as_distribution(mdp, "uniform" if sampling in ("uniform", "generative") else "start")
-
-
 def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
               optimum: Optimum | None, exact: bool) -> Program:
     """The method's build, the metric plan on its schedule, and the program."""
@@ -172,14 +168,16 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
     g = mdp.resolve_gamma(config.gamma)
     check_discount(g)
     sol = solver(mdp)
+    P, successors = sol.P, sol.successors()
     V, Q = sol.optimal(g)
     rho = as_distribution(mdp, config.rho)
     d_star = sol.visitation(optimal_policy_uniform(Q), g, rho)
-    mu = _mu(mdp, config.sampling)
+    mu = as_distribution(mdp, "uniform" if config.sampling in ("uniform", "generative") else "start")
     mismatch = control.mismatch(d_star, mu)
-    ctx = Context(mdp, env_tables(mdp, g), g, mdp.n_states, mdp.n_actions, mismatch, True)
+    env = env_tables(mdp, g, successors=successors)
+    ctx = Context(mdp, env, g, mdp.n_states, mdp.n_actions, mismatch, True)
     mu_cdf = jnp.asarray(exact_cdf(mu), jnp.float32)
-    return _assemble(config, ctx, sol.P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
+    return _assemble(config, ctx, P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
 
 
 def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:

@@ -29,23 +29,19 @@ class Schedule:
     own: dict = field(default_factory=dict)
     metric: np.ndarray | None = None
     hint: Callable[[int], str] = lambda k: ""
+    episodes: int = field(init=False)  # the budget, and the longest H^n
+    max_horizon: int = field(init=False)
 
     def __post_init__(self) -> None:
         if self.metric is None:
             object.__setattr__(self, "metric", np.ones(self.horizon.shape, bool))
+        object.__setattr__(self, "episodes", int(self.horizon.shape[0]))
+        object.__setattr__(self, "max_horizon", int(self.horizon.max(initial=0)))
 
     def with_metric_grid(self, every: int) -> Schedule:
         """The same schedule with the metrics on episodes 0, every, 2 every, ... and the last."""
         k = np.arange(self.episodes)
         return replace(self, metric=(k % every == 0) | (k == self.episodes - 1))
-
-    @property
-    def episodes(self) -> int:
-        return int(self.horizon.shape[0])
-
-    @property
-    def max_horizon(self) -> int:
-        return int(self.horizon.max())
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         """Every column by name, the loop's and the method's."""

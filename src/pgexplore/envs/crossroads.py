@@ -39,12 +39,12 @@ def crossroads(
         good = rng.integers(0, n_actions, size=depth + 1)
     levels, actions = np.meshgrid(np.arange(depth + 1), np.arange(n_actions), indexing="ij")
     forward = actions == good[:, None]
+    states, action_names = [f"s{i}" for i in range(S)], [f"a{a}" for a in range(n_actions)]
     kernel = Transitions(S, n_actions)
     kernel.add(levels, actions, np.where(forward, levels + 1, 0))
     kernel.add(S - 1, np.arange(n_actions), S - 1)
     r = np.zeros((S, n_actions))
     r[depth, good[depth]] = 1.0
     return kernel.build(r, np.eye(1, S)[0], g, "crossroads", terminal=[S - 1],
-                        state_names=[f"s{i}" for i in range(S)],
-                        action_names=[f"a{a}" for a in range(n_actions)],
+                        state_names=states, action_names=action_names,
                         meta={"good_actions": good.tolist()})

@@ -49,15 +49,16 @@ def deepsea(
         return np.where(row + 1 == N, end, (row + 1) * N + np.clip(c, 0, N - 1))
 
     p_right = 1.0 if deterministic else 1.0 - 1.0 / N
+    ahead, below, behind = cell(col + 1), cell(col), cell(col - 1)
+    names = [f"r{i // N}c{i % N}" for i in range(N * N)] + ["end"]
     kernel = Transitions(S, 2)
-    kernel.add(row * N + col, right, cell(col + 1), p_right)
-    kernel.add(row * N + col, right, cell(col), 1.0 - p_right)
-    kernel.add(row * N + col, 1 - right, cell(col - 1))
+    kernel.add(row * N + col, right, ahead, p_right)
+    kernel.add(row * N + col, right, below, 1.0 - p_right)
+    kernel.add(row * N + col, 1 - right, behind)
     kernel.add(end, [0, 1], end)
     r = np.zeros((S, 2))
     r[row * N + col, right] = -move_cost / N + (col == N - 1)
     start = np.eye(1, S)[0]
-    names = [f"r{i // N}c{i % N}" for i in range(N * N)] + ["end"]
     good = mapping.astype(int)
     if reward_noise is not None:
         noise = require_float("reward_noise", reward_noise, 0.0)

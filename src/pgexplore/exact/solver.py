@@ -131,9 +131,10 @@ class Lists(Solver):
     def optimal(self, gamma: float) -> tuple[np.ndarray, np.ndarray]:
         """(V*, Q*) within TIGHT: value iteration, or policy iteration with sparse LU where
         that needs more than DIRECT_SWEEPS sweeps (up to DIRECT_MAX_STATES states)."""
+        lists = self.lists
         direct = (sparse_exact.sweep_cap(gamma, TIGHT) > DIRECT_SWEEPS
-                  and self.lists.n_states <= DIRECT_MAX_STATES) or None
-        return sparse_exact.optimal_values(self.lists, gamma, tol=TIGHT, direct=direct)
+                  and lists.n_states <= DIRECT_MAX_STATES) or None
+        return sparse_exact.optimal_values(lists, gamma, tol=TIGHT, direct=direct)
 
     def policy_q(self, pi: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
         V = self.policy_values(pi, gamma)

@@ -37,7 +37,7 @@ from pgexplore.engine.placement import place, run_keys
 from pgexplore.engine.program import prepare
 from pgexplore.engine.protocol import RunState
 from pgexplore.engine.summary import finish_curves, summarize
-from pgexplore.errors import InvalidArgumentError, NumericalError
+from pgexplore.errors import InvalidArgumentError, NumericalError, StorageError
 from pgexplore.experiments.jsontext import strict_json
 from pgexplore.experiments.provenance import source_commit
 from pgexplore.experiments.store import (
@@ -184,11 +184,14 @@ def run_experiment(config: RunConfig, out: str | Path, resume: bool = False,
     make_directory(out)
     try:
         return _locked(config, out, resume, progress, allow_version_change, mdp, program)
-    except NumericalError:
-        # A finite but huge input (a step size, a bonus of 1e308) can stop the engine in its
-        # first chunk: nothing worth keeping was written, so a new directory goes again (one
-        # with a checkpoint keeps it: its earlier chunks are sound).
-        if fresh and not (out / "checkpoint.npz").exists():
+    except (NumericalError, StorageError) as exc:
+        # A new directory that holds nothing worth keeping goes again: the engine stopped in
+        # its first chunk on a finite but huge input (a step size, a bonus of 1e308), or the
+        # disk was full before anything but the lock was written. A checkpoint is kept: its
+        # earlier chunks are sound.
+        written = {p.name for p in out.iterdir()} - {".lock"}
+        if fresh and "checkpoint.npz" not in written and (
+                isinstance(exc, NumericalError) or not written):
             for child in (out.iterdir() if existed else ()):  # an empty directory given: kept
                 shutil.rmtree(child) if child.is_dir() else child.unlink(missing_ok=True)
             if not existed:

@@ -156,33 +156,32 @@ def make_directory(path: Path) -> None:
 class DirectoryLock:
     """An exclusive lock on a results directory, so two processes never write one: an
     ``flock`` on DIR/.lock, which holds the owner's pid for the message. The kernel drops the
-    lock when its process dies, so a stale .lock (a killed run) never blocks a later one."""
+    lock when its process dies, so a stale .lock (a killed run) never blocks a later one. The
+    file is written through its raw descriptor: a write that fails (a full disk) raises at
+    once, and closing it has nothing buffered left to fail on."""
 
     def __init__(self, directory: Path) -> None:
         self.path = Path(directory) / ".lock"
-        self._f = None
+        self._fd = -1
 
     def __enter__(self) -> DirectoryLock:
         try:
-            self._f = open(self.path, "a+")
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             raise storage_error(self.path, exc) from None
         try:
-            fcntl.flock(self._f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             owner = self._owner()
-            self._f.close()
+            os.close(self._fd)
             raise DirectoryBusyError(
                 f"{self.path.parent} is in use by another pgexplore process"
                 + (f" (pid {owner})" if owner else "")) from None
         try:
-            self._f.seek(0)
-            self._f.truncate()
-            self._f.write(str(os.getpid()))
-            self._f.flush()
-        except OSError as exc:  # a full disk: the lock is held, its pid note is not written
-            fcntl.flock(self._f.fileno(), fcntl.LOCK_UN)
-            self._f.close()
+            os.ftruncate(self._fd, 0)
+            os.pwrite(self._fd, str(os.getpid()).encode(), 0)
+        except OSError as exc:  # a full disk: the lock was taken, its pid note not written
+            self.__exit__()
             raise storage_error(self.path, exc) from None
         return self
 
@@ -192,8 +191,7 @@ class DirectoryLock:
         again for up to OWNER_WAIT_S until it names a live process; "" if it never does."""
         deadline = time.monotonic() + OWNER_WAIT_S
         while True:
-            self._f.seek(0)
-            text = self._f.read().strip()
+            text = os.pread(self._fd, 32, 0).decode(errors="replace").strip()
             if text.isdigit() and _alive(int(text)):
                 return text
             if time.monotonic() >= deadline:
@@ -201,5 +199,5 @@ class DirectoryLock:
             time.sleep(0.01)
 
     def __exit__(self, *exc) -> None:
-        fcntl.flock(self._f.fileno(), fcntl.LOCK_UN)
-        self._f.close()
+        fcntl.flock(self._fd, fcntl.LOCK_UN)
+        os.close(self._fd)

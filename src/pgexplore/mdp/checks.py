@@ -4,6 +4,9 @@ entry."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import NamedTuple
+
 import numpy as np
 
 from pgexplore.errors import InvalidArgumentError, InvalidMDPError
@@ -123,3 +126,131 @@ def as_float_array(x: object, name: str) -> np.ndarray:
     ) or arr.dtype == np.bool_:
         raise InvalidMDPError(f"{name} must hold numbers, got dtype {arr.dtype}")
     return arr
+
+
+class DenseParts(NamedTuple):
+    """A ``FiniteMDP``'s fields, checked and normalized (``dense_parts``)."""
+
+    P: np.ndarray
+    r: np.ndarray
+    start: np.ndarray
+    gamma: float | None
+    terminal: np.ndarray
+    state_names: tuple[str, ...]
+    action_names: tuple[str, ...]
+    reward_noise: np.ndarray | None
+
+
+def dense_parts(P: object, r: object, start: object, gamma: object, terminal: object,
+                state_names: Sequence[str] | None, action_names: Sequence[str] | None,
+                reward_noise: object) -> DenseParts:
+    """``FiniteMDP``'s fields validated, upcast to float64 and stored read-only: rows
+    renormalized to sum exactly to 1, terminal rows replaced by self-loops with zero reward,
+    names ``s0..`` and ``a0..`` by default. Errors name the offending entry."""
+    P = as_float_array(P, "P")
+    if P.ndim != 3:
+        raise InvalidMDPError(f"P must have rank 3 (S x A x S), got shape {P.shape}")
+    S, A, S2 = P.shape
+    if S == 0:
+        raise InvalidMDPError("P has zero states")
+    if A == 0:
+        raise InvalidMDPError("P has zero actions")
+    if S2 != S:
+        raise InvalidMDPError(f"P has shape {P.shape}: its last axis must equal S = {S}")
+    check_dense_size(S, A)
+    r = as_float_array(r, "r")
+    if r.shape != (S, A):
+        raise InvalidMDPError(f"r has shape {r.shape}, expected ({S}, {A})")
+    tol = row_sum_tolerance(S, P.dtype)
+    P = P.astype(np.float64)
+    r = r.astype(np.float64)
+
+    term = _terminal_mask(terminal, S)
+    live = ~term
+    bad = np.argwhere(~np.isfinite(P) & live[:, None, None])
+    if bad.size:
+        s, a, s2 = bad[0]
+        raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is not finite")
+    bad = np.argwhere((P < 0) & live[:, None, None])
+    if bad.size:
+        s, a, s2 = bad[0]
+        raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is negative")
+    sums = P.sum(axis=2)
+    bad = np.argwhere((np.abs(sums - 1.0) > tol) & live[:, None])
+    if bad.size:
+        s, a = bad[0]
+        raise InvalidMDPError(
+            f"P[{s}, {a}, :] sums to {float(sums[s, a]):.12g}, expected 1 (tolerance {tol:.1e})"
+        )
+    bad = np.argwhere(~np.isfinite(r) & live[:, None])
+    if bad.size:
+        s, a = bad[0]
+        raise InvalidMDPError(f"r[{s}, {a}] = {r[s, a]} is not finite")
+    check_magnitude(np.where(live[:, None], r, 0.0), "r")
+
+    # Rows within tolerance are renormalized so that exact solvers see sums of exactly 1.
+    P[live] /= sums[live][..., None]
+    for s in np.flatnonzero(term):
+        P[s] = 0.0
+        P[s, :, s] = 1.0
+        r[s] = 0.0
+
+    if start is None:
+        start = np.zeros(S)
+        start[0] = 1.0
+    else:
+        try:
+            start = check_distribution(start, S, "start")
+        except InvalidArgumentError as exc:
+            raise InvalidMDPError(str(exc)) from None
+    if gamma is not None:
+        try:
+            gamma = check_gamma(gamma)  # type: ignore[arg-type]
+        except InvalidArgumentError as exc:
+            raise InvalidMDPError(str(exc)) from None
+    states = _check_names(state_names, S, "state", "states")
+    actions = _check_names(action_names, A, "action", "actions")
+    noise = check_reward_noise(reward_noise, S, A, term)
+    for arr in (P, r, start, term):
+        arr.setflags(write=False)
+    return DenseParts(P, r, start, gamma, term, states, actions, noise)
+
+
+def _check_names(names: Sequence[str] | None, n: int, what: str, key: str) -> tuple[str, ...]:
+    if names is None:
+        prefix = "s" if what == "state" else "a"
+        return tuple(f"{prefix}{i}" for i in range(n))
+    names = tuple(names)
+    if len(names) != n:
+        raise InvalidMDPError(f"{key} has {len(names)} entries, expected {n} ({what}s)")
+    seen: dict[str, int] = {}
+    for i, nm in enumerate(names):
+        if not isinstance(nm, str) or not nm:
+            raise InvalidMDPError(f"{key}[{i}] = {nm!r} is not a non-empty string")
+        if nm in seen:
+            raise InvalidMDPError(f"{key} repeats {nm!r} ({what}s {seen[nm]} and {i})")
+        seen[nm] = i
+    return names
+
+
+def _terminal_mask(terminal: object, S: int) -> np.ndarray:
+    arr = np.asarray(terminal)
+    if arr.dtype == np.bool_ and arr.shape == (S,):
+        return arr.copy()
+    if arr.size == 0:
+        return np.zeros(S, dtype=bool)
+    if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+        if arr.ndim == 1 and np.issubdtype(arr.dtype, np.floating) and np.all(
+            np.isfinite(arr) & (arr == np.round(arr))
+        ):
+            arr = arr.astype(np.int64)
+        else:
+            raise InvalidMDPError(
+                f"terminal must be a list of state indices or an (S,) bool mask, got {terminal!r}"
+            )
+    mask = np.zeros(S, dtype=bool)
+    for s in arr.tolist():
+        if not 0 <= s < S:
+            raise InvalidMDPError(f"terminal state {s} is out of range [0, {S})")
+        mask[s] = True
+    return mask

@@ -1,5 +1,5 @@
-"""The finite MDP value (thesis Definition 1.2) and its validation (the checks of its parts
-shared with the sparse MDP are ``mdp.checks``).
+"""The finite MDP value (thesis Definition 1.2) and its validation (its checks are
+``mdp.checks.dense_parts``, beside those it shares with the sparse MDP).
 
 A :class:`FiniteMDP` holds dense float64 arrays ``P[s, a, s']`` (S x A x S) and ``r[s, a]``
 (S x A), a start distribution, an optional default discount, the terminal states and names.
@@ -16,33 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pgexplore.errors import InvalidArgumentError, InvalidMDPError
-from pgexplore.mdp.checks import (
-    as_float_array,
-    check_dense_size,
-    check_distribution,
-    check_gamma,
-    check_magnitude,
-    check_reward_noise,
-    row_sum_tolerance,
-)
-
-
-def _check_names(names: Sequence[str] | None, n: int, what: str, key: str) -> tuple[str, ...]:
-    if names is None:
-        prefix = "s" if what == "state" else "a"
-        return tuple(f"{prefix}{i}" for i in range(n))
-    names = tuple(names)
-    if len(names) != n:
-        raise InvalidMDPError(f"{key} has {len(names)} entries, expected {n} ({what}s)")
-    seen: dict[str, int] = {}
-    for i, nm in enumerate(names):
-        if not isinstance(nm, str) or not nm:
-            raise InvalidMDPError(f"{key}[{i}] = {nm!r} is not a non-empty string")
-        if nm in seen:
-            raise InvalidMDPError(f"{key} repeats {nm!r} ({what}s {seen[nm]} and {i})")
-        seen[nm] = i
-    return names
+from pgexplore.errors import InvalidArgumentError
+from pgexplore.mdp.checks import check_gamma, dense_parts
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,118 +50,18 @@ class FiniteMDP:
     name: str = "mdp"
     meta: dict = field(default_factory=dict)
     reward_noise: object = None
+    n_states: int = field(init=False)  # S and A, from P's shape
+    n_actions: int = field(init=False)
 
     def __post_init__(self) -> None:
-        P = as_float_array(self.P, "P")
-        if P.ndim != 3:
-            raise InvalidMDPError(f"P must have rank 3 (S x A x S), got shape {P.shape}")
-        S, A, S2 = P.shape
-        if S == 0:
-            raise InvalidMDPError("P has zero states")
-        if A == 0:
-            raise InvalidMDPError("P has zero actions")
-        if S2 != S:
-            raise InvalidMDPError(f"P has shape {P.shape}: its last axis must equal S = {S}")
-        check_dense_size(S, A)
-        r = as_float_array(self.r, "r")
-        if r.shape != (S, A):
-            raise InvalidMDPError(f"r has shape {r.shape}, expected ({S}, {A})")
-        tol = row_sum_tolerance(S, P.dtype)
-        P = P.astype(np.float64)
-        r = r.astype(np.float64)
-
-        term = self._terminal_mask(self.terminal, S)
-        live = ~term
-        bad = np.argwhere(~np.isfinite(P) & live[:, None, None])
-        if bad.size:
-            s, a, s2 = bad[0]
-            raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is not finite")
-        bad = np.argwhere((P < 0) & live[:, None, None])
-        if bad.size:
-            s, a, s2 = bad[0]
-            raise InvalidMDPError(f"P[{s}, {a}, {s2}] = {P[s, a, s2]} is negative")
-        sums = P.sum(axis=2)
-        bad = np.argwhere((np.abs(sums - 1.0) > tol) & live[:, None])
-        if bad.size:
-            s, a = bad[0]
-            raise InvalidMDPError(
-                f"P[{s}, {a}, :] sums to {float(sums[s, a]):.12g}, expected 1 (tolerance {tol:.1e})"
-            )
-        bad = np.argwhere(~np.isfinite(r) & live[:, None])
-        if bad.size:
-            s, a = bad[0]
-            raise InvalidMDPError(f"r[{s}, {a}] = {r[s, a]} is not finite")
-        check_magnitude(np.where(live[:, None], r, 0.0), "r")
-
-        # Rows within tolerance are renormalized so that exact solvers see sums of exactly 1.
-        P[live] /= sums[live][..., None]
-        for s in np.flatnonzero(term):
-            P[s] = 0.0
-            P[s, :, s] = 1.0
-            r[s] = 0.0
-
-        if self.start is None:
-            start = np.zeros(S)
-            start[0] = 1.0
-        else:
-            try:
-                start = check_distribution(self.start, S, "start")
-            except InvalidArgumentError as exc:
-                raise InvalidMDPError(str(exc)) from None
-        gamma = None if self.gamma is None else self._gamma(self.gamma)
-        states = _check_names(self.state_names, S, "state", "states")
-        actions = _check_names(self.action_names, A, "action", "actions")
-        noise = check_reward_noise(self.reward_noise, S, A, term)
-        for arr in (P, r, start, term):
-            arr.setflags(write=False)
-        object.__setattr__(self, "reward_noise", noise)
-        object.__setattr__(self, "P", P)
-        object.__setattr__(self, "r", r)
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "gamma", gamma)
-        object.__setattr__(self, "terminal", term)
-        object.__setattr__(self, "state_names", states)
-        object.__setattr__(self, "action_names", actions)
-
-    @staticmethod
-    def _gamma(g: object) -> float:
-        try:
-            return check_gamma(g)  # type: ignore[arg-type]
-        except InvalidArgumentError as exc:
-            raise InvalidMDPError(str(exc)) from None
-
-    @staticmethod
-    def _terminal_mask(terminal: object, S: int) -> np.ndarray:
-        arr = np.asarray(terminal)
-        if arr.dtype == np.bool_ and arr.shape == (S,):
-            return arr.copy()
-        if arr.size == 0:
-            return np.zeros(S, dtype=bool)
-        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
-            if arr.ndim == 1 and np.issubdtype(arr.dtype, np.floating) and np.all(
-                np.isfinite(arr) & (arr == np.round(arr))
-            ):
-                arr = arr.astype(np.int64)
-            else:
-                raise InvalidMDPError(
-                    f"terminal must be a list of state indices or an (S,) bool mask, got {terminal!r}"
-                )
-        mask = np.zeros(S, dtype=bool)
-        for s in arr.tolist():
-            if not 0 <= s < S:
-                raise InvalidMDPError(f"terminal state {s} is out of range [0, {S})")
-            mask[s] = True
-        return mask
+        parts = dense_parts(self.P, self.r, self.start, self.gamma, self.terminal,
+                            self.state_names, self.action_names, self.reward_noise)
+        for name, value in parts._asdict().items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "n_states", parts.P.shape[0])
+        object.__setattr__(self, "n_actions", parts.P.shape[1])
 
     # -- sizes and lookups -------------------------------------------------------------
-    @property
-    def n_states(self) -> int:
-        return self.P.shape[0]
-
-    @property
-    def n_actions(self) -> int:
-        return self.P.shape[1]
-
     @property
     def terminal_states(self) -> tuple[int, ...]:
         return tuple(int(s) for s in np.flatnonzero(self.terminal))

@@ -47,14 +47,12 @@ class SparseMDP:
     name: str = "sparse"
     meta: dict = field(default_factory=dict)
     reward_noise: np.ndarray | None = None
+    n_states: int = field(init=False)  # S and A, from succ's shape
+    n_actions: int = field(init=False)
 
-    @property
-    def n_states(self) -> int:
-        return int(self.succ.shape[0])
-
-    @property
-    def n_actions(self) -> int:
-        return int(self.succ.shape[1])
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_states", int(self.succ.shape[0]))
+        object.__setattr__(self, "n_actions", int(self.succ.shape[1]))
 
     def resolve_gamma(self, gamma: float | None) -> float:
         g = self.gamma if gamma is None else gamma

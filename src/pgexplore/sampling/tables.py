@@ -97,12 +97,16 @@ def sparse_env_tables(
 
 
 def env_tables(mdp: FiniteMDP | SparseMDP, gamma: float | None = None,
-               dtype: object = jnp.float32) -> EnvTables:
+               dtype: object = jnp.float32, successors: tuple | None = None) -> EnvTables:
     """Build the sampler's tables of ``mdp``, a dense MDP (its successor lists, in state order)
-    or a ``SparseMDP`` (its own lists); float32 by default, float64 needs jax x64."""
-    from pgexplore.exact.solver import solver
+    or a ``SparseMDP`` (its own lists); float32 by default, float64 needs jax x64.
+    ``successors``: (succ, prob) as ``exact.solver``'s ``successors()`` gives them, where the
+    caller holds the MDP's solver already (else asked here)."""
+    if successors is None:
+        from pgexplore.exact.solver import solver
 
-    succ, prob = solver(mdp).successors()
+        successors = solver(mdp).successors()
+    succ, prob = successors
     return sparse_env_tables(succ, prob, mdp.r, mdp.terminal, mdp.start, mdp.resolve_gamma(gamma),
                              dtype, mdp.reward_noise)
 

@@ -22,6 +22,7 @@ from pgexplore.methods.explore.schedule import (
 )
 from pgexplore.methods.explore.state import ExploreStatic
 from pgexplore.methods.pg import policy_gradient as pg
+from pgexplore.methods.pg import schedule as pg_schedule
 from pgexplore.methods.pg.schedule import RMS_STEP_SIZE
 from pgexplore.methods.pg.steps import UpdateRule
 
@@ -68,7 +69,7 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     if ctx.mdp is None:
         raise InvalidArgumentError(f"algorithm {run.algorithm!r} needs an MDP with a dense kernel")
     res = config.resolved()
-    rule = pg.step_rule(res, ctx)
+    rule = pg_schedule.step_rule(res, ctx)
     shape = explore_shape(run.episodes, config.explore_steps, config.explore_fraction,
                           config.estimate_episodes, config.ensemble_size)
     inner_step = config.explore_step_size
@@ -81,7 +82,8 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
     inner = replace(rule, step_size=inner_step, rule=res.explore_step_rule,
                     batch=res.explore_minibatch, floor=inner_floor,
                     constant_step=False if config.explore_step_size is None else config.constant_step)
-    final = partial(pg.algorithm_1 if config.final_algorithm == "pg" else pg.algorithm_2, res)
+    final = partial(pg_schedule.algorithm_1 if config.final_algorithm == "pg"
+                    else pg_schedule.algorithm_2, res)
     schedule = explore_schedule(shape, inner, rule, final, res.ensemble_keep, res.final_lambda)
     base = pg.pg_static(res, schedule)
     static = ExploreStatic(
@@ -111,6 +113,6 @@ def build(config, run, ctx: Context, *, inner_step_for_budget: bool = True, visi
         final_batch=jnp.int32(res.minibatch),
         reuse_truncation=jnp.float32(config.reuse_truncation),
         reuse_alpha=jnp.float32(final_alpha if res.step_rule == "rms" else RMS_STEP_SIZE),
-        reuse_floor=jnp.float32(pg.epsilon_pp(config, ctx.n_actions)),
+        reuse_floor=jnp.float32(pg_schedule.epsilon_pp(config, ctx.n_actions)),
         bonus=jnp.float32(bonus))
     return Built(schedule.rows(), static, params)

@@ -15,6 +15,7 @@ import numpy as np
 
 from pgexplore.estimators.estimators import scatter_add
 from pgexplore.methods.pg import policy_gradient as pg
+from pgexplore.methods.pg import schedule as pg_schedule
 from pgexplore.methods.pg.config import BONUS_STEP_SIZE, COUNT_BONUS, PgBonusConfig
 from pgexplore.sampling.tables import reward_scale
 
@@ -38,8 +39,8 @@ TASK = pg.TaskReward(init=lambda n_states: np.zeros(n_states, np.float32),
 
 def build(config, run, ctx):
     c = COUNT_BONUS if config.count_bonus is None else config.count_bonus
-    return pg.build(config, run, ctx, pg.algorithm_1, step_size=BONUS_STEP_SIZE,
+    return pg.build(config, run, ctx, pg_schedule.algorithm_1, step_size=BONUS_STEP_SIZE,
                     reward_scale=c * reward_scale(ctx.env))
 
 
-METHOD = pg.make_method("pg-bonus", pg.algorithm_1, PgBonusConfig, TASK)._replace(build=build)
+METHOD = pg.make_method("pg-bonus", pg_schedule.algorithm_1, PgBonusConfig, TASK)._replace(build=build)

@@ -30,7 +30,13 @@ from pgexplore.estimators.estimators import (
 from pgexplore.estimators.returns import discounted_returns
 from pgexplore.exact.gradients import softmax
 from pgexplore.methods.pg.config import PGConfig, PhasedConfig
-from pgexplore.methods.pg.schedule import KIND_ESTIMATE, PgSchedule, StepRule, pg_schedule, phased_schedule
+from pgexplore.methods.pg.schedule import (
+    KIND_ESTIMATE,
+    PgSchedule,
+    algorithm_1,
+    algorithm_2,
+    step_rule,
+)
 from pgexplore.methods.pg.steps import (
     Optimizer,
     UpdateRule,
@@ -174,28 +180,6 @@ def true_return(traj: Trajectory, env, eps: jax.Array | None) -> jax.Array:
 
 # ---- host side: a config into the schedule and the numbers ------------------------------
 
-def epsilon_pp(config, n_actions: int) -> float:
-    """The restart floor epsilon_pp: the config's, or 1/(2|A|) (Corollary 5.4)."""
-    return config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * n_actions)
-
-
-def lambda_(config, ctx: Context) -> float | None:
-    """The config's lambda; else None (the formula) where V* is known, 0 where it is not."""
-    return config.lambda_ if config.lambda_ is not None or ctx.exact else 0.0
-
-
-def step_rule(config, ctx: Context, step_size: float | None = None) -> StepRule:
-    """The rule of Algorithms 1 and 2, and of Algorithm 5's final stage, from a resolved config
-    (``resolved()``: its preset's choices filled in, once per build); ``step_size`` is the
-    method's default for the config's step_size."""
-    size = config.step_size if config.step_size is not None else (
-        step_size if config.step_rule == "rms" else None)
-    return StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
-                    mismatch=ctx.mismatch, step_size=size, constant_step=config.constant_step,
-                    horizon=config.horizon, lambda_=lambda_(config, ctx), rule=config.step_rule,
-                    batch=config.minibatch, floor=epsilon_pp(config, ctx.n_actions))
-
-
 def estimator_spec(config, schedule: PgSchedule) -> EstimatorSpec:
     """The estimator of a resolved config; the lambda = 0 test is compiled in only where some
     row has lambda = 0."""
@@ -219,17 +203,9 @@ def pg_static(config, schedule: PgSchedule) -> PGStatic:
     gradient_rows = schedule.kind != KIND_ESTIMATE
     return PGStatic(spec=estimator_spec(config, schedule),
                     restarts=bool(schedule.restart[1:].any()),
-                    truncates=bool((schedule.horizon < schedule.max_horizon).any()),
+                    truncates=bool((schedule.horizon < schedule.horizon.max()).any()),
                     update=UpdateRule(accumulates=bool((~schedule.apply & gradient_rows).any()),
                                       normalizes=bool(schedule.normalize.any())))
-
-
-def algorithm_1(config, episodes: int, rule: StepRule) -> PgSchedule:
-    return pg_schedule(episodes, rule)
-
-
-def algorithm_2(config, episodes: int, rule: StepRule) -> PgSchedule:
-    return phased_schedule(episodes, rule, config.t0)
 
 
 def build(config, run, ctx: Context, schedule: Callable, step_size: float | None = None,

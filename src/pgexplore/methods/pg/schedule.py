@@ -40,11 +40,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pgexplore.engine.schedule import Schedule, episode_horizons
 from pgexplore.errors import InvalidArgumentError
+
+if TYPE_CHECKING:  # the options and the schedules load without JAX (tests/test_layout.py)
+    from pgexplore.engine.protocol import Context
 
 RMS_DECAY = 0.99   # forgetting factor of the ``rms`` rule's running mean of ||g||^2
 RULES = ("decay", "rms")
@@ -244,3 +248,35 @@ def phased_schedule(episodes: int, rule: StepRule, t0: int = 1) -> PgSchedule:
         part["restart"][0] = True
         parts.append(part)
     return concat_rows(parts)
+
+
+# ---- a resolved config into its step rule and schedule (Algorithms 1 and 2) ----------------
+
+def epsilon_pp(config, n_actions: int) -> float:
+    """The restart floor epsilon_pp: the config's, or 1/(2|A|) (Corollary 5.4)."""
+    return config.epsilon_pp if config.epsilon_pp is not None else 1.0 / (2 * n_actions)
+
+
+def lambda_(config, ctx: Context) -> float | None:
+    """The config's lambda; else None (the formula) where V* is known, 0 where it is not."""
+    return config.lambda_ if config.lambda_ is not None or ctx.exact else 0.0
+
+
+def step_rule(config, ctx: Context, step_size: float | None = None) -> StepRule:
+    """The rule of Algorithms 1 and 2, and of Algorithm 5's final stage, from a resolved config
+    (``resolved()``: its preset's choices filled in, once per build); ``step_size`` is the
+    method's default for the config's step_size."""
+    size = config.step_size if config.step_size is not None else (
+        step_size if config.step_rule == "rms" else None)
+    return StepRule(preset=config.preset, gamma=ctx.gamma, n_states=ctx.n_states,
+                    mismatch=ctx.mismatch, step_size=size, constant_step=config.constant_step,
+                    horizon=config.horizon, lambda_=lambda_(config, ctx), rule=config.step_rule,
+                    batch=config.minibatch, floor=epsilon_pp(config, ctx.n_actions))
+
+
+def algorithm_1(config, episodes: int, rule: StepRule) -> PgSchedule:
+    return pg_schedule(episodes, rule)
+
+
+def algorithm_2(config, episodes: int, rule: StepRule) -> PgSchedule:
+    return phased_schedule(episodes, rule, config.t0)
