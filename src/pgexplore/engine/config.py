@@ -36,6 +36,9 @@ from pgexplore.engine.options import (
 from pgexplore.errors import InvalidArgumentError
 
 SAMPLINGS = ("start", "uniform", "generative")
+# The discounted setting of the thesis, or the finite-horizon episodic one of the peers'
+# papers (Azar et al. 2017, Osband et al. 2013): ``engine.program.prepare``, docs/algorithms.md.
+SETTINGS = ("discounted", "finite")
 # A run's curves hold about this many bytes per run and recorded episode (eight float64
 # columns), checked against the memory cap before anything runs.
 CURVE_BYTES = 64
@@ -64,8 +67,11 @@ class RunConfig:
     algorithm: str = option(registry.DEFAULT, "the method: each has its panel of options below")
     sampling: str = option("start", "start (s0-reset) | uniform | generative", OneOf(SAMPLINGS))
     rho: str = option("start", "error distribution: start | uniform", OneOf(("start", "uniform")))
-    gamma: float | None = option(None, "discount in [0, 1) (default: the MDP's)",
-                                 Num(0, 1, hi_open=True))
+    setting: str = option("discounted", "discounted: (1.11)'s normalized values | finite: "
+                                         "episodes of exactly H = --horizon steps, a policy "
+                                         "per step, values the H-step sum", OneOf(SETTINGS))
+    gamma: float | None = option(None, "discount in [0, 1) (default: the MDP's); finite "
+                                       "setting: in [0, 1], default 1", Num(0, 1))
     runs: int = option(10, "independent runs R (one batch)", Int())
     episodes: int = option(1000, "budget: calls to the real sampling model", Int())
     seed: int = option(0, "root seed; run i uses fold_in(seed, i)", Int(0, 2**32 - 1))
@@ -94,6 +100,12 @@ class RunConfig:
         check_fields(self)
         if not isinstance(self.mdp, str) or not self.mdp:
             raise InvalidArgumentError(f"mdp = {self.mdp!r} must be a spec or a file path")
+        if self.gamma == 1 and self.setting != "finite":
+            raise InvalidArgumentError("gamma = 1.0 is outside [0, 1): the discounted setting "
+                                       "needs gamma < 1 (setting = finite allows 1)")
+        if self.setting == "finite" and getattr(self.options, "horizon", None) is None:
+            raise InvalidArgumentError("setting = finite needs horizon = H (--horizon H), the "
+                                       "length of every episode")
         points = self.runs * -(-self.episodes // self.record_every)
         if points * CURVE_BYTES > max_memory_bytes():
             raise InvalidArgumentError(

@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from pgexplore.engine.metrics import dense_values, sparse_values
+from pgexplore.engine.metrics import dense_values, sparse_values, stage_values
 from pgexplore.engine.protocol import Params, RunState, Static
 from pgexplore.engine.records import EpisodeView, PackedRecords, pack_records
 from pgexplore.engine.resets import EpisodeNoise, episode_noises
@@ -32,8 +32,13 @@ def episode_metrics(static: Static, params: Params, pi: jax.Array, horizon: jax.
                     V0: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(V^{pi_k}(rho), the regret term, the sparse warm start for next time), for pi (R, S, A);
     V0 (R, S) is this time's warm start. The regret term is V*(rho) - the truncated V (5.1)
-    (``static.truncated``), else V*(rho) - V^{pi_k}(rho), the error (1.30)."""
+    (``static.truncated``), else V*(rho) - V^{pi_k}(rho), the error (1.30). In the finite
+    setting (metrics ``stages``) pi is (R, H, S, A), the term is V*_0(rho) - V^{pi_k}_0(rho),
+    and the third entry keeps V^{pi_k}_0(rho) (R, 1): the last episode's, for the summary."""
     env = params.env
+    if static.metrics == "stages":  # the finite setting: pi (R, H, S, A), the error every time
+        value = stage_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho)
+        return value, params.v_star - value, value[:, None]
     if static.metrics == "sparse":
         value, trunc, V = sparse_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho,
                                         horizon, V0, static.metric_sweeps, static.truncated)

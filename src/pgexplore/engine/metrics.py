@@ -163,3 +163,19 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
                                  (start, jnp.zeros(R, bool), jnp.int32(0)))
     value = pairwise_sum(rho * V)
     return value, (pairwise_sum(rho * V_H) if truncated else value), V
+
+
+def stage_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: jax.Array,
+                 pi: jax.Array, rho: jax.Array) -> jax.Array:
+    """V^pi_0(rho), the finite setting's H-step value (unnormalized, discounted by gamma,
+    default 1) of non-stationary policies pi (R, H, S, A), pi[:, t] the rule of step t, by
+    backward induction on the successor lists (``exact.horizon.policy_stages``' recursion):
+    V_H = 0, Q_t = r + gamma P V_{t+1}, V_t = sum_a pi_t Q_t; H sweeps of S A K each."""
+
+    def back(V, pi_t):
+        Q = reward + gamma * pairwise_sum(prob * jnp.take(V, succ, axis=-1))
+        return row_sum(pi_t * Q)[..., 0], None
+
+    V0 = jnp.zeros(pi.shape[:1] + pi.shape[2:3], reward.dtype)
+    V, _ = jax.lax.scan(back, V0, jnp.moveaxis(pi, 1, 0), reverse=True)
+    return pairwise_sum(rho * V)

@@ -14,12 +14,13 @@ from pgexplore.engine import registry
 from pgexplore.engine.config import RunConfig
 from pgexplore.engine.protocol import Context, Params, Static
 from pgexplore.engine.schedule import Schedule, check_discount
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import as_distribution, control, optimal_policy_uniform
 from pgexplore.exact.solver import solver
 from pgexplore.mdp.finite import FiniteMDP
 from pgexplore.mdp.io import load_mdp
 from pgexplore.mdp.sparse import SparseMDP
-from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf
+from pgexplore.sampling.tables import EnvTables, env_tables, exact_cdf, sparse_env_tables
 
 # The default metric grid keeps at most about this many points per run ...
 METRIC_POINTS = 500
@@ -39,7 +40,8 @@ SWEEP_COST = 0.05
 
 @dataclass(frozen=True)
 class MetricPlan:
-    """How a program computes its exact metrics: ``mode`` off | dense | sparse, on every
+    """How a program computes its exact metrics: ``mode`` off | dense | sparse | stages (the
+    finite setting's H-step values), on every
     ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps;
     ``reason`` says why the default turned them off."""
 
@@ -55,11 +57,14 @@ class MetricPlan:
 
 class Optimum(NamedTuple):
     """The exact optimum a program is measured against, float64: V* (S,), Q* (S, A) and the
-    visitation d^{pi*}_rho (S,) of the uniform optimal policy (``optimal_policy_uniform``)."""
+    visitation d^{pi*}_rho (S,) of the uniform optimal policy (``optimal_policy_uniform``).
+    In the finite setting V* and Q* are the first step's, V*_0 and Q*_0, ``stages`` all of
+    them (V* (H + 1, S), Q* (H, S, A); ``exact.horizon.optimal_stages``), and d is None."""
 
     V: np.ndarray
     Q: np.ndarray
-    d: np.ndarray
+    d: np.ndarray | None
+    stages: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -101,6 +106,8 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
     S, A, K = (int(n) for n in env.succ.shape)
     if not (config.metrics and exact):
         return MetricPlan("off", schedule.episodes, 1)
+    if config.setting == "finite":  # H sweeps of S A K a point: every episode by default
+        return MetricPlan("stages", min(config.metrics_every or 1, schedule.episodes), 1)
     H = schedule.max_horizon
     sweeps = metric_sweeps(gamma)
     truncated = config.regret == "truncated"
@@ -150,10 +157,11 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
                     n_actions=ctx.n_actions, max_horizon=schedule.max_horizon,
                     sampling="generative" if config.sampling == "generative" else "reset",
                     metrics=plan.mode, metric_grid=bool(not schedule.metric.all()),
-                    metric_sweeps=plan.sweeps, truncated=config.regret == "truncated")
+                    metric_sweeps=plan.sweeps, truncated=config.regret == "truncated",
+                    setting=config.setting)
     params = Params(
         env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
-        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode == "sparse"
+        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode in ("sparse", "stages")
               else jnp.zeros((1, 1, 1), jnp.float32)),
         mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         own=built.own_params)
@@ -165,6 +173,8 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
     solves up to its solver's limit, the successor lists beyond, for a ``FiniteMDP`` or a
     ``SparseMDP`` alike), the mismatch coefficient (3.6) from that d, schedule, params."""
     mdp = load_mdp(config.mdp) if mdp is None else mdp
+    if config.setting == "finite":
+        return _prepare_finite(config, mdp)
     g = mdp.resolve_gamma(config.gamma)
     check_discount(g)
     sol = solver(mdp)
@@ -178,6 +188,31 @@ def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Prog
     ctx = Context(mdp, env, g, mdp.n_states, mdp.n_actions, mismatch, True)
     mu_cdf = jnp.asarray(exact_cdf(mu), jnp.float32)
     return _assemble(config, ctx, P, mu_cdf, rho, rho @ V, Optimum(V, Q, d_star), exact=True)
+
+
+def _prepare_finite(config: RunConfig, mdp: FiniteMDP | SparseMDP) -> Program:
+    """``prepare`` in the finite setting: H = the method's ``horizon``, gamma the config's or
+    1, V*_h and Q*_h by backward induction (``exact.horizon``), no mismatch coefficient."""
+    from pgexplore.exact.horizon import optimal_stages
+
+    method = registry.get(config.algorithm)
+    if "finite" not in method.settings:
+        able = [n for n in registry.names() if "finite" in registry.get(n).settings]
+        raise InvalidArgumentError(f"algorithm {config.algorithm!r} has no finite-horizon form "
+                                   f"(setting = finite runs {', '.join(able)})")
+    H = int(config.options.horizon)
+    g = 1.0 if config.gamma is None else float(config.gamma)
+    sol = solver(mdp)
+    succ, prob = sol.successors()
+    V, Q = optimal_stages(mdp, H, g)
+    rho = as_distribution(mdp, config.rho)
+    mu = as_distribution(mdp, "uniform" if config.sampling in ("uniform", "generative") else "start")
+    env = sparse_env_tables(succ, prob, mdp.r, mdp.terminal, mdp.start, g,
+                            reward_noise=mdp.reward_noise)
+    ctx = Context(mdp, env, g, mdp.n_states, mdp.n_actions, float("nan"), True, horizon=H)
+    mu_cdf = jnp.asarray(exact_cdf(mu), jnp.float32)
+    return _assemble(config, ctx, None, mu_cdf, rho, rho @ V[0],
+                     Optimum(V[0], Q[0], None, stages=(V, Q)), exact=True)
 
 
 def prepare_tables(config: RunConfig, env: EnvTables, gamma: float | None = None) -> Program:

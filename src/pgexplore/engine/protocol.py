@@ -20,8 +20,10 @@ from pgexplore.sampling.tables import EnvTables
 
 class EpisodeOut(NamedTuple):
     """What a method's episode gives the loop, each with the run axis first: the episode's
-    normalized return under the MDP's reward (NaN where no trajectory was sampled), its
-    length, and pi_k (R, S, A), the policy the metrics evaluate for this episode."""
+    normalized return under the MDP's reward (NaN where no trajectory was sampled; in the
+    finite setting the H-step sum), its length, and pi_k (R, S, A), the policy the metrics
+    evaluate for this episode ((R, H, S, A) in the finite setting, pi_k[:, t] the rule of
+    step t)."""
 
     ret: jax.Array
     length: jax.Array
@@ -56,6 +58,8 @@ class Method(NamedTuple):
     results(program, states, curves, summary) -> (summary entries, final.npz arrays): what a
       results directory adds (``experiments.runner``).
     compiler_options: XLA options of this method's program on CPU (``placement``).
+    settings: the settings it runs in (``RunConfig.setting``): ``discounted``, and ``finite``
+      where its episode acts on an H-step plan and gives pi_k (R, H, S, A), a rule per step.
     """
 
     name: str
@@ -71,6 +75,7 @@ class Method(NamedTuple):
     results: Callable = lambda program, states, curves, summary: ({}, {})
     compiler_options: tuple = ()
     table: Callable = lambda state: state.theta
+    settings: tuple = ("discounted",)
 
 
 @dataclass(frozen=True)
@@ -80,7 +85,9 @@ class Static:
     uniform) or "generative" (reset to state n mod S, round robin). metrics: off | dense |
     sparse (``engine.metrics``); metric_grid: some row skips the metrics (a real branch
     on the row's flag); metric_sweeps: the sparse way's cap on warm-started sweeps;
-    truncated: the regret term is V* - V_H (5.2), else V* - V (1.30) (no H-step evaluation)."""
+    truncated: the regret term is V* - V_H (5.2), else V* - V (1.30) (no H-step evaluation).
+    setting: discounted | finite (``RunConfig.setting``; metrics ``stages`` there: the H-step
+    value of pi_k (R, H, S, A) by backward induction, ``engine.metrics.stage_values``)."""
 
     method: Method
     own: Any
@@ -92,6 +99,7 @@ class Static:
     metric_grid: bool = False
     metric_sweeps: int = 1
     truncated: bool = True
+    setting: str = "discounted"
 
 
 class Params(NamedTuple):
@@ -121,7 +129,8 @@ class RunState(NamedTuple):
 class Context(NamedTuple):
     """What a method's ``build`` gets besides the config: the MDP (None for a sampling-only
     program), its tables ``env`` (with gamma), gamma, the sizes, the mismatch coefficient
-    (3.6) of rho and mu (NaN when unknown) and whether V* is known (``exact``)."""
+    (3.6) of rho and mu (NaN when unknown) and whether V* is known (``exact``); ``horizon``:
+    the finite setting's H (None in the discounted one)."""
 
     mdp: Any
     env: EnvTables
@@ -130,6 +139,7 @@ class Context(NamedTuple):
     n_actions: int
     mismatch: float
     exact: bool
+    horizon: int | None = None
 
 
 class Built(NamedTuple):

@@ -273,6 +273,8 @@ def _run(config: RunConfig, out: Path, progress: Progress | None,
                                 **({"reason": program.metrics.reason} if program.metrics.reason else {})},
                     "regret": [float(x) if np.isfinite(x) else None for x in regret],
                     "v_star": float(program.rho @ program.optimum.V),
+                    **({"setting": "finite", "horizon": program.schedule.max_horizon}
+                       if config.setting == "finite" else {}),
                     "mismatch_coefficient": program.mismatch
                     if np.isfinite(program.mismatch) else None})
     write_curves(out / "curves.parquet", curves, config.record_every)

@@ -180,7 +180,7 @@ UNIFORM = Policy(uniform_policy, uniform_np)
 def make_method(name: str, config: type, act: Callable, learner: Learner, *,
                 host: Callable = lambda config, ctx, schedule: Host(),
                 plan: Callable | None = None, optimistic: bool = False,
-                policy: Policy = GREEDY) -> Method:
+                policy: Policy = GREEDY, settings: tuple = ("discounted",)) -> Method:
     """A value-based method: act(params, values_s) -> action probabilities (A,); how it learns
     (``Learner``); host(config, ctx, schedule) -> ``Host``, what its build reads from its
     config; plan(static, params, states, n, keys) -> (states, stages) for the R runs at episode
@@ -189,7 +189,8 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
     (H = the schedule's longest episode), and step t of an episode of horizon h acts on
     stages[h - t - 1] (a non-stationary plan) and the table becomes stages[h - 1], the first
     step's; ``optimistic``: the table starts at V_max (else 0); pi_k = policy.jax(table)
-    (``Policy``; default the greedy policy)."""
+    (``Policy``; default the greedy policy); ``settings``: ``Method.settings`` (in the finite
+    setting pi_k is the plan's rule at each step, or the table's repeated H times)."""
 
     def init(static, params) -> ValueState:
         S, A = static.n_states, static.n_actions
@@ -226,7 +227,9 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
         (st, _, _, ret, _, length), _ = jax.lax.scan(step, carry,
                                                      (jnp.arange(H), u_action, u_next, eps))
         counters = Counters(st.counters.resets + 1, st.counters.steps + length)
-        return st._replace(counters=counters), (1.0 - gamma) * ret, length
+        # the discounted setting's normalized return (1.11); the finite one's H-step sum
+        scale = 1.0 if static.setting == "finite" else 1.0 - gamma
+        return st._replace(counters=counters), scale * ret, length
 
     def episode(static, params, states: ValueState, row, noise, n):
         s0 = real_reset(static, params, noise, n)
@@ -237,6 +240,9 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
         if stages is not None:  # pi_k: the plan's first step
             states = states._replace(table=stages[:, row["horizon"] - 1])
         pis = jax.vmap(policy.jax)(states.table)
+        if static.setting == "finite":  # pi_k (R, H, S, A): step t's rule, t = 0, ..., H - 1
+            pis = (policy.jax(jnp.flip(stages, axis=1)) if stages is not None else
+                   jnp.broadcast_to(pis[:, None], (pis.shape[0], static.max_horizon, *pis.shape[1:])))
         run = lambda st, nz, s, sg: one_run(static, params, st, s, nz.u_action,  # noqa: E731
                                             nz.u_next, nz.eps, row["horizon"], sg)
         states, ret, length = jax.vmap(run, in_axes=(0, NOISE_AXES, 0, 0))(states, noise, s0,
@@ -247,7 +253,10 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
         schedule = Schedule(episode_horizons(config.preset, ctx.gamma, np.arange(run.episodes),
                                              config.horizon))
         rm = reward_scale(ctx.env)
-        start = float(np.float32(rm)) / (1.0 - ctx.gamma)
+        # V_max: r_max times the discounted steps (1/(1 - gamma); the finite setting's H steps)
+        steps = 1.0 / (1.0 - ctx.gamma) if ctx.horizon is None else float(
+            ctx.horizon if ctx.gamma == 1 else (1.0 - ctx.gamma**ctx.horizon) / (1.0 - ctx.gamma))
+        start = float(np.float32(rm)) * steps
         own = host(config, ctx, schedule)
         static = ValueStatic(int(ctx.env.succ.shape[2]), own.options,
                              resolve_rewards(own.rewards, ctx.env))
@@ -255,4 +264,4 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
 
     return Method(name=name, config=config, init=init, episode=episode, build=build,
                   final_policy=policy.numpy, table=lambda state: state.table,
-                  two_copies=lambda static: True)
+                  two_copies=lambda static: True, settings=settings)

@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import PsrlConfig
 from pgexplore.methods.value.family import act_greedy
@@ -259,6 +260,9 @@ def prior_params(config: PsrlConfig, n_states: int) -> PsrlParams:
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    if ctx.horizon is not None and config.acts != "plan":
+        raise InvalidArgumentError(f"psrl acts = {config.acts!r} plans a discounted model; the "
+                                   "finite setting acts on the H-step plan (acts = plan)")
     return value_based.Host(prior_params(config, ctx.n_states),
                             PsrlStatic(config.resample_every, config.sweeps, config.acts,
                                        config.elsewhere),
@@ -267,4 +271,4 @@ def _host(config, ctx, schedule) -> value_based.Host:
 
 METHOD = value_based.make_method("psrl", PsrlConfig, act_greedy,
                                 value_based.Learner(MODEL.learn, _tables, MODEL.moves),
-                                host=_host, plan=_plan)
+                                host=_host, plan=_plan, settings=("discounted", "finite"))

@@ -16,4 +16,4 @@ def _learn(static, params, st, s, a, r, nxt, alive):
 
 
 METHOD = value_based.make_method("random", ValueConfig, _act, value_based.Learner(_learn),
-                                 policy=value_based.UNIFORM)
+                                 policy=value_based.UNIFORM, settings=("discounted", "finite"))
