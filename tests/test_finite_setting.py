@@ -116,3 +116,78 @@ def test_the_command_line_runs_the_finite_setting_and_says_so(tmp_path, capsys):
     assert summary["setting"] == "finite" and summary["horizon"] == 20
     V, _ = optimal_stages(load_mdp(OSBAND), 20)
     assert summary["v_star"] == pytest.approx(float(load_mdp(OSBAND).start @ V[0]), rel=1e-12)
+
+
+def _np_stage_plan(trans, visits, succ, r, terminal, c, r_max, L, H, bonus, gamma=1.0):
+    """UCBVI's finite-setting plan in float64 NumPy, loop by loop (``ucbvi.stage_plan``)."""
+    S, A, K = trans.shape
+    cap = H * r_max
+    V = np.zeros(S)
+    stages = np.zeros((H, S, A))
+    for j in range(H):
+        Q = np.full((S, A), cap)
+        for s in range(S):
+            for a in range(A):
+                n = visits[s, a]
+                if n == 0:
+                    continue
+                p = trans[s, a] / n
+                nxt = np.array([V[succ[s, a, k]] for k in range(K)])
+                mean = float(p @ nxt)
+                if bonus == "hoeffding":
+                    b = c * cap * L * np.sqrt(1.0 / n)
+                else:
+                    var = max(float(p @ (nxt * nxt)) - mean * mean, 0.0)
+                    b = c * (np.sqrt(8 * L * var / n) + 14 * cap * L / (3 * n))
+                Q[s, a] = min(r[s, a] + b + gamma * mean, cap)
+        stages[j] = Q
+        V = np.where(terminal, 0.0, Q.max(axis=1))
+    return stages
+
+
+@pytest.mark.parametrize("bonus", ["hoeffding", "bernstein"])
+def test_ucbvis_stage_plan_is_the_papers_recursion(bonus):
+    """``ucbvi.stage_plan`` (JAX, float32) against a plain loop in float64 on random counts of
+    a random MDP's successor lists, some pairs unvisited."""
+    from pgexplore.methods.value.ucbvi import stage_plan
+    from pgexplore.sampling.tables import env_tables
+
+    mdp = random_mdp(n_states=6, n_actions=2, branching=3, seed=1, gamma=0.9)
+    env = env_tables(mdp)
+    rng = np.random.default_rng(5)
+    real = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0) > 0
+    trans = np.where(real, rng.integers(0, 6, size=real.shape), 0).astype(np.float32)
+    trans[0, 1] = 0.0  # an unvisited pair
+    visits = trans.sum(-1)
+    env1 = env._replace(gamma=jnp.float32(1.0))
+    got = stage_plan(jnp.asarray(trans), jnp.asarray(visits), env1, jnp.float32(0.05),
+                     jnp.float32(1.0), jnp.float32(3.0), 7, bonus)
+    want = _np_stage_plan(trans, visits, np.asarray(env.succ), mdp.r, mdp.terminal, 0.05, 1.0,
+                          3.0, 7, bonus)
+    np.testing.assert_allclose(np.asarray(got), want, rtol=2e-6, atol=1e-6)
+
+
+def test_ucbvi_with_the_true_counts_and_no_bonus_acts_optimally_in_episode_1():
+    """Counts 10^9 P and c = 0: UCBVI's plan is the true model's backward induction, so the
+    first episode's plan has error 0."""
+    cfg = RunConfig(mdp=OSBAND, algorithm="ucbvi", setting="finite", horizon=20, runs=2,
+                    episodes=1, seed=0, stage_bonus_scale=0.0)
+    program = prepare(cfg)
+    states = initial_states(program, cfg.runs)
+    prob = np.diff(np.asarray(program.params.env.succ_cdf, np.float64), axis=-1, prepend=0.0)
+    counts = np.broadcast_to(np.float32(prob * 1e9), (cfg.runs, *prob.shape))
+    own = states.own._replace(visits=jnp.asarray(counts.sum(-1)),
+                              extra=states.own.extra._replace(trans=jnp.asarray(counts)))
+    (*_, rec), = list(chunks(program, states._replace(own=own), run_keys(0, range(2)), 0, 1))
+    np.testing.assert_allclose(rec["value"][:, 0], float(program.params.v_star), rtol=1e-5)
+
+
+def test_ucbvi_at_the_papers_constant_explores_and_its_default_learns():
+    """The finite setting's UCBVI on Osband et al.'s RiverSwim, H = 20, 300 episodes, 3 runs:
+    at Azar et al.'s c = 7 (preset theory) the bonus keeps every pair optimistic and no run
+    is solved; the measured default solves every run (docs/baselines.md)."""
+    base = dict(mdp=OSBAND, algorithm="ucbvi", setting="finite", horizon=20, runs=3,
+                episodes=300, seed=0)
+    for preset, solved in (("theory", 0), ("practical", 3)):
+        program, states, _ = run(RunConfig(**base, preset=preset))
+        assert sum(summarize(program, states)["solved"]) == solved, preset

@@ -22,6 +22,15 @@ The common ground, and where the two differ by construction:
   evenly) of the episode's plan at its first step, Q_0 for rlberry, evaluated exactly,
   err = V*(rho) - V^pi(rho) in the normalized convention (1.11); calls to solve
   (``experiments.measures.calls_to_solve``) and the regret (1.30) summed over the budget.
+- **The finite setting** (``--setting finite``, gamma 1): rlberry's ``PSRLAgent`` and
+  ``UCBVIAgent`` at ``gamma = 1`` against pgexplore's ``--setting finite``. Each episode's
+  executed plan, the greedy rule of each step's Q_h (ties split evenly), is scored by its
+  exact H-step value, err = V*_0(s0) - V^pi_0(s0) (``exact.horizon``), in the MDP's own
+  reward units; the regret is their sum. rlberry's UCBVI learns its rewards (R-hat) and adds
+  its "simplified Bernstein" bonus, c sqrt(1/n) + v_max_h / n capped at v_max_h (its
+  default, c = 1 with rewards in [0, 1]); pgexplore's ``ucbvi`` knows the rewards and adds
+  UCBVI-CH's c H r_max L sqrt(1/n) (Azar et al. 2017, Alg. 3), at the paper's c = 7 and at
+  its default (``UCBVI_STAGE_SCALE``).
 """
 
 from __future__ import annotations
@@ -45,24 +54,24 @@ ROWS = {  # name: (pgexplore spec, H, budget in episodes)
     "riverswim-12": ("riverswim:n_states=12", 60, 8000),
 }
 KNOWN = 1e12
+FINITE_ROWS = {  # name: (pgexplore spec, H, budget in episodes), gamma 1
+    "osband-riverswim-h20": ("riverswim:variant=osband", 20, 2000),
+    "riverswim-6-h20": ("riverswim", 20, 2000),
+    "deepsea-10": ("deepsea:size=10", 10, 2000),
+}
 
 
 def reference_errors(spec: str, H: int, episodes: int, seed: int, prior_mass: float,
                      score) -> np.ndarray:
     """rlberry-research's PSRL for ``episodes`` episodes of H steps: err of each episode's
     plan's first-step greedy policy (``score``)."""
-    from rlberry.spaces import Discrete
     from rlberry_research.agents.psrl import PSRLAgent
 
     from pgexplore.envs import from_spec
-    from pgexplore.gym import FiniteMDPEnv
 
     mdp = from_spec(spec)
-    scale = float(np.abs(mdp.r).max())
-    env = FiniteMDPEnv(mdp.replace(r=mdp.r / scale))
-    env.reward_range = (0.0, 1.0)
+    env, scale = _rlberry_env(mdp)
     S = mdp.n_states
-    env.observation_space, env.action_space = Discrete(S), Discrete(mdp.n_actions)  # rlberry's
     agent = PSRLAgent(env, gamma=mdp.gamma, horizon=H, scale_prior_transition=prior_mass / S,
                       bernoullized_reward=False, seeder=seed)
     r01 = mdp.r / scale
@@ -73,6 +82,120 @@ def reference_errors(spec: str, H: int, episodes: int, seed: int, prior_mass: fl
         agent._run_episode()  # samples, plans Q (H, S, A) by backward induction, acts on it
         err[k] = score(agent.Q[0])
     return err
+
+
+def _rlberry_env(mdp):
+    """pgexplore's MDP as rlberry takes it: rewards divided by max |r|; (env, scale)."""
+    from rlberry.spaces import Discrete
+
+    from pgexplore.gym import FiniteMDPEnv
+
+    scale = float(np.abs(mdp.r).max())
+    env = FiniteMDPEnv(mdp.replace(r=mdp.r / scale))
+    env.reward_range = (0.0, 1.0)
+    env.observation_space, env.action_space = Discrete(mdp.n_states), Discrete(mdp.n_actions)
+    return env, scale
+
+
+def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
+                     prior_mass: float, score) -> np.ndarray:
+    """rlberry-research's PSRL or UCBVI at gamma = 1 for ``episodes`` episodes of H steps: the
+    err of each episode's executed plan (``score`` of its Q (H, S, A)). PSRL samples and plans
+    inside ``_run_episode``; UCBVI acts on the Q its last episode planned."""
+    from rlberry_research.agents.psrl import PSRLAgent
+    from rlberry_research.agents.ucbvi import UCBVIAgent
+
+    from pgexplore.envs import from_spec
+
+    mdp = from_spec(spec)
+    env, scale = _rlberry_env(mdp)
+    err = np.empty(episodes)
+    if agent == "psrl":
+        a = PSRLAgent(env, gamma=1.0, horizon=H, scale_prior_transition=prior_mass / mdp.n_states,
+                      bernoullized_reward=False, seeder=seed)
+        r01 = mdp.r / scale
+        a.M_sa[..., 0] = KNOWN * r01 + 1.0
+        a.M_sa[..., 1] = KNOWN * (1.0 - r01) + 1.0
+        for k in range(episodes):
+            a._run_episode()
+            err[k] = score(a.Q)
+        return err
+    a = UCBVIAgent(env, gamma=1.0, horizon=H, seeder=seed)
+    for k in range(episodes):
+        err[k] = score(a.Q)
+        a._run_episode()
+    return err
+
+
+def finite_scorer(spec: str, H: int):
+    """err of the greedy plan of Q (H, S, A), exact H-step values (``exact.horizon``), cached."""
+    from pgexplore.envs import from_spec
+    from pgexplore.exact.horizon import greedy_stages, optimal_stages, policy_stages
+
+    mdp = from_spec(spec)
+    V, _ = optimal_stages(mdp, H)
+    v_star = float(mdp.start @ V[0])
+    cache: dict[bytes, float] = {}
+
+    def score(Q: np.ndarray) -> float:
+        pi = greedy_stages(Q)
+        key = pi.tobytes()
+        if key not in cache:
+            cache[key] = v_star - float(mdp.start @ policy_stages(mdp, pi, H)[0][0])
+        return cache[key]
+
+    return score, v_star
+
+
+def ours_finite(algorithm: str, spec: str, H: int, episodes: int, seeds: int, **options):
+    """pgexplore's ``--setting finite`` run of ``algorithm``: (err (R, K), calls (R, K))."""
+    from pgexplore.algorithms import RunConfig, run
+
+    cfg = RunConfig(mdp=spec, algorithm=algorithm, setting="finite", horizon=H, runs=seeds,
+                    episodes=episodes, seed=0, rewards="known", checkpoint_every=episodes,
+                    **options)
+    _, _, curves = run(cfg)
+    return np.asarray(curves["error"], np.float64), np.asarray(curves["calls"])
+
+
+def finite_rows(args) -> dict:
+    """The finite setting's table: each row's references and pgexplore's runs."""
+    rows = {}
+    for name in args.rows.split(","):
+        spec, H, K = FINITE_ROWS[name]
+        score, v_star = finite_scorer(spec, H)
+        row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
+        calls = None
+        for label, algorithm, options in (
+                ("pgexplore psrl", "psrl", {"prior_mass": args.prior_mass}),
+                ("pgexplore ucbvi, c = 7 (the paper's)", "ucbvi", {"stage_bonus_scale": 7.0}),
+                ("pgexplore ucbvi (its default c)", "ucbvi", {})):
+            t = time.perf_counter()
+            err, calls = ours_finite(algorithm, spec, H, K, args.seeds, **options)
+            row[label] = measure(err, calls, v_star) | {"seconds": time.perf_counter() - t}
+        for agent in ("psrl", "ucbvi"):
+            t = time.perf_counter()
+            ref = np.stack([reference_finite(agent, spec, H, K, seed, args.prior_mass, score)
+                            for seed in range(args.seeds)])
+            row[f"rlberry-research {agent.upper()}"] = measure(ref, calls, v_star) | {
+                "seconds": time.perf_counter() - t}
+        rows[name] = row
+        _print_row(name, row, args)
+    return rows
+
+
+def _print_row(name: str, row: dict, args) -> None:
+    print(f"\n{name} ({row['spec']}, H = {row['H']}, {row['budget']} episodes, {args.seeds} "
+          f"seeds, prior mass {args.prior_mass})")
+    print("| method | solved | median calls to solve [95% CI] | mean regret [95% CI] |")
+    print("| --- | --- | --- | --- |")
+    for who, m in row.items():
+        if isinstance(m, dict):
+            lo, hi = m["median_calls_to_solve_ci95"]
+            rlo, rhi = m["regret_mean_ci95"]
+            print(f"| {who} | {m['solved']:.0%} | {m['median_calls_to_solve']:,.1f} "
+                  f"[{lo:,.0f}-{hi:,.0f}] | {m['regret_mean']:,.1f} [{rlo:,.1f}-{rhi:,.1f}] |",
+                  flush=True)
 
 
 def scorer(spec: str):
@@ -140,14 +263,19 @@ def provenance(args) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rows", default=",".join(ROWS), help="comma-separated: " + ", ".join(ROWS))
+    ap.add_argument("--setting", default="discounted", choices=("discounted", "finite"))
+    ap.add_argument("--rows", default=None, help="comma-separated: " + ", ".join(ROWS)
+                    + " (discounted); " + ", ".join(FINITE_ROWS) + " (finite)")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--prior-mass", type=float, default=1.0)
     ap.add_argument("--snapshot", default=None, help="the rlberry-research commit installed")
     ap.add_argument("--json", default=None, help="write the results here")
     args = ap.parse_args()
+    args.rows = args.rows or ",".join(FINITE_ROWS if args.setting == "finite" else ROWS)
     out = {"provenance": provenance(args), "rows": {}}
-    for name in args.rows.split(","):
+    if args.setting == "finite":
+        out["rows"] = finite_rows(args)
+    for name in (args.rows.split(",") if args.setting == "discounted" else ()):
         spec, H, K = ROWS[name]
         score, v_star = scorer(spec)
         t = time.perf_counter()
@@ -165,17 +293,7 @@ def main() -> None:
                 "seconds": time.perf_counter() - t}
         row["rlberry-research PSRL"] = measure(ref, calls, v_star) | {"seconds": t_ref}
         out["rows"][name] = row
-        print(f"\n{name} ({spec}, H = {H}, {K} episodes, {args.seeds} seeds, prior mass "
-              f"{args.prior_mass})")
-        print("| method | solved | median calls to solve [95% CI] | mean regret [95% CI] |")
-        print("| --- | --- | --- | --- |")
-        for who, m in row.items():
-            if isinstance(m, dict):
-                lo, hi = m["median_calls_to_solve_ci95"]
-                rlo, rhi = m["regret_mean_ci95"]
-                print(f"| {who} | {m['solved']:.0%} | {m['median_calls_to_solve']:,.1f} "
-                      f"[{lo:,.0f}-{hi:,.0f}] | {m['regret_mean']:,.0f} [{rlo:,.0f}-{rhi:,.0f}] |",
-                      flush=True)
+        _print_row(name, row, args)
     if args.json:
         path = Path(args.json)
         tmp = path.with_suffix(".tmp")

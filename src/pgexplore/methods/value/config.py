@@ -65,16 +65,24 @@ UCBVI_DELTA = 0.1
 
 
 UCBVI_BONUS_SCALE = 1e-3
+# The finite setting's c of c H r_max L sqrt(1/n): Azar, Osband and Munos (2017), Alg. 3,
+# take 7 (preset theory); the default is measured (docs/baselines.md, "UCBVI in the finite
+# setting").
+UCBVI_PAPER_SCALE = 7.0
+UCBVI_STAGE_SCALE = 0.003
 
 
 @dataclass(frozen=True)
 class UcbviConfig(ValueConfig):
-    """UCBVI's bonus constant c, its width and its rewards."""
+    """UCBVI's bonus constant c, its width and its rewards; the finite setting's c."""
 
     bonus_scale: float = option(UCBVI_BONUS_SCALE, "c of the bonus c V_max sqrt(L/n)", Num(0),
                                 was="ucbvi_bonus_scale")
     bonus: str = option("hoeffding", "hoeffding (UCBVI-CH) | bernstein (UCBVI-BF)",
                         OneOf(BONUSES), was="ucbvi_bonus")
+    stage_bonus_scale: float | None = option(
+        None, "setting = finite: c of the bonus c H r_max L sqrt(1/n) (default: measured; "
+              "preset theory: Azar et al.'s 7)", Num(0))
     rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
                                   "| known: r(s, a) | empirical: the mean reward drawn",
                           OneOf(REWARDS), was="ucbvi_rewards")

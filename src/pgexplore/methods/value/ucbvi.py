@@ -13,7 +13,15 @@ the steps of the budget, delta = 0.1, and c is ``bonus_scale`` (default 1e-3: th
 of docs/baselines.md).
 Planning is UCBVI_SWEEPS sweeps of value iteration per episode, warm-started from the last
 episode's Q (the optimistic values only fall as counts grow, so they converge over episodes
-rather than within one).
+rather than within one). This discounted form is stationary, and at c = 1e-3 its bonus is
+tiny: an unvisited pair's V_max does the exploring, as R-max with m = 1 would. It is not the
+paper's algorithm.
+
+In the finite setting (``setting = finite``) ``ucbvi`` is the paper's: a plan per episode by
+backward induction over the H steps (``stage_plan``), Q_h capped at H r_max, the greedy rule
+of each step's Q_h, and UCBVI-CH's bonus c H r_max L sqrt(1/n) (or UCBVI-BF's first two
+terms) with c = ``stage_bonus_scale``: Azar et al.'s 7 under preset ``theory``, else
+UCBVI_STAGE_SCALE = 0.003, measured (docs/baselines.md, "The finite setting").
 """
 
 from __future__ import annotations
@@ -25,7 +33,13 @@ import jax
 import jax.numpy as jnp
 
 from pgexplore.methods.value import family as value_based
-from pgexplore.methods.value.config import UCBVI_DELTA, UCBVI_SWEEPS, UcbviConfig
+from pgexplore.methods.value.config import (
+    UCBVI_DELTA,
+    UCBVI_PAPER_SCALE,
+    UCBVI_STAGE_SCALE,
+    UCBVI_SWEEPS,
+    UcbviConfig,
+)
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import (
     MODEL,
@@ -39,6 +53,13 @@ class UcbviParams(NamedTuple):
     log_term: jax.Array  # L
 
 
+class UcbviStageParams(NamedTuple):
+    """The finite setting's numbers (``stage_plan``): its c and L."""
+
+    stage_bonus: jax.Array
+    log_term: jax.Array
+
+
 def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.Array,
                r_max: jax.Array, log_term: jax.Array, sweeps: int,
                bonus: str = "hoeffding", r: jax.Array | None = None) -> jax.Array:
@@ -49,8 +70,51 @@ def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.A
                              log_term, sweeps, bonus, r)
 
 
+def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: jax.Array,
+               log_term: jax.Array, H: int, bonus: str = "hoeffding",
+               r: jax.Array | None = None) -> jax.Array:
+    """UCBVI's optimistic H-step plan in the finite setting (Azar, Osband and Munos 2017,
+    Algorithms 1 and 2), by backward induction on the empirical model P-hat of the counts:
+    (H, S, A), stages[j] the Q with j + 1 steps to go,
+
+        Q_{j+1}(s, a) = min(H r_max, r(s, a) + b(s, a) + gamma sum_s' P-hat(s'|s, a) V_j(s')),
+        V_j = max_a Q_j (0 at terminal states, V_0 = 0),  Q_{j+1}(s, a) = H r_max where n = 0,
+
+    with UCBVI-CH's bonus b = c H r_max L sqrt(1/n) (their Algorithm 3, bonus_1 = 7 H L
+    sqrt(1/n) for rewards in [0, 1], L = ln(5 S A T/delta)) or, with ``bernstein``, the first
+    two terms of UCBVI-BF's (Algorithm 4): c (sqrt(8 L Var_{P-hat} V_j / n) + 14 H r_max L /
+    (3 n)), stage by stage (the discounted form's ``optimism`` module leaves out the same
+    third term). Departure: Algorithm 2 also takes the minimum with the last episode's Q_h
+    (a device of the proof); rlberry-research's UCBVI does not, nor does this."""
+    gamma = env.gamma
+    n = jnp.maximum(visits, 1.0)
+    p_hat = trans / n[..., None]
+    rewards = env.r if r is None else r
+    cap = H * r_max
+
+    def back(V, _):
+        nxt = V[env.succ]
+        mean = jnp.sum(p_hat * nxt, axis=-1)
+        if bonus == "hoeffding":
+            b = c * cap * log_term * jnp.sqrt(1.0 / n)
+        else:
+            var = jnp.maximum(jnp.sum(p_hat * nxt * nxt, axis=-1) - mean * mean, 0.0)
+            b = c * (jnp.sqrt(8.0 * log_term * var / n) + 14.0 * cap * log_term / (3.0 * n))
+        Q = jnp.where(visits > 0, jnp.minimum(rewards + b + gamma * mean, cap), cap)
+        return jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1)), Q
+
+    return jax.lax.scan(back, jnp.zeros(visits.shape[0], visits.dtype), None, length=H)[1]
+
+
 def _plan(static, params, states, n, keys):
     own = params.own
+    if static.setting == "finite":
+        def plan(st):
+            return stage_plan(st.extra.trans, st.visits, params.env, own.extra.stage_bonus,
+                              own.r_max, own.extra.log_term, static.max_horizon,
+                              static.own.options, model_rewards(static, st))
+
+        return states, jax.vmap(plan)(states)
 
     def one(st):
         return st._replace(table=ucbvi_plan(st.table, st.extra.trans, st.visits, params.env,
@@ -64,10 +128,16 @@ def _plan(static, params, states, n, keys):
 def _host(config, ctx, schedule) -> value_based.Host:
     S, A = ctx.n_states, ctx.n_actions
     steps = schedule.episodes * schedule.max_horizon
-    return value_based.Host(UcbviParams(jnp.float32(config.bonus_scale),
-                                        jnp.float32(math.log(5 * S * A * steps / UCBVI_DELTA))),
-                            config.bonus, config.rewards)
+    log_term = jnp.float32(math.log(5 * S * A * steps / UCBVI_DELTA))
+    if ctx.horizon is None:
+        return value_based.Host(UcbviParams(jnp.float32(config.bonus_scale), log_term),
+                                config.bonus, config.rewards)
+    c = config.stage_bonus_scale
+    if c is None:
+        c = UCBVI_PAPER_SCALE if config.preset == "theory" else UCBVI_STAGE_SCALE
+    return value_based.Host(UcbviStageParams(jnp.float32(c), log_term), config.bonus,
+                            config.rewards)
 
 
 METHOD = value_based.make_method("ucbvi", UcbviConfig, act_greedy, MODEL, host=_host, plan=_plan,
-                                 optimistic=True)
+                                 optimistic=True, settings=("discounted", "finite"))
