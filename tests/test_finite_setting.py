@@ -62,8 +62,13 @@ def test_random_acts_uniformly_and_its_error_is_the_uniform_plans():
 def test_psrl_with_a_prior_on_the_true_model_acts_optimally_in_episode_1():
     """Counts 10^9 P(s'|s, a) in every pair before the first episode (a posterior concentrated
     on the true model): the H-step plan PSRL executes in episode 1 has error 0 (float32)."""
-    cfg = RunConfig(mdp=OSBAND, algorithm="psrl", setting="finite", horizon=20, runs=3,
-                    episodes=1, seed=0)
+    _first_episode_on_the_true_counts(RunConfig(mdp=OSBAND, algorithm="psrl", setting="finite",
+                                                horizon=20, runs=3, episodes=1, seed=0))
+
+
+def _first_episode_on_the_true_counts(cfg):
+    """Episode 1 of ``cfg`` from counts 10^9 P(s'|s, a) in every pair: its plan's value is
+    V*_0(s0) (float32)."""
     program = prepare(cfg)
     states = initial_states(program, cfg.runs)
     prob = np.diff(np.asarray(program.params.env.succ_cdf, np.float64), axis=-1, prepend=0.0)
@@ -170,16 +175,9 @@ def test_ucbvis_stage_plan_is_the_papers_recursion(bonus):
 def test_ucbvi_with_the_true_counts_and_no_bonus_acts_optimally_in_episode_1():
     """Counts 10^9 P and c = 0: UCBVI's plan is the true model's backward induction, so the
     first episode's plan has error 0."""
-    cfg = RunConfig(mdp=OSBAND, algorithm="ucbvi", setting="finite", horizon=20, runs=2,
-                    episodes=1, seed=0, stage_bonus_scale=0.0)
-    program = prepare(cfg)
-    states = initial_states(program, cfg.runs)
-    prob = np.diff(np.asarray(program.params.env.succ_cdf, np.float64), axis=-1, prepend=0.0)
-    counts = np.broadcast_to(np.float32(prob * 1e9), (cfg.runs, *prob.shape))
-    own = states.own._replace(visits=jnp.asarray(counts.sum(-1)),
-                              extra=states.own.extra._replace(trans=jnp.asarray(counts)))
-    (*_, rec), = list(chunks(program, states._replace(own=own), run_keys(0, range(2)), 0, 1))
-    np.testing.assert_allclose(rec["value"][:, 0], float(program.params.v_star), rtol=1e-5)
+    _first_episode_on_the_true_counts(RunConfig(
+        mdp=OSBAND, algorithm="ucbvi", setting="finite", horizon=20, runs=2, episodes=1, seed=0,
+        stage_bonus_scale=0.0))
 
 
 def test_ucbvi_at_the_papers_constant_explores_and_its_default_learns():

@@ -57,6 +57,7 @@ KNOWN = 1e12
 FINITE_ROWS = {  # name: (pgexplore spec, H, budget in episodes), gamma 1
     "osband-riverswim-h20": ("riverswim:variant=osband", 20, 2000),
     "riverswim-6-h20": ("riverswim", 20, 2000),
+    "riverswim-12-h20": ("riverswim:n_states=12", 20, 4000),
     "deepsea-10": ("deepsea:size=10", 10, 2000),
 }
 
@@ -84,14 +85,15 @@ def reference_errors(spec: str, H: int, episodes: int, seed: int, prior_mass: fl
     return err
 
 
-def _rlberry_env(mdp):
-    """pgexplore's MDP as rlberry takes it: rewards divided by max |r|; (env, scale)."""
+def _rlberry_env(mdp, shift: float = 0.0):
+    """pgexplore's MDP as rlberry takes it: rewards (r - shift) / scale in [0, 1], scale =
+    max |r - shift|; (env, scale)."""
     from rlberry.spaces import Discrete
 
     from pgexplore.gym import FiniteMDPEnv
 
-    scale = float(np.abs(mdp.r).max())
-    env = FiniteMDPEnv(mdp.replace(r=mdp.r / scale))
+    scale = float(np.abs(mdp.r - shift).max())
+    env = FiniteMDPEnv(mdp.replace(r=(mdp.r - shift) / scale))
     env.reward_range = (0.0, 1.0)
     env.observation_space, env.action_space = Discrete(mdp.n_states), Discrete(mdp.n_actions)
     return env, scale
@@ -108,12 +110,16 @@ def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
     from pgexplore.envs import from_spec
 
     mdp = from_spec(spec)
-    env, scale = _rlberry_env(mdp)
+    # rlberry's reward posterior is a Beta on [0, 1]: DeepSea's move costs are shifted up,
+    # which moves every plan's value by the same amount (every episode reaches the bottom at
+    # step H = N), so no greedy plan changes
+    shift = min(float(mdp.r.min()), 0.0)
+    env, scale = _rlberry_env(mdp, shift)
     err = np.empty(episodes)
     if agent == "psrl":
         a = PSRLAgent(env, gamma=1.0, horizon=H, scale_prior_transition=prior_mass / mdp.n_states,
                       bernoullized_reward=False, seeder=seed)
-        r01 = mdp.r / scale
+        r01 = (mdp.r - shift) / scale
         a.M_sa[..., 0] = KNOWN * r01 + 1.0
         a.M_sa[..., 1] = KNOWN * (1.0 - r01) + 1.0
         for k in range(episodes):
@@ -181,7 +187,17 @@ def finite_rows(args) -> dict:
                 "seconds": time.perf_counter() - t}
         rows[name] = row
         _print_row(name, row, args)
+        _write(args, {"provenance": provenance(args), "rows": rows})  # each row as it ends
     return rows
+
+
+def _write(args, out: dict) -> None:
+    """``out`` to ``--json``, atomically (a killed run keeps the rows it finished)."""
+    if args.json:
+        path = Path(args.json)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(out, indent=1, default=float) + "\n")
+        tmp.replace(path)
 
 
 def _print_row(name: str, row: dict, args) -> None:
@@ -294,11 +310,7 @@ def main() -> None:
         row["rlberry-research PSRL"] = measure(ref, calls, v_star) | {"seconds": t_ref}
         out["rows"][name] = row
         _print_row(name, row, args)
-    if args.json:
-        path = Path(args.json)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(out, indent=1, default=float) + "\n")
-        tmp.replace(path)
+    _write(args, out)
 
 
 if __name__ == "__main__":
