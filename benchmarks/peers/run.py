@@ -179,7 +179,7 @@ def finite_rows(args) -> dict:
             t = time.perf_counter()
             err, calls = ours_finite(algorithm, spec, H, K, args.seeds, **options)
             row[label] = measure(err, calls, v_star) | {"seconds": time.perf_counter() - t}
-        for agent in ("psrl", "ucbvi"):
+        for agent in args.agents.split(","):
             t = time.perf_counter()
             ref = np.stack([reference_finite(agent, spec, H, K, seed, args.prior_mass, score)
                             for seed in range(args.seeds)])
@@ -283,6 +283,8 @@ def main() -> None:
     ap.add_argument("--rows", default=None, help="comma-separated: " + ", ".join(ROWS)
                     + " (discounted); " + ", ".join(FINITE_ROWS) + " (finite)")
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--agents", default="psrl,ucbvi", help="finite setting: the references run "
+                    "(rlberry's UCBVI takes about 5 min a seed on DeepSea 10 here)")
     ap.add_argument("--prior-mass", type=float, default=1.0)
     ap.add_argument("--snapshot", default=None, help="the rlberry-research commit installed")
     ap.add_argument("--json", default=None, help="write the results here")
