@@ -340,3 +340,18 @@ def test_a_run_stopped_by_a_nan_in_its_first_chunk_leaves_nothing(tmp_path, monk
     with pytest.raises(NumericalError):
         runner.run_experiment(RunConfig(mdp="crossroads:depth=3", runs=1, episodes=20), out)
     assert (out.exists() and not any(out.iterdir())) if given else not out.exists()
+
+
+def test_a_methods_tables_beyond_memory_are_refused_before_the_directory(tmp_path, capsys,
+                                                                         monkeypatch):
+    """Found this stop: PSRL's exact posterior (``elsewhere = all``) holds (S, A, S) per run,
+    and on DeepSea 200 (40,001 states) 10 runs need 238 GiB; NumPy's MemoryError came as a
+    traceback after DIR and its lock were made. One run's start times the runs is now checked
+    against the memory cap in ``prepare`` (here lowered to 1 MB: 401 states need 2.6 MB a run)."""
+    monkeypatch.setenv("PGEXPLORE_MAX_MEMORY_BYTES", str(10**6))
+    out = tmp_path / "out"
+    assert main(["run", "deepsea:size=20", "--algorithm", "psrl", "--elsewhere", "all",
+                 "--episodes", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "psrl's tables for runs = 10 on 401 states need about" in err[0]
+    assert "PGEXPLORE_MAX_MEMORY_BYTES" in err[0] and not out.exists()

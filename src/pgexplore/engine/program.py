@@ -7,11 +7,12 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from pgexplore.engine import registry
-from pgexplore.engine.config import RunConfig
+from pgexplore.engine.config import RunConfig, max_memory_bytes
 from pgexplore.engine.protocol import Context, Params, Static
 from pgexplore.engine.schedule import Schedule, check_discount
 from pgexplore.errors import InvalidArgumentError
@@ -165,7 +166,28 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
               else jnp.zeros((1, 1, 1), jnp.float32)),
         mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         own=built.own_params)
+    check_state_memory(config, static, params)
     return Program(config, ctx.mdp, g, schedule, static, params, optimum, rho, ctx.mismatch, plan)
+
+
+def check_state_memory(config: RunConfig, static: Static, params: Params) -> None:
+    """Refuse runs whose states would not fit, before any is allocated or written: one run's
+    start (``Method.init``: NumPy zeros, whose pages the system commits only when written)
+    times ``runs``, against the memory cap (``engine.config.max_memory_bytes``), naming both.
+    A start that cannot even be reserved (an address-space limit) is refused the same way."""
+    cap = max_memory_bytes()
+    try:
+        one = static.method.init(static, params)
+        need = config.runs * sum(np.asarray(x).nbytes for x in jax.tree.leaves(one))
+    except MemoryError:
+        need = float("inf")
+    if need > cap:
+        size = "more than the address space allows" if need == float("inf") else (
+            f"about {need / 2**30:,.1f} GiB")
+        raise InvalidArgumentError(
+            f"{config.algorithm}'s tables for runs = {config.runs:,} on {static.n_states:,} "
+            f"states need {size}, over the cap of {cap / 2**30:,.1f} GiB (set "
+            "PGEXPLORE_MAX_MEMORY_BYTES to lift it, or run fewer runs)")
 
 
 def prepare(config: RunConfig, mdp: FiniteMDP | SparseMDP | None = None) -> Program:
