@@ -15,25 +15,29 @@ from pgexplore.envs import crossroads
 from pgexplore.estimators import (
     EstimatorParams,
     EstimatorSpec,
-    estimate,
-    estimate_minibatch,
     init_critic,
     regularizer_gradient,
+    returns,
 )
+from pgexplore.estimators import estimate as _estimate
+from pgexplore.estimators import estimate_minibatch as _estimate_minibatch
 from pgexplore.estimators.diagnostics import gradcheck
 from pgexplore.estimators.estimators import REGISTRY, _update_critic, scatter_add
 from pgexplore.estimators.names import ESTIMATORS
-from pgexplore.estimators.returns import (
-    discounted_returns,
-    lambda_returns,
-    nstep_targets,
-    td_targets,
-)
 from pgexplore.exact import entropy_gradient, log_barrier_gradient
 from pgexplore.policies import policy_cdf, softmax_policy
 from pgexplore.sampling import env_tables, rollout
 
 LEVEL = 1e-3
+
+# Compiled once per shape, as the engine calls them (eagerly, every call would compile its
+# scans anew: most of this module's time).
+estimate = jax.jit(_estimate, static_argnums=(5, 6))
+estimate_minibatch = jax.jit(_estimate_minibatch, static_argnums=(5, 6))
+discounted_returns = jax.jit(returns.discounted_returns)
+lambda_returns = jax.jit(returns.lambda_returns)
+nstep_targets = jax.jit(returns.nstep_targets, static_argnums=4)
+td_targets = jax.jit(returns.td_targets)
 
 
 def z_threshold(n_entries):

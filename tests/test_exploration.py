@@ -47,15 +47,20 @@ def _brute_inner_ratio(mdp, gamma, members, K, mu):
     S, A = mdp.n_states, mdp.n_actions
     r = np.repeat(K[:, None].astype(float), A, axis=1)
     r[mdp.terminal] = 0.0
-    V = np.zeros(S)
-    for _ in range(3000):
-        V = ((1 - gamma) * r + gamma * mdp.P @ V).max(axis=1)
+
+    def fixed_point(backup):  # iterate to a change below 1e-14 (a contraction by gamma)
+        V = np.zeros(S)
+        while True:
+            new = backup(V)
+            if np.max(np.abs(new - V)) < 1e-14:
+                return new
+            V = new
+
+    V = fixed_point(lambda V: ((1 - gamma) * r + gamma * mdp.P @ V).max(axis=1))
     values = []
     for pi in members:
         pi = pi / pi.sum(axis=1, keepdims=True)
-        W = np.zeros(S)
-        for _ in range(3000):
-            W = (pi * ((1 - gamma) * r + gamma * mdp.P @ W)).sum(axis=1)
+        W = fixed_point(lambda W, pi=pi: (pi * ((1 - gamma) * r + gamma * mdp.P @ W)).sum(axis=1))
         values.append(mu @ W)
     return float(np.mean(values) / (mu @ V))
 

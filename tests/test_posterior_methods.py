@@ -14,10 +14,10 @@ from pgexplore.engine.placement import run_keys
 from pgexplore.engine.program import prepare
 from pgexplore.engine.resets import episode_noises
 from pgexplore.envs import from_spec
+from pgexplore.methods.value.dirichlet import dirichlet, johnk_try, log_gamma
 from pgexplore.methods.value.family import PLAN_STREAM
 from pgexplore.methods.value.psrl import (
     PsrlParams,
-    log_gamma,
     plan_model,
     posterior,
     real_slots,
@@ -28,6 +28,7 @@ from pgexplore.sampling.tables import env_tables
 from pgexplore.speed.reference import rollout as np_rollout
 
 CHAIN3 = "random:n_states=3,n_actions=2,branching=2,seed=5"
+DIRICHLET = jax.jit(dirichlet, static_argnums=2)  # compiled once per shape, as in a run
 
 
 def test_psrl_posterior_is_the_hand_computation_on_a_3_state_mdp():
@@ -72,6 +73,76 @@ def test_the_gamma_sampler_is_gamma_distributed(alpha):
     assert p > 1e-3
 
 
+# Concentration rows of the cases PSRL meets: an unvisited pair of a deterministic MDP (the
+# successor's alpha0 and the mass elsewhere), a visited one, three slots of a stochastic pair
+# and a padding slot, and two heavy slots, which Johnk's try almost never accepts (its rows
+# go to the fallback).
+DIRICHLET_ROWS = {
+    "unvisited": [4e-6, 0.01, 0.0, 0.0],
+    "visited": [1000.0, 0.01, 0.0, 0.0],
+    "stochastic": [2.5, 0.3, 0.0, 1e-3],
+    "two-heavy": [50.0, 30.0, 0.01, 0.0],
+}
+
+
+def test_the_johnk_draw_is_dirichlet_distributed():
+    """20,000 ``johnk`` draws of each row (one batch: a 0 is no component) against 20,000 of
+    NumPy's float64 Dirichlet (rounded to float32, as the weights are kept) and 20,000 of the
+    ``gamma`` draw: two-sample Kolmogorov-Smirnov tests of each component's weight, and a
+    two-proportion z-test of P(w_j > 1/2) (the atoms at 0 and 1 that tiny concentrations put
+    in float32; below float32's smallest normal number XLA flushes to 0, so the reference does
+    too), each at the 0.001 level with Bonferroni over the tests of its row; fixed keys and
+    seed."""
+    from scipy import stats
+
+    names = sorted(DIRICHLET_ROWS)
+    conc = np.array([DIRICHLET_ROWS[name] for name in names])
+    n = 20_000
+    c32 = jnp.asarray(conc, jnp.float32)
+    ours, old = (np.asarray(jax.jit(jax.vmap(lambda k, d=d: dirichlet(k, c32, d)))(
+        jax.random.split(jax.random.key(seed), n)), np.float64)
+        for d, seed in (("johnk", 11), ("gamma", 12)))
+    assert np.allclose(ours.sum(-1), 1.0, atol=1e-5) and np.all(ours[:, conc == 0] == 0)
+    rng = np.random.default_rng(13)
+    for i, name in enumerate(names):
+        live = np.flatnonzero(conc[i] > 0)
+        ref = np.zeros((n, conc.shape[1]))
+        ref[:, live] = rng.dirichlet(conc[i, live], n)
+        ref = ref.astype(np.float32).astype(np.float64)
+        ref[ref < np.finfo(np.float32).tiny] = 0.0  # XLA's CPU code flushes float32 denormals
+        level = 1e-3 / (2 * 2 * live.size)
+        for other in (ref, old[:, i]):
+            for j in live:
+                a, b = ours[:, i, j], other[:, j]
+                assert stats.ks_2samp(a, b).pvalue > level, (name, j)
+                p1, p2 = (a > 0.5).mean(), (b > 0.5).mean()
+                se = np.sqrt(2 * (p1 + p2) / 2 * (1 - (p1 + p2) / 2) / n)
+                if se > 0:
+                    assert abs(p1 - p2) / se < stats.norm.ppf(1 - level / 2), (name, j)
+
+
+def test_johnk_accepts_as_often_as_its_closed_form_and_the_fallback_keeps_each_rows_law():
+    """One Johnk try accepts a row with probability prod Gamma(1 + c_j) / Gamma(1 + sum c)
+    (a binomial test at the 0.001 level over 40,000 tries); in a batch of 200 rows of
+    Beta(50, 50) (every row rejected: the fallback gathers 16 rows a step, 13 steps or more)
+    beside 200 of Beta(2, 0.5) (accepted about half the time), each row keeps its own law:
+    Kolmogorov-Smirnov against scipy's Beta CDF at the 0.001 level (Bonferroni over the
+    two)."""
+    from scipy import special, stats
+
+    c = np.array([2.5, 0.3, 1e-3])
+    _, ok = jax.vmap(lambda k: johnk_try(k, jnp.asarray(c, jnp.float32)))(
+        jax.random.split(jax.random.key(5), 40_000))
+    want = np.exp(special.gammaln(1 + c).sum() - special.gammaln(1 + c.sum()))
+    assert stats.binomtest(int(np.sum(ok)), 40_000, want).pvalue > 1e-3
+    rows = jnp.asarray(np.repeat([[50.0, 50.0], [2.0, 0.5]], 200, axis=0), jnp.float32)
+    draws = jax.jit(jax.vmap(lambda k: dirichlet(k, rows, "johnk")))(
+        jax.random.split(jax.random.key(6), 50))
+    w = np.asarray(draws, np.float64)  # (50 draws, 400 rows, 2)
+    assert stats.kstest(w[:, :200, 0].ravel(), stats.beta(50, 50).cdf).pvalue > 5e-4
+    assert stats.kstest(w[:, 200:, 0].ravel(), stats.beta(2, 0.5).cdf).pvalue > 5e-4
+
+
 def test_a_sampled_model_follows_its_dirichlet_and_normal_posterior():
     """Monte Carlo over 20,000 keys: the slot weights' means are alpha_k/sum alpha (the
     Dirichlet's), the elsewhere state is uniform, the rewards N(mu_n, 1/tau_n); each within
@@ -84,7 +155,7 @@ def test_a_sampled_model_follows_its_dirichlet_and_normal_posterior():
                      PsrlParams(jnp.float32(1.0), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
     keys = jax.random.split(jax.random.key(0), 20_000)
-    w, j, r = jax.vmap(lambda k: sample_model(k, post, 3))(keys)
+    w, j, r = jax.jit(jax.vmap(lambda k: sample_model(k, post, 3, "johnk")))(keys)
     conc = np.concatenate([np.asarray(post.slots), np.asarray(post.elsewhere)[..., None]], -1)
     mean = conc / conc.sum(-1, keepdims=True)
     a0 = conc.sum(-1, keepdims=True)
@@ -109,7 +180,7 @@ def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
     post = posterior(counts, visits, jnp.zeros((4, 2)), real_slots(env), 4,
                      PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
-    w, j, _ = sample_model(jax.random.key(1), post, 4)
+    w, j, _ = sample_model(jax.random.key(1), post, 4, "johnk")
     q0 = jnp.zeros((4, 2), jnp.float32)
     q_psrl = plan_model(q0, w, j, env.r, env, 600)
     q_rlsvi = rlsvi_plan(q0, jnp.zeros((4, 2)), counts, visits, env, env.r,
@@ -137,7 +208,7 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     post = posterior(counts, counts.sum(-1), jnp.zeros((S, A)), real_slots(env), S,
                      PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
-    w, j, _ = sample_model(jax.random.key(2), post, S)
+    w, j, _ = sample_model(jax.random.key(2), post, S, "johnk")
     H = 20
     succ = jnp.concatenate([env.succ, j[..., None]], axis=-1)
     stages = np.asarray(backward_plan(w, succ, env.r, env, H), np.float64)  # k + 1 steps to go
@@ -150,24 +221,22 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     st = SimpleNamespace(extra=SimpleNamespace(trans=counts, reward_sum=jnp.zeros((S, A))),
                          visits=counts.sum(-1))
     params = PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0), jnp.float32(1.0))
-    w_all, succ_all, _ = sample_spread(jax.random.key(3), st, env, real_slots(env), S, params)
+    w_all, succ_all, _ = sample_spread(jax.random.key(3), st, env, real_slots(env), S, params,
+                                       "johnk")
     np.testing.assert_allclose(np.asarray(w_all).sum(-1), 1.0, rtol=1e-5)
     spread = np.asarray(backward_plan(w_all, succ_all, env.r, env, H), np.float64)
     np.testing.assert_allclose(spread[::-1], Q, rtol=1e-3, atol=1e-6)
 
 
-def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0):
+def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0, draw):
     """PSRL's plan in NumPy: the posterior and model by hand, the draws from the same JAX
-    calls (their bits are JAX's), value iteration and the greedy policy in float64."""
+    calls (their bits are JAX's: the Dirichlet weights by ``dirichlet``, tested on its own
+    above), value iteration and the greedy policy in float64."""
     real = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0) > 0
     slots = np.where(real, alpha0 + trans, 0.0)
     conc = np.concatenate([slots, (alpha0 * (S - real.sum(-1)))[..., None]], -1)
     k_p, k_j, _ = jax.random.split(key, 3)
-    log_g = np.asarray(log_gamma(k_p, jnp.maximum(jnp.asarray(conc, jnp.float32), 1e-30)),
-                       np.float64)
-    log_g = np.where(conc > 0, log_g, -np.inf)
-    w = np.exp(log_g - log_g.max(-1, keepdims=True))
-    w /= w.sum(-1, keepdims=True)
+    w = np.asarray(DIRICHLET(k_p, jnp.asarray(conc, jnp.float32), draw), np.float64)
     j = np.asarray(jax.random.randint(k_j, (S, A), 0, S))
     succ = np.concatenate([np.asarray(env.succ), j[..., None]], -1)
     r, g, term = np.asarray(env.r, np.float64), float(env.gamma), np.asarray(env.terminal)
@@ -209,7 +278,8 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts):
         visits = trans.sum(-1)
         if algorithm == "psrl":
             w, succ, r, g, term = _np_psrl_plan(plan_key, trans, visits, env, S, A, sweeps,
-                                                float(params.own.extra.alpha0))
+                                                float(params.own.extra.alpha0),
+                                                static.own.options.draw)
             if acts == "plan":  # Q_k, k + 1 steps to go, k = 0..H-1; step t acts on Q_{H-t-1}
                 stages = [_np_value_iteration(np.zeros((S, A)), w, succ, r, g, term, k + 1)
                           for k in range(H)]

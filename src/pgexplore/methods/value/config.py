@@ -157,6 +157,7 @@ class OptimisticNpgConfig(ValueConfig):
 
 PSRL_ACTS = ("plan", "stationary")
 PSRL_ELSEWHERE = ("one", "all")
+PSRL_DRAWS = ("johnk", "gamma")  # methods.value.dirichlet
 
 
 @dataclass(frozen=True)
@@ -175,6 +176,10 @@ class PsrlConfig(ValueConfig):
                                    "draw reached, on one random state (one) or spread over "
                                    "them as the exact Dirichlet (all; S^2 A memory)",
                             OneOf(PSRL_ELSEWHERE))
+    draw: str = option("johnk", "the Dirichlet sampler: johnk (Johnk's rejection method, an "
+                                "exact fallback for its rejected pairs) | gamma (normalized "
+                                "Gamma draws, the earlier default's numbers); one "
+                                "distribution", OneOf(PSRL_DRAWS))
     sweeps: int | None = option(None, "with acts = stationary: value-iteration sweeps per "
                                       "sample (default H), warm-started", Int(),
                                 was="psrl_sweeps")

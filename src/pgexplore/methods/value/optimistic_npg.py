@@ -238,11 +238,12 @@ def _plan(static, params, states, n, keys):
 
 def posterior_q(key, Q0, pi, st, env, static, prior: PsrlParams, sweeps: int) -> jax.Array:
     """Q^{pi} (S, A), unnormalized, on one model drawn from PSRL's posterior of the run's counts
-    (``psrl.posterior``, ``psrl.sample_model``; the table's r where rewards are known):
+    (``psrl.posterior``, ``psrl.sample_model`` with the ``gamma`` draw; the table's r where
+    rewards are known):
     ``sweeps`` policy-evaluation sweeps from Q0, no bonus."""
     post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real_slots(env),
                      static.n_states, prior)
-    weights, elsewhere, r = sample_model(key, post, static.n_states)
+    weights, elsewhere, r = sample_model(key, post, static.n_states, "gamma")
     r = static.own.rewards.of_sample(env.r, r)
     return plan_model(Q0, weights, elsewhere, r, env, sweeps,
                       lambda Q: jnp.sum(pi * Q, axis=-1))

@@ -19,8 +19,11 @@ one MDP from the posterior. ``acts`` says how an episode acts on it:
 alpha0 = ``prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/LOG.md) against 0.1
 and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
 visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
-state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0
-+ n(s, a, .)). The run's counts sit in the successor slots of the tables, so a sample is drawn
+state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0 + n(s, a, .)), drawn
+by ``draw`` (``dirichlet``: ``johnk``, the default, Johnk's rejection method with an exact
+fallback, or ``gamma``, normalized Gamma draws, the earlier default; the same distribution,
+other bits, a tenth of the time at DeepSea 50). The run's counts sit in the successor slots of
+the tables, so a sample is drawn
 in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
 successor slots and of "elsewhere" (the S - K states no draw has reached) are Dirichlet(alpha0
 + n(s, a, k) for each slot, (S - K) alpha0). The elsewhere mass is then put on one state
@@ -53,17 +56,9 @@ import numpy as np
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import PsrlConfig
+from pgexplore.methods.value.dirichlet import dirichlet
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import MODEL, model_counts, optimistic_sweeps
-
-# Marsaglia and Tsang's proposals per Gamma draw, drawn at once (the first accepted is taken):
-# each is accepted with probability >= 0.95 (shape >= 1), so all are rejected with probability
-# below 0.05^8 = 4e-11, and the last proposal is then taken. It replaced jax.random.loggamma
-# for a speed gain that was not there when measured (220 DeepSea-10 episodes at 20 runs: 5.8 s
-# against 6.0 s); it stays because the benchmark's PSRL cells were drawn with it.
-GAMMA_PROPOSALS = 8
-
-
 
 
 class PsrlStatic(NamedTuple):
@@ -71,6 +66,7 @@ class PsrlStatic(NamedTuple):
     sweeps: int | None
     acts: str = "plan"
     elsewhere: str = "one"
+    draw: str = "johnk"
 
 
 class SampledModel(NamedTuple):
@@ -134,40 +130,19 @@ def posterior(trans, visits, reward_sum, real, n_states: int, p: PsrlParams) -> 
     return Posterior(slots, elsewhere, (p.tau0 * p.mu0 + p.tau * reward_sum) / precision, precision)
 
 
-def log_gamma(key, alpha: jax.Array) -> jax.Array:
-    """log G with G ~ Gamma(alpha, 1), alpha > 0 elementwise: Marsaglia and Tsang's (2000)
-    method for shape alpha + 1 with GAMMA_PROPOSALS proposals drawn at once, and G(alpha) =
-    G(alpha + 1) U^(1/alpha) for the shape itself, in log space (a small alpha's draw
-    underflows float32 otherwise)."""
-    k_x, k_u, k_b = jax.random.split(key, 3)
-    shape = (GAMMA_PROPOSALS, *alpha.shape)
-    d = alpha + 1.0 - 1.0 / 3.0
-    c = 1.0 / jnp.sqrt(9.0 * d)
-    x = jax.random.normal(k_x, shape, alpha.dtype)
-    v = (1.0 + c * x) ** 3
-    log_u = jnp.log(jax.random.uniform(k_u, shape, alpha.dtype, minval=1e-38))
-    log_v = jnp.log(jnp.maximum(v, 1e-38))
-    ok = (v > 0) & (log_u < 0.5 * x * x + d - d * v + d * log_v)
-    first = jnp.where(ok.any(axis=0), jnp.argmax(ok, axis=0), GAMMA_PROPOSALS - 1)
-    log_g1 = jnp.log(d) + jnp.take_along_axis(log_v, first[None], axis=0)[0]
-    boost = jnp.log(jax.random.uniform(k_b, alpha.shape, alpha.dtype, minval=1e-38)) / alpha
-    return log_g1 + boost
-
-
-def sample_model(key, post: Posterior, n_states: int):
+def sample_model(key, post: Posterior, n_states: int, draw: str):
     """One MDP from the posterior: weights (S, A, K + 1) of the slots and of elsewhere (a
-    Dirichlet draw as normalized Gamma draws, in log space so that small concentrations do
-    not underflow), the elsewhere state (S, A), and mean rewards (S, A)."""
+    Dirichlet draw by the sampler ``draw``, ``dirichlet.DRAWS``), the elsewhere state (S, A),
+    and mean rewards (S, A)."""
     k_p, k_j, k_r = jax.random.split(key, 3)
     conc = jnp.concatenate([post.slots, post.elsewhere[..., None]], axis=-1)
-    log_g = log_gamma(k_p, jnp.maximum(conc, 1e-30))
-    weights = jax.nn.softmax(jnp.where(conc > 0, log_g, -jnp.inf), axis=-1)
+    weights = dirichlet(k_p, conc, draw)
     elsewhere = jax.random.randint(k_j, post.elsewhere.shape, 0, n_states)
     r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
     return weights, elsewhere, r
 
 
-def sample_spread(key, st, env, real, n_states: int, p: PsrlParams):
+def sample_spread(key, st, env, real, n_states: int, p: PsrlParams, draw: str):
     """One MDP from the exact posterior, Dirichlet(alpha0 + n(s, a, .)) over all S states
     (``elsewhere = all``): weights (S, A, S), successors (S, A, S) = every state, and the
     rewards as ``sample_model`` draws them. S Gamma draws per pair: for small MDPs."""
@@ -179,7 +154,7 @@ def sample_spread(key, st, env, real, n_states: int, p: PsrlParams):
     a_i = jnp.arange(A)[None, :, None]
     conc = jnp.full((S, A, S), p.alpha0).at[s_i, a_i, env.succ].max(
         jnp.where(real, post.slots, p.alpha0))  # a padding slot repeats a real one: max keeps it
-    weights = jax.nn.softmax(log_gamma(k_p, conc), axis=-1)
+    weights = dirichlet(k_p, conc, draw)
     r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
     succ = jnp.broadcast_to(jnp.arange(S, dtype=jnp.int32), (S, A, S))
     return weights, succ, r
@@ -216,7 +191,7 @@ def _plan(static, params, states, n, keys):
     def draw(st, key):
         post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, static.n_states,
                          own)
-        weights, elsewhere, r = sample_model(key, post, static.n_states)
+        weights, elsewhere, r = sample_model(key, post, static.n_states, opts.draw)
         return weights, elsewhere, static.own.rewards.of_sample(env.r, r)
 
     if opts.acts == "stationary":
@@ -232,7 +207,7 @@ def _plan(static, params, states, n, keys):
 
     def resample(st, key):
         if opts.elsewhere == "all":
-            weights, succ, r = sample_spread(key, st, env, real, static.n_states, own)
+            weights, succ, r = sample_spread(key, st, env, real, static.n_states, own, opts.draw)
             model = SampledModel(weights, succ, static.own.rewards.of_sample(env.r, r))
         else:
             weights, elsewhere, r = draw(st, key)
@@ -265,7 +240,7 @@ def _host(config, ctx, schedule) -> value_based.Host:
                                    "finite setting acts on the H-step plan (acts = plan)")
     return value_based.Host(prior_params(config, ctx.n_states),
                             PsrlStatic(config.resample_every, config.sweeps, config.acts,
-                                       config.elsewhere),
+                                       config.elsewhere, config.draw),
                             config.rewards)
 
 
