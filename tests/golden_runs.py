@@ -50,10 +50,9 @@ CASES: dict[str, dict] = {
     "ucb-q": dict(SMALL, algorithm="ucb-q"),
     "ucbvi": dict(SMALL, algorithm="ucbvi"),
     "optimistic-npg": dict(SMALL, algorithm="optimistic-npg"),
-    # the psrl cases before Johnk's draw keep the Gamma draw they were recorded with
-    "psrl": dict(SMALL, algorithm="psrl", acts="stationary", draw="gamma"),  # before the H-step plan
-    "psrl-plan": dict(SMALL, algorithm="psrl", draw="gamma"),
-    "psrl-plan-johnk": dict(SMALL, algorithm="psrl"),
+    "psrl": dict(SMALL, algorithm="psrl", acts="stationary"),  # recorded before the H-step plan
+    "psrl-plan": dict(SMALL, algorithm="psrl"),
+    "psrl-plan-johnk": dict(SMALL, algorithm="psrl", draw="johnk"),
     "rlsvi": dict(SMALL, algorithm="rlsvi"),
     # the other branches of the engine
     "pg-one-run-rms": dict(SMALL, algorithm="pg", runs=1, step_rule="rms", minibatch=2),
@@ -71,11 +70,11 @@ CASES: dict[str, dict] = {
     "optimistic-npg-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
                                       algorithm="optimistic-npg"),
     "psrl-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
-                            acts="stationary", draw="gamma"),
+                            acts="stationary"),
     "psrl-plan-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
-                                 resample_every=2, draw="gamma"),
+                                 resample_every=2),
     "psrl-plan-johnk-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
-                                       algorithm="psrl"),
+                                       algorithm="psrl", draw="johnk"),
     "rlsvi-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="rlsvi"),
 }
 

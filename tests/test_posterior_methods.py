@@ -180,7 +180,7 @@ def test_psrl_and_rlsvi_plan_the_optimum_when_the_posterior_is_the_true_model():
     post = posterior(counts, visits, jnp.zeros((4, 2)), real_slots(env), 4,
                      PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
-    w, j, _ = sample_model(jax.random.key(1), post, 4, "johnk")
+    w, j, _ = jax.jit(lambda k: sample_model(k, post, 4, "johnk"))(jax.random.key(1))
     q0 = jnp.zeros((4, 2), jnp.float32)
     q_psrl = plan_model(q0, w, j, env.r, env, 600)
     q_rlsvi = rlsvi_plan(q0, jnp.zeros((4, 2)), counts, visits, env, env.r,
@@ -208,7 +208,7 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     post = posterior(counts, counts.sum(-1), jnp.zeros((S, A)), real_slots(env), S,
                      PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0),
                                 jnp.float32(1.0)))
-    w, j, _ = sample_model(jax.random.key(2), post, S, "johnk")
+    w, j, _ = jax.jit(lambda k: sample_model(k, post, S, "johnk"))(jax.random.key(2))
     H = 20
     succ = jnp.concatenate([env.succ, j[..., None]], axis=-1)
     stages = np.asarray(backward_plan(w, succ, env.r, env, H), np.float64)  # k + 1 steps to go
@@ -221,8 +221,8 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     st = SimpleNamespace(extra=SimpleNamespace(trans=counts, reward_sum=jnp.zeros((S, A))),
                          visits=counts.sum(-1))
     params = PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0), jnp.float32(1.0))
-    w_all, succ_all, _ = sample_spread(jax.random.key(3), st, env, real_slots(env), S, params,
-                                       "johnk")
+    w_all, succ_all, _ = jax.jit(lambda k: sample_spread(k, st, env, real_slots(env), S, params,
+                                                         "johnk"))(jax.random.key(3))
     np.testing.assert_allclose(np.asarray(w_all).sum(-1), 1.0, rtol=1e-5)
     spread = np.asarray(backward_plan(w_all, succ_all, env.r, env, H), np.float64)
     np.testing.assert_allclose(spread[::-1], Q, rtol=1e-3, atol=1e-6)

@@ -4,7 +4,7 @@ A draw takes concentrations ``conc`` (..., J), >= 0 (a 0 entry is no component: 
 least one entry of each row > 0), and gives weights (..., J) on the simplex, float32. Two
 samplers, the same distribution (``draw``):
 
-- ``johnk`` (PSRL's default): Johnk's (1964) rejection method, generalized to J components.
+- ``johnk``: Johnk's (1964) rejection method, generalized to J components.
   X_j = U_j^(1/c_j) ~ Beta(c_j, 1) independently; conditioned on sum_j X_j <= 1, the ratio
   X / sum X is Dirichlet(c) (the joint density prod x_j^(c_j - 1) factorizes as t^(C-1)
   prod w_j^(c_j - 1) in t = sum X, w = X/t). One uniform per component and no Gamma draw; a
@@ -17,12 +17,13 @@ samplers, the same distribution (``draw``):
   cost is one try per row plus the gathered rows' Gamma draws. In log space: log X_j =
   log(U_j)/c_j, and the test sum_{j != top} X_j / X_top <= expm1(-log X_top) keeps its
   relative precision when the top component is near 1.
-- ``gamma`` (the earlier default, kept for its numbers): normalized Gamma(c_j) draws
+- ``gamma`` (PSRL's default: the benchmark's PSRL cells were drawn with it, and ``johnk``
+  becomes the default only once they are re-measured with it): normalized Gamma(c_j) draws
   (``log_gamma``: Marsaglia and Tsang's method with ``GAMMA_PROPOSALS`` proposals at once),
   in log space so that small concentrations do not underflow.
 
 Measured (benchmarks/RESULTS.md, "PSRL's draw"): on DeepSea 50's posterior (10 runs x 5,002
-pairs x 2 components) ``johnk`` takes a tenth of ``gamma``'s time; they are not the same bits.
+pairs x 2 components) ``johnk`` takes 1/15 of ``gamma``'s time; they are not the same bits.
 """
 
 from __future__ import annotations
