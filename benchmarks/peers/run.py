@@ -31,6 +31,14 @@ The common ground, and where the two differ by construction:
   default, c = 1 with rewards in [0, 1]); pgexplore's ``ucbvi`` knows the rewards and adds
   UCBVI-CH's c H r_max L sqrt(1/n) (Azar et al. 2017, Alg. 3), at the paper's c = 7 and at
   its default (``UCBVI_STAGE_SCALE``).
+- **RLSVI and UCB-Q** (``--agents rlsvi,optql``, finite setting): rlberry-research's
+  ``RLSVIAgent`` (its defaults: noise std scale/sqrt(n) + v_max_h/n on R-hat, scale 1, n
+  counted from 1, P-hat from a uniform pseudo-transition, Q clipped at v_max) against
+  pgexplore's ``rlsvi`` (the Bayesian regression's draw, sigma r_max/sqrt(n + lambda), known
+  rewards); rlberry-research's ``OptQLAgent`` (Jin et al. 2018 with its "simplified
+  Bernstein" bonus c sqrt(1/t) + v_max_h/t, c = 1) against pgexplore's ``ucb-q`` (Jin et
+  al.'s Hoeffding bonus c r_max sqrt(H^3 iota/t)) at c = 1 (preset theory) and at its
+  default. RLSVI plans inside ``_run_episode``; OptQL acts on the Q its last episode left.
 """
 
 from __future__ import annotations
@@ -101,10 +109,13 @@ def _rlberry_env(mdp, shift: float = 0.0):
 
 def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
                      prior_mass: float, score) -> np.ndarray:
-    """rlberry-research's PSRL or UCBVI at gamma = 1 for ``episodes`` episodes of H steps: the
-    err of each episode's executed plan (``score`` of its Q (H, S, A)). PSRL samples and plans
-    inside ``_run_episode``; UCBVI acts on the Q its last episode planned."""
+    """rlberry-research's PSRL, UCBVI, RLSVI or OptQL at gamma = 1 for ``episodes`` episodes of
+    H steps: the err of each episode's executed plan (``score`` of its Q (H, S, A)). PSRL and
+    RLSVI sample and plan inside ``_run_episode``; UCBVI and OptQL act on the Q their last
+    episode left."""
+    from rlberry_research.agents.optql import OptQLAgent
     from rlberry_research.agents.psrl import PSRLAgent
+    from rlberry_research.agents.rlsvi import RLSVIAgent
     from rlberry_research.agents.ucbvi import UCBVIAgent
 
     from pgexplore.envs import from_spec
@@ -126,9 +137,15 @@ def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
             a._run_episode()
             err[k] = score(a.Q)
         return err
-    a = UCBVIAgent(env, gamma=1.0, horizon=H, seeder=seed)
+    if agent == "rlsvi":
+        a = RLSVIAgent(env, gamma=1.0, horizon=H, seeder=seed)
+        for k in range(episodes):
+            a._run_episode()
+            err[k] = score(a.Q)
+        return err
+    a = (OptQLAgent if agent == "optql" else UCBVIAgent)(env, gamma=1.0, horizon=H, seeder=seed)
     for k in range(episodes):
-        err[k] = score(a.Q)
+        err[k] = score(a.Q_bar if agent == "optql" else a.Q)
         a._run_episode()
     return err
 
@@ -157,11 +174,24 @@ def ours_finite(algorithm: str, spec: str, H: int, episodes: int, seeds: int, **
     """pgexplore's ``--setting finite`` run of ``algorithm``: (err (R, K), calls (R, K))."""
     from pgexplore.algorithms import RunConfig, run
 
+    known = {} if algorithm == "ucb-q" else {"rewards": "known"}  # ucb-q learns from draws
     cfg = RunConfig(mdp=spec, algorithm=algorithm, setting="finite", horizon=H, runs=seeds,
-                    episodes=episodes, seed=0, rewards="known", checkpoint_every=episodes,
-                    **options)
+                    episodes=episodes, seed=0, checkpoint_every=episodes, **known, **options)
     _, _, curves = run(cfg)
     return np.asarray(curves["error"], np.float64), np.asarray(curves["calls"])
+
+
+REFERENCE_NAMES = {"psrl": "PSRL", "ucbvi": "UCBVI", "rlsvi": "RLSVI", "optql": "OptQL"}
+OURS = {  # a reference agent: pgexplore's runs beside it, (label, algorithm, options)
+    "psrl": lambda args: [("pgexplore psrl", "psrl", {"prior_mass": args.prior_mass})],
+    "ucbvi": lambda args: [("pgexplore ucbvi, c = 7 (the paper's)", "ucbvi",
+                            {"stage_bonus_scale": 7.0}),
+                           ("pgexplore ucbvi (its default c)", "ucbvi", {})],
+    "rlsvi": lambda args: [("pgexplore rlsvi", "rlsvi", {})],
+    "optql": lambda args: [("pgexplore ucb-q, c = 1 (preset theory)", "ucb-q",
+                            {"stage_bonus_scale": 1.0}),
+                           ("pgexplore ucb-q (its default c)", "ucb-q", {})],
+}
 
 
 def finite_rows(args) -> dict:
@@ -172,18 +202,18 @@ def finite_rows(args) -> dict:
         score, v_star = finite_scorer(spec, H)
         row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
         calls = None
+        agents = args.agents.split(",")
         for label, algorithm, options in (
-                ("pgexplore psrl", "psrl", {"prior_mass": args.prior_mass}),
-                ("pgexplore ucbvi, c = 7 (the paper's)", "ucbvi", {"stage_bonus_scale": 7.0}),
-                ("pgexplore ucbvi (its default c)", "ucbvi", {})):
+                (label, algorithm, options) for agent in agents
+                for label, algorithm, options in OURS[agent](args)):
             t = time.perf_counter()
             err, calls = ours_finite(algorithm, spec, H, K, args.seeds, **options)
             row[label] = measure(err, calls, v_star) | {"seconds": time.perf_counter() - t}
-        for agent in args.agents.split(","):
+        for agent in agents:
             t = time.perf_counter()
             ref = np.stack([reference_finite(agent, spec, H, K, seed, args.prior_mass, score)
                             for seed in range(args.seeds)])
-            row[f"rlberry-research {agent.upper()}"] = measure(ref, calls, v_star) | {
+            row[f"rlberry-research {REFERENCE_NAMES[agent]}"] = measure(ref, calls, v_star) | {
                 "seconds": time.perf_counter() - t}
         rows[name] = row
         _print_row(name, row, args)
@@ -283,8 +313,9 @@ def main() -> None:
     ap.add_argument("--rows", default=None, help="comma-separated: " + ", ".join(ROWS)
                     + " (discounted); " + ", ".join(FINITE_ROWS) + " (finite)")
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--agents", default="psrl,ucbvi", help="finite setting: the references run "
-                    "(rlberry's UCBVI takes about 5 min a seed on DeepSea 10 here)")
+    ap.add_argument("--agents", default="psrl,ucbvi", help="finite setting: the references run, of "
+                    "psrl, ucbvi, rlsvi, optql (rlberry's UCBVI takes about 5 min a seed on "
+                    "DeepSea 10 here)")
     ap.add_argument("--prior-mass", type=float, default=1.0)
     ap.add_argument("--snapshot", default=None, help="the rlberry-research commit installed")
     ap.add_argument("--json", default=None, help="write the results here")

@@ -102,6 +102,9 @@ def benchmark(
                                                        "the old metric grid")] = False,
     quiet: Annotated[bool, Opt("--quiet", help="no progress lines on stderr (--json: none "
                                                "either)")] = False,
+    setting: Annotated[str, Opt("--setting", help="discounted: the thesis' matrix | finite: "
+                                                  "the finite-horizon rows (episodes of H "
+                                                  "steps, the peers' published forms)")] = "discounted",
 ) -> None:
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved and
     regret, each read from the error of every episode, with 95% intervals; writes
@@ -115,7 +118,8 @@ def benchmark(
     log = progress_log(quiet or as_json)
     try:
         table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
-                              address=address, log=log, options=options, remeasure=remeasure)
+                              address=address, log=log, options=options, remeasure=remeasure,
+                              setting=setting)
     finally:
         log.close()
     if as_json:

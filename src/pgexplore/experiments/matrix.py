@@ -22,6 +22,11 @@ MDP), over all runs of its groups:
 - DeepSea rows: bsuite's score, the share of runs solved by min(2^N + 100, 10,000) calls;
 - crossroads rows: the information lower bound 1 + H (A - 1)/2 (``lower_bound``);
 - provenance: the versions, commit, date and cores that measured the cell.
+
+``setting = "finite"`` (``--setting finite``) is the second matrix: the finite-horizon rows
+(``FINITE_ROWS``), episodes of exactly H steps, every method with a finite-horizon form in its
+published form (``setting = finite``), err = V*_0(s0) - V^{pi_k}_0(s0) of the executed
+H-step plan in the MDP's reward units, and the same measures (one call = one episode).
 """
 
 from __future__ import annotations
@@ -37,56 +42,18 @@ import numpy as np
 from pgexplore.engine.config import RunConfig, build, load_toml
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.experiments import measures
+from pgexplore.experiments.matrix_rows import (
+    FINITE_QUICK_ROWS,
+    FINITE_ROWS,
+    FULL_ROWS,
+    QUICK_ROWS,
+    Row,
+    lower_bound,
+)
 from pgexplore.experiments.progress import Eta, follow
 from pgexplore.experiments.provenance import differing, provenance
 from pgexplore.experiments.store import atomic_write_json
 from pgexplore.experiments.sweep import BUSY_WAIT_S, run_cell
-
-
-@dataclass(frozen=True)
-class Row:
-    """One MDP of the grid: its family, spec (without layout_seed), budget in calls, and the
-    chain depth H of the lower bound (crossroads only)."""
-
-    family: str
-    spec: str
-    budget: int
-    depth: int | None = None
-    sea_size: int | None = None
-    layouts: bool = True   # has a layout_seed
-
-
-FULL_ROWS = (
-    *(Row("crossroads", f"crossroads:depth={d}", b, depth=d)
-      for d, b in ((5, 2000), (10, 4000), (20, 20_000), (50, 100_000))),
-    *(Row("combination-lock", f"combination-lock:horizon={h}", b)
-      for h, b in ((6, 10_000), (11, 20_000), (16, 40_000), (20, 60_000))),
-    *(Row("deepsea", f"deepsea:size={n}", 10_000, sea_size=n) for n in (10, 20, 30, 50)),
-    *(Row("riverswim", f"riverswim:n_states={n}", 4000 * n // 6, layouts=False) for n in (6, 12)),
-    # Stochastic rows (reward noise and slipping moves): bsuite's deep_sea_stochastic and
-    # TabulaRL's stochastic chain.
-    *(Row("deepsea-stochastic", f"deepsea:size={n},deterministic=false", 10_000, sea_size=n)
-      for n in (10, 20, 30)),
-    *(Row("stochastic-chain", f"stochastic-chain:n_states={n}", b, layouts=False)
-      for n, b in ((10, 2000), (20, 4000), (40, 8000))),
-)
-QUICK_ROWS = (
-    Row("crossroads", "crossroads:depth=5", 2000, depth=5),
-    Row("crossroads", "crossroads:depth=10", 4000, depth=10),
-    Row("combination-lock", "combination-lock:horizon=6", 6000),
-    Row("deepsea", "deepsea:size=10", 6000, sea_size=10),
-    Row("riverswim", "riverswim", 4000, layouts=False),
-    # one stochastic row (reward noise and slipping moves), so the quick page shows that story
-    Row("stochastic-chain", "stochastic-chain:n_states=10", 2000, layouts=False),
-)
-
-
-def lower_bound(depth: int, n_actions: int) -> float:
-    """Expected episodes to first reach the end of a chain of ``depth`` levels whose good
-    action is uniform among ``n_actions`` and whose wrong actions end the episode: each level
-    costs (A - 1)/2 failed episodes on average, however the untried actions are ordered, plus
-    the successful one: 1 + H (A - 1)/2."""
-    return 1.0 + depth * (n_actions - 1) / 2.0
 
 
 @dataclass(frozen=True)
@@ -115,15 +82,16 @@ def cell_config(row: Row, algorithm: str, runs: int, layout: int, seed: int,
     key goes to every method that takes it, ``METHOD.key`` to that method's cells only."""
     options = own_options(options or {}, algorithm)
     fixed = sorted(set(options) & {*EXACT, "episodes", "runs", "sampling", "seed", "mdp",
-                                   "algorithm"})
+                                   "algorithm", "setting", *(("horizon",) if row.horizon else ())})
     if fixed:
         raise InvalidArgumentError(f"--set {fixed[0]} is fixed by the benchmark (every cell reads "
                                    "the error of every episode from s0 on its row's budget)")
     spec = f"{row.spec}{',' if ':' in row.spec else ':'}layout_seed={layout}" if row.layouts \
         else row.spec
+    finite = {"setting": "finite", "horizon": row.horizon} if row.horizon else {}
     return RunConfig(mdp=spec, algorithm=algorithm, sampling="start", runs=runs,
                      episodes=row.budget, seed=seed, checkpoint_every=min(row.budget, 20_000),
-                     **EXACT, **options)
+                     **EXACT, **finite, **options)
 
 
 def own_options(options: dict, algorithm: str) -> dict:
@@ -159,10 +127,12 @@ def cells(rows: tuple[Row, ...], algorithms: tuple[str, ...], runs: int, groups:
 def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ...], tuple[str, ...]]:
     """``--only`` names algorithms, MDP families or specs (any mix); none: everything. The
     algorithms are the registry's (``registry.benchmarked``), a method registered at run time
-    among them."""
+    among them; on the finite rows those with a finite-horizon form."""
     from pgexplore.engine import registry
 
     algorithms = registry.benchmarked()
+    if any(r.horizon for r in rows):
+        algorithms = tuple(a for a in algorithms if "finite" in registry.get(a).settings)
     if not only:
         return rows, algorithms
     known = set(algorithms) | {r.family for r in rows} | {r.spec for r in rows}
@@ -217,6 +187,8 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
         prov = parts[0]["provenance"]
         mixed = sorted({k for p in parts[1:] for k in differing(prov, p["provenance"])})
         entry = {"algorithm": algorithm, "family": row.family, "mdp": spec, "budget": row.budget,
+                 "setting": "finite" if row.horizon else "discounted",
+                 **({"horizon": row.horizon} if row.horizon else {}),
                  "runs": int(solve.size), "solved_share": float(np.mean(solved)),
                  "solved_share_ci95": measures.wilson_interval(int(solved.sum()), solved.size),
                  "median_calls_to_solve": float(np.median(solve)),
@@ -266,14 +238,20 @@ def _refuse_old_grid(grid: list[Cell], out: Path, remeasure: bool, log) -> None:
 def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None = None,
                   runs: int | None = None, groups: int = 2, backend: str = "local",
                   jobs: int = 1, address: str | None = None, log=print,
-                  options: dict | None = None, remeasure: bool = False) -> list[dict]:
+                  options: dict | None = None, remeasure: bool = False,
+                  setting: str = "discounted") -> list[dict]:
     """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots,
     benchmark.html and progress.json (the time estimates against the end,
     ``experiments.progress``); returns the table. Cells of ``out`` measured on the old metric grid
-    are refused, or with ``remeasure`` run again."""
+    are refused, or with ``remeasure`` run again. ``setting``: discounted (the thesis'
+    matrix) or finite (the finite-horizon rows, ``FINITE_ROWS``)."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
-    rows, algorithms = select(QUICK_ROWS if quick else FULL_ROWS, only)
+    if setting not in ("discounted", "finite"):
+        raise InvalidArgumentError(f"--setting {setting!r} must be discounted or finite")
+    grids = {("discounted", False): FULL_ROWS, ("discounted", True): QUICK_ROWS,
+             ("finite", False): FINITE_ROWS, ("finite", True): FINITE_QUICK_ROWS}
+    rows, algorithms = select(grids[setting, quick], only)
     runs = runs if runs is not None else (4 if quick else 20)
     grid = cells(rows, algorithms, runs, min(groups, runs), options=options)
     out = Path(out)
@@ -309,9 +287,11 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     eta.finish()
     atomic_write_json(out / "progress.json", eta.record())
     table = aggregate(grid, out)
-    settings = {"quick": quick, "runs": runs, "groups": min(groups, runs), "backend": backend,
+    settings = {"setting": setting, "quick": quick, "runs": runs, "groups": min(groups, runs),
+                "backend": backend,
                 "sampling": "start", "algorithms": list(algorithms),
-                "rows": [{"spec": r.spec, "budget": r.budget} for r in rows],
+                "rows": [{"spec": r.spec, "budget": r.budget,
+                          **({"horizon": r.horizon} if r.horizon else {})} for r in rows],
                 "options": dict(options or {}),
                 "seconds": time.time() - t0}
     write_outputs(out, table, settings)

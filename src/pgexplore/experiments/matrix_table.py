@@ -97,6 +97,12 @@ def markdown_table(table: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def row_label(table: list[dict], mdp: str) -> str:
+    """A matrix row's name: its spec, and its H where the row is in the finite setting."""
+    H = next((r.get("horizon") for r in table if r["mdp"] == mdp), None)
+    return mdp + (f" (H {H})" if H else "")
+
+
 def matrix(table: list[dict]) -> tuple[tuple[str, ...], list[tuple[str, str, str, list]]]:
     """(header, rows): one row per MDP (spec, budget, lower bound, cells), one cell per
     algorithm as (share solved, median calls to solve or '', its interval or '', tied for
@@ -138,5 +144,5 @@ def pivot_markdown(table: list[dict]) -> str:
             text = solved + (f" · {median}" if median else "")
             text = f"**{text}**" if best else text
             texts.append(text + (f" ({ci})" if ci and ci != "-" else ""))
-        lines.append("| " + " | ".join((mdp, budget, bound, *texts)) + " |")
+        lines.append("| " + " | ".join((row_label(table, mdp), budget, bound, *texts)) + " |")
     return "\n".join(lines) + "\n"

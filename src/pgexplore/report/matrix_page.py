@@ -13,7 +13,13 @@ import html
 import json
 from pathlib import Path
 
-from pgexplore.experiments.matrix_table import COLUMNS, display_row, matrix, sorted_rows
+from pgexplore.experiments.matrix_table import (
+    COLUMNS,
+    display_row,
+    matrix,
+    row_label,
+    sorted_rows,
+)
 from pgexplore.experiments.provenance import COMPARED, differing
 from pgexplore.experiments.store import atomic_write_bytes
 from pgexplore.report.html import PROBE, STYLE, _img
@@ -66,6 +72,16 @@ MEASURES = (
     "policy each episode executes (docs/baselines.md, \"Which policy\").</p>")
 
 
+FINITE_MEASURES = (
+    "<p><b>The finite-horizon setting</b> (<code>--setting finite</code>): every episode runs "
+    "exactly H steps (H beside each row), gamma = 1, and each method runs in its published "
+    "finite-horizon form, a rule per step h. err(&pi;<sub>k</sub>) is V*<sub>0</sub>(s0) - "
+    "V<sup>&pi;<sub>k</sub></sup><sub>0</sub>(s0), the executed plan's exact H-step value "
+    "by backward induction, in the MDP's own reward units (not (1.11)'s normalized ones); "
+    "V*(s0) below means V*<sub>0</sub>(s0), and the regret is the sum of these errors. These "
+    "numbers do not compare with the discounted matrix's.</p>")
+
+
 def _reference(table: list[dict]) -> dict:
     """The provenance most cells share (the date aside)."""
     counts = collections.Counter(json.dumps({k: r.get("provenance", {}).get(k) for k in COMPARED})
@@ -92,7 +108,7 @@ def _matrix_html(table: list[dict], marked: set[tuple[str, str]]) -> str:
            + "</tr>"]
     for mdp, budget, bound, cells in rows:
         noisy = "<span class='noise' title='random rewards'>&Dagger;</span>" if random_rewards(mdp) else ""
-        tds = [f"<td>{html.escape(mdp)}{noisy}</td><td>{budget}</td><td>{bound}</td>"]
+        tds = [f"<td>{html.escape(row_label(table, mdp))}{noisy}</td><td>{budget}</td><td>{bound}</td>"]
         for a, cell in zip(algorithms, cells, strict=True):
             if cell is None:
                 tds.append("<td>-</td>")
@@ -224,6 +240,7 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict
     from pgexplore.plots.matrix import calls_to_solve_plot, family_name, regret_plot
 
     quick = bool(settings.get("quick"))
+    finite = settings.get("setting") == "finite"
     reference = _reference(table)
     marked = {(r["mdp"], r["algorithm"]) for r in table if _odd(r, reference)}
     sections = []
@@ -235,13 +252,16 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict
             images = plot(rows, family, out / f"{stem}_{family}")
             png = next(p for p in images if p.suffix == ".png")
             sections.append(f"<section><h2>{html.escape(name)}: {what}</h2>{_img(png)}</section>")
-    title = "pgexplore benchmark" + (" (quick grid)" if quick else "")
+    title = ("pgexplore benchmark" + (", finite horizon" if finite else "")
+             + (" (quick grid)" if quick else ""))
     heading = ("Exploration from s0: pgexplore's methods and the baselines"
+               + (", finite-horizon setting" if finite else "")
                + (" &mdash; quick grid (4 runs a cell, reduced budgets): not the full benchmark"
                   if quick else ""))
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{title}</title>"
              f"<style>{PAGE_STYLE}</style><script>{PROBE}</script><script>{LAYOUT_PROBE}</script>"
              f"</head><body><header><h1>{heading}</h1>", MEASURES,
+             FINITE_MEASURES if finite else "",
              _provenance_html(table, reference, marked), _matrix_html(table, marked), "</header>",
              aggregates_html(agg, out), *sections,
              "<section><h2>Every cell</h2><p>regret / (V* K): the regret (1.30) over the budget's "

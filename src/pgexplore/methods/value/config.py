@@ -48,14 +48,21 @@ UCB_DELTA = 0.1    # the failure probability delta of iota
 
 
 UCB_BONUS_SCALE = 1e-4
+# The finite setting's c of c r_max sqrt(H^3 iota/t): Jin et al. (2018) leave it an absolute
+# constant, 1 under preset theory; the default is measured (docs/baselines.md).
+UCB_Q_PAPER_SCALE = 1.0
+UCB_Q_STAGE_SCALE = 1e-3
 
 
 @dataclass(frozen=True)
 class UcbQConfig(ValueConfig):
-    """UCB-Q's bonus constant c."""
+    """UCB-Q's bonus constant c; the finite setting's c."""
 
     bonus_scale: float = option(UCB_BONUS_SCALE, "c of the bonus c r_max/(1 - gamma) sqrt(H iota/k)",
                                 Num(0))
+    stage_bonus_scale: float | None = option(
+        None, "setting = finite: c of the bonus c r_max sqrt(H^3 iota/t) (default: measured; "
+              "preset theory: 1)", Num(0))
 
 
 UCBVI_SWEEPS = 20        # value-iteration sweeps per episode (warm-started)
@@ -95,6 +102,7 @@ NPG_LOGIT_FLOOR = 30.0
 NPG_VARIANCE_BONUS = 0.3
 NPG_ENTROPY = 0.0
 NPG_STEP_GROWTH = 1.02  # g of eta_k = eta g^k (measured: docs/optimistic_npg.md)
+NPG_SWEEPS = 20  # the discounted evaluation's warm-started sweeps an update
 NPG_STEP_CAP = 1e6  # eta_k's ceiling under step_growth (greedy in the last Q-hat well before)
 PSRL_PRIOR_MASS = 0.01
 
@@ -121,11 +129,14 @@ class OptimisticNpgConfig(ValueConfig):
                                 Num(0), was="npg_bonus_scale")
     bonus: str = option("hoeffding", "hoeffding | bernstein (optimism.py)", OneOf(BONUSES),
                         was="npg_bonus")
+    stage_bonus_scale: float | None = option(
+        None, "setting = finite: c of the bonus c H r_max L sqrt(1/n) (default ucbvi's "
+              "measured one)", Num(0))
     rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
                                   "| known: r(s, a) | empirical: the mean reward drawn",
                           OneOf(REWARDS), was="npg_rewards")
-    sweeps: int = option(20, "policy-evaluation sweeps an update, warm-started", Int(),
-                         was="npg_sweeps")
+    sweeps: int = option(NPG_SWEEPS, "policy-evaluation sweeps an update, warm-started "
+                                     "(the discounted setting)", Int(), was="npg_sweeps")
     barrier: float = option(0.0, "lambda of the log barrier (4.1) in the step (0: off)", Num(0),
                             was="npg_barrier")
     logit_floor: float = option(NPG_LOGIT_FLOOR, "logits clipped at -floor below each row's best",
@@ -205,6 +216,7 @@ class PsrlConfig(ValueConfig):
 
 
 RLSVI_NOISE_SCALE = 0.1
+RLSVI_STAGE_NOISE_SCALE = 0.3  # the finite setting's sigma (measured: docs/baselines.md)
 
 
 @dataclass(frozen=True)
@@ -213,6 +225,8 @@ class RlsviConfig(ValueConfig):
 
     noise_scale: float = option(RLSVI_NOISE_SCALE, "sigma: backup noise sigma r_max/sqrt(n + "
                                                    "lambda)", Num(0), was="rlsvi_noise_scale")
+    stage_noise_scale: float | None = option(
+        None, "setting = finite: sigma of each stage's noise (default: measured, 0.3)", Num(0))
     prior_count: float = option(1.0, "lambda: the prior's pseudo-count", Num(0, lo_open=True),
                                 was="rlsvi_prior_count")
     prior_mean: float = option(0.0, "mu0: each Q's prior mean, a normalized value (x V_max)",

@@ -135,8 +135,9 @@ def no_tables(static, start):
 
 
 class Learner(NamedTuple):
-    """How a value method learns from its steps. learn(static, params, st, s, a, r, nxt, alive)
-    -> st, before visits count the step (r as drawn); tables(static, start) -> its own tables
+    """How a value method learns from its steps. learn(static, params, st, s, a, r, nxt, alive,
+    t) -> st, before visits count the step (r as drawn, t the step's index in the episode, the
+    finite setting's stage h = t); tables(static, start) -> its own tables
     ``ValueState.extra`` as NumPy (start: V_max = r_max/(1 - gamma)); moves(static, params, st,
     s, a, u_s, alive) -> (next state, st) (``move``: the kernel's draw; the model-based methods
     count the successor slot, ``optimism.MODEL``)."""
@@ -177,6 +178,15 @@ GREEDY = Policy(greedy_policy, greedy_np)
 UNIFORM = Policy(uniform_policy, uniform_np)
 
 
+def value_steps(ctx: Context) -> float:
+    """The discounted steps a value sums, so that V_max = r_max value_steps: 1/(1 - gamma), or
+    in the finite setting sum_{t < H} gamma^t (H at gamma = 1)."""
+    if ctx.horizon is None:
+        return 1.0 / (1.0 - ctx.gamma)
+    H, g = ctx.horizon, ctx.gamma
+    return float(H if g == 1 else (1.0 - g**H) / (1.0 - g))
+
+
 def make_method(name: str, config: type, act: Callable, learner: Learner, *,
                 host: Callable = lambda config, ctx, schedule: Host(),
                 plan: Callable | None = None, optimistic: bool = False,
@@ -213,7 +223,7 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
             a = sample_from_cdf(jnp.cumsum(act(params, values)), u_a)
             nxt, st = learner.moves(static, params, st, s, a, u_s, alive)
             r = env.r[s, a] + env.r_noise[s, a] * e if noisy else env.r[s, a]
-            st = learner.learn(static, params, st, s, a, r, nxt, alive)
+            st = learner.learn(static, params, st, s, a, r, nxt, alive, t)
             st = st._replace(visits=st.visits.at[s, a].add(alive.astype(st.visits.dtype)))
             ret = ret + jnp.where(alive, discount * r, 0.0)
             discount = jnp.where(alive, discount * gamma, discount)
@@ -253,10 +263,7 @@ def make_method(name: str, config: type, act: Callable, learner: Learner, *,
         schedule = Schedule(episode_horizons(config.preset, ctx.gamma, np.arange(run.episodes),
                                              config.horizon))
         rm = reward_scale(ctx.env)
-        # V_max: r_max times the discounted steps (1/(1 - gamma); the finite setting's H steps)
-        steps = 1.0 / (1.0 - ctx.gamma) if ctx.horizon is None else float(
-            ctx.horizon if ctx.gamma == 1 else (1.0 - ctx.gamma**ctx.horizon) / (1.0 - ctx.gamma))
-        start = float(np.float32(rm)) * steps
+        start = float(np.float32(rm)) * value_steps(ctx)
         own = host(config, ctx, schedule)
         static = ValueStatic(int(ctx.env.succ.shape[2]), own.options,
                              resolve_rewards(own.rewards, ctx.env))

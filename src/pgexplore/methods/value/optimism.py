@@ -106,7 +106,7 @@ def count_successor(static, params, st, s, a, u_s, alive):
     return env.succ[s, a, slot], st._replace(extra=tables._replace(trans=trans))
 
 
-def learn_reward(static, params, st, s, a, r, nxt, alive):
+def learn_reward(static, params, st, s, a, r, nxt, alive, t):
     """A ``value_based.Learner``'s ``learn``: where rewards are learned, add the drawn r to
     ``st.extra.reward_sum``; else nothing."""
     if not static.own.rewards.learns:

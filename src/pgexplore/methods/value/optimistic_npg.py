@@ -80,6 +80,20 @@ Measured against the optimistic critic in docs/optimistic_npg.md and not the def
 lambda/(S A) sum log pi, in each state's step as its gradient in pi, lambda/(A pi_k(a|s)),
 added to Q-hat (the barrier linearized at pi_k, as mirror descent linearizes the objective; pi
 floored at 1e-6). Dann, Wei and Zimmert (2023) regularize policy optimization with one.
+
+**The finite setting** (``setting = finite``): POMD's and OPPO's own form, a softmax table per
+step, theta (H, S, A). Before each K-th episode, the optimistic evaluation of the current
+non-stationary policy by backward induction on the empirical model (``ucbvi.stage_plan`` with
+the policy's rules: Q_h = min(H r_max, r + b + gamma sum_s' P-hat V_{h+1}), V_h(s) = sum_a
+pi_h(a|s) Q_h(s, a), V_H = 0), then the mirror-descent step at every stage, theta_h <- theta_h
++ eta Q_h / H (Q_h / H in [0, r_max], so eta means what it means in the discounted form, and
+the ``theory`` step sqrt(2 ln A / U)/r_max is POMD's sqrt(2 ln A/(H^2 K)) on Q in [0, H]),
+re-centred and floored per row as above; step h of the episode acts with pi_h. The bonus is
+UCBVI's finite one, c H r_max L sqrt(1/n) (``bernstein``: its first two terms), with c =
+``stage_bonus_scale`` (default UCBVI_STAGE_SCALE, as ``ucbvi``'s; docs/baselines.md), plus the
+target's variance width (c_v, as above). Departures from POMD/OPPO: OPPO's bonus is on rewards
+and transitions with its own constants, and both clip Q_h at H - h + 1 rather than H. The
+posterior critic and ``sweeps`` are the discounted form's and are refused there.
 """
 
 from __future__ import annotations
@@ -91,6 +105,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import softmax
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import (
@@ -98,6 +113,8 @@ from pgexplore.methods.value.config import (
     NPG_DELTA,
     NPG_LOGIT_FLOOR,
     NPG_STEP_CAP,
+    NPG_SWEEPS,
+    UCBVI_STAGE_SCALE,
     OptimisticNpgConfig,
     PsrlConfig,
 )
@@ -115,6 +132,7 @@ from pgexplore.methods.value.psrl import (
     real_slots,
     sample_model,
 )
+from pgexplore.methods.value.ucbvi import stage_plan
 from pgexplore.policies import softmax_policy
 from pgexplore.sampling.tables import reward_scale
 
@@ -141,6 +159,16 @@ class NpgParams(NamedTuple):
     posterior: PsrlParams    # the posterior critic's priors (psrl's)
     entropy: jax.Array       # tau
     growth: jax.Array        # g
+
+
+class NpgStageTables(NamedTuple):
+    """The finite setting's tables: successor counts (S, A, K), the stage logits theta (H, S,
+    A; theta[j] the rule with j + 1 steps to go) and the reward sums as ``NpgTables``'."""
+
+    trans: jax.Array
+    theta: jax.Array
+    reward_sum: jax.Array
+    reward_sq: jax.Array
 
 
 class NpgTables(NamedTuple):
@@ -170,10 +198,10 @@ def reward_variance(reward_sum, reward_sq, visits, prior) -> jax.Array:
     return (m2 + prior) / (visits + 1.0)
 
 
-def learn_reward_moments(static, params, st, s, a, r, nxt, alive):
+def learn_reward_moments(static, params, st, s, a, r, nxt, alive, t):
     """The value-based ``learn``: ``optimism.learn_reward`` (the sum of the drawn rewards), and
     where rewards are learned the sum of their squares."""
-    st = learn_reward(static, params, st, s, a, r, nxt, alive)
+    st = learn_reward(static, params, st, s, a, r, nxt, alive, t)
     if not static.own.rewards.learns:
         return st
     t = st.extra
@@ -202,8 +230,45 @@ def _act(params, logits):
     return softmax_policy(logits)
 
 
+def _variance(static, params, st):
+    """The ``variance`` argument of the evaluation: (c_v, Var_r), or None when c_v = 0."""
+    if not static.own.options.variance:
+        return None
+    own = params.own.extra
+    var_r = (reward_variance(st.extra.reward_sum, st.extra.reward_sq, st.visits,
+                             own.reward_prior) if static.own.rewards.learns else 0.0)
+    return own.variance, var_r
+
+
+def _stage_plan(static, params, states, n, keys):
+    """The finite setting (module docstring): every K-th episode the stage evaluation and the
+    step of every stage; the plan's stages are the logits."""
+    opts, own, env = static.own.options, params.own, params.env
+    H = static.max_horizon
+    eta = growing_step(own.extra.step, own.extra.growth, n // opts.every) if opts.growth else \
+        own.extra.step
+
+    def one(st):
+        theta = st.extra.theta
+        q = stage_plan(st.extra.trans, st.visits, env, own.extra.bonus, own.r_max,
+                       own.extra.log_term, H, opts.bonus, model_rewards(static, st),
+                       softmax_policy(theta), _variance(static, params, st))
+        theta = npg_step(theta, q * (own.r_max / own.start), eta,
+                         own.extra.barrier if opts.barrier else None, own.extra.floor,
+                         own.extra.entropy if opts.entropy else None)
+        return st._replace(extra=st.extra._replace(theta=theta))
+
+    if opts.every > 1:
+        states = jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s: s, states)
+    else:
+        states = jax.vmap(one)(states)
+    return states, states.extra.theta
+
+
 def _plan(static, params, states, n, keys):
     """Every K-th episode: optimistic evaluation of pi_k, then the NPG step, for the R runs."""
+    if static.setting == "finite":
+        return _stage_plan(static, params, states, n, keys)
     opts, own, env = static.own.options, params.own, params.env
 
     def one(st, key):
@@ -212,14 +277,9 @@ def _plan(static, params, states, n, keys):
             q = posterior_q(key, st.extra.q, pi, st, env, static, own.extra.posterior,
                             opts.sweeps)
             return stepped(st, q)
-        variance = None
-        if opts.variance:
-            var_r = (reward_variance(st.extra.reward_sum, st.extra.reward_sq, st.visits,
-                                     own.extra.reward_prior) if static.own.rewards.learns else 0.0)
-            variance = (own.extra.variance, var_r)
         q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
                          own.r_max, own.extra.log_term, opts.sweeps, opts.bonus,
-                         model_rewards(static, st), variance)
+                         model_rewards(static, st), _variance(static, params, st))
         return stepped(st, q)
 
     eta = growing_step(own.extra.step, own.extra.growth, n // opts.every) if opts.growth else \
@@ -259,8 +319,11 @@ def _step_size(config, ctx, schedule) -> float:
 def _params(config, ctx, schedule) -> NpgParams:
     S, A = ctx.n_states, ctx.n_actions
     steps = schedule.episodes * schedule.max_horizon
+    c = config.bonus_scale
+    if ctx.horizon is not None:
+        c = UCBVI_STAGE_SCALE if config.stage_bonus_scale is None else config.stage_bonus_scale
     return NpgParams(jnp.float32(_step_size(config, ctx, schedule)),
-                     jnp.float32(config.bonus_scale),
+                     jnp.float32(c),
                      jnp.float32(math.log(5 * S * A * steps / NPG_DELTA)),
                      jnp.float32(config.barrier), jnp.float32(config.logit_floor),
                      jnp.float32(config.variance_bonus),
@@ -269,8 +332,12 @@ def _params(config, ctx, schedule) -> NpgParams:
                      jnp.float32(config.entropy), jnp.float32(config.step_growth))
 
 
-def _tables(static, start) -> NpgTables:
+def _tables(static, start) -> NpgTables | NpgStageTables:
     S, A = static.n_states, static.n_actions
+    if static.setting == "finite":  # every stage's logits at 0, the uniform rule
+        return NpgStageTables(np.zeros((S, A, static.own.successors), np.float32),
+                              np.zeros((static.max_horizon, S, A), np.float32),
+                              np.zeros((S, A), np.float32), np.zeros((S, A), np.float32))
     return NpgTables(np.zeros((S, A, static.own.successors), np.float32),
                      np.full((S, A), start, np.float32), np.zeros((S, A), np.float32),
                      np.zeros((S, A), np.float32))
@@ -284,6 +351,14 @@ def _static(config) -> NpgStatic:
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    if ctx.horizon is not None and config.critic != "optimistic":
+        raise InvalidArgumentError(f"optimistic-npg critic = {config.critic!r} is the "
+                                   "discounted form's; the finite setting evaluates "
+                                   "optimistically by backward induction")
+    if ctx.horizon is not None and config.sweeps != NPG_SWEEPS:
+        raise InvalidArgumentError(f"optimistic-npg sweeps = {config.sweeps}: the finite "
+                                   "setting evaluates by H backward steps; sweeps applies to "
+                                   "the discounted setting")
     return value_based.Host(_params(config, ctx, schedule), _static(config), config.rewards)
 
 
@@ -292,4 +367,4 @@ def _host(config, ctx, schedule) -> value_based.Host:
 METHOD = value_based.make_method(
     "optimistic-npg", OptimisticNpgConfig, _act,
     value_based.Learner(learn_reward_moments, _tables, count_successor), host=_host, plan=_plan,
-    policy=value_based.Policy(softmax_policy, softmax))
+    policy=value_based.Policy(softmax_policy, softmax), settings=("discounted", "finite"))

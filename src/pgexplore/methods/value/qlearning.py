@@ -29,7 +29,7 @@ def _act(params, values):
     return (1.0 - eps) * greedy_policy(values) + eps / values.shape[0]
 
 
-def _learn(static, params, st, s, a, r, nxt, alive):
+def _learn(static, params, st, s, a, r, nxt, alive, t):
     env, q = params.env, st.table
     v_next = jnp.where(env.terminal[nxt], 0.0, jnp.max(q[nxt]))
     new = q[s, a] + params.own.extra.alpha * (r + env.gamma * v_next - q[s, a])

@@ -11,7 +11,7 @@ def _act(params, values):
     return value_based.uniform_policy(values)
 
 
-def _learn(static, params, st, s, a, r, nxt, alive):
+def _learn(static, params, st, s, a, r, nxt, alive, t):
     return st
 
 

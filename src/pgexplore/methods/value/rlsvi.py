@@ -20,6 +20,23 @@ draws fresh noise at each step h; in discounted form one draw per pair and episo
 sweep (a randomly perturbed MDP, solved approximately): ``sweeps`` sweeps (default H, the
 episode's horizon), warm-started from the last episode's Q. It then acts greedily for the
 episode.
+
+In the finite setting (``setting = finite``) ``rlsvi`` is tabular RLSVI in the papers'
+finite-horizon form (Osband et al. 2019; Russo 2019): each episode draws fresh noise
+eps_j(s, a) for every stage j (j steps to go) and regresses backwards from V_0 = 0,
+
+    Q_j(s, a) = (n (r-hat(s, a) + gamma sum_s' P-hat(s'|s, a) V_{j-1}(s')) + lambda mu0)/(n + lambda)
+                + sigma r_max eps_j(s, a)/sqrt(n + lambda),   V_j = max_a Q_j (0 at terminal states),
+
+with sigma = ``stage_noise_scale`` (default RLSVI_STAGE_NOISE_SCALE = 0.3, measured against
+0.03, 0.1, 1 and 3 in docs/baselines.md, "The finite setting"; ``noise_scale`` is the
+discounted form's) and mu0 = ``prior_mean`` H r_max, then acts with Q_{H-t} at step t
+(``stage_plan``); nothing is clipped. Every Q_j regresses on the data of every step, since the MDPs here are
+time-homogeneous (rlberry-research's default, ``stage_dependent = False``); a
+time-inhomogeneous model would regress stage j on its own period's data alone. ``sweeps`` has
+no meaning there and is refused. rlberry-research's ``RLSVIAgent`` differs by construction: a
+noise std of scale/sqrt(n) + V_max,h/n on the reward with n counted from 1, a uniform
+pseudo-transition in P-hat, and Q clipped at V_max.
 """
 
 from __future__ import annotations
@@ -29,8 +46,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value import family as value_based
-from pgexplore.methods.value.config import RlsviConfig
+from pgexplore.methods.value.config import RLSVI_STAGE_NOISE_SCALE, RlsviConfig
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import MODEL, model_rewards
 from pgexplore.sampling.tables import reward_scale
@@ -58,8 +76,33 @@ def rlsvi_plan(Q0, eps, trans, visits, env, r, p: RlsviParams, sweeps: int) -> j
     return jax.lax.scan(sweep, Q0, None, length=sweeps)[0]
 
 
+def stage_plan(eps, trans, visits, env, r, p: RlsviParams) -> jax.Array:
+    """The finite setting's randomized plan (module docstring): eps (H, S, A), eps[j - 1] the
+    noise of stage j; counts ``trans`` (S, A, K) and ``visits`` (S, A), rewards r (S, A).
+    Returns (H, S, A), [j - 1] the Q with j steps to go, unnormalized."""
+    gamma = env.gamma
+    p_hat = trans / jnp.maximum(visits, 1.0)[..., None]
+    weight = visits / (visits + p.count)
+    prior = (1.0 - weight) * p.mean
+    scale = p.sigma / jnp.sqrt(visits + p.count)
+
+    def back(V, e):
+        target = r + gamma * jnp.sum(p_hat * V[env.succ], axis=-1)
+        Q = weight * target + prior + scale * e
+        return jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1)), Q
+
+    return jax.lax.scan(back, jnp.zeros(visits.shape[0], visits.dtype), eps)[1]
+
+
 def _plan(static, params, states, n, keys):
     env, own = params.env, params.own.extra
+    if static.setting == "finite":
+        def staged(st, key):
+            eps = jax.random.normal(key, (static.max_horizon, *st.table.shape), st.table.dtype)
+            r = model_rewards(static, st)
+            return stage_plan(eps, st.extra.trans, st.visits, env, env.r if r is None else r, own)
+
+        return states, jax.vmap(staged)(states, keys)
     sweeps = static.own.options or static.max_horizon
 
     def one(st, key):
@@ -72,12 +115,21 @@ def _plan(static, params, states, n, keys):
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    if ctx.horizon is not None and config.sweeps is not None:
+        raise InvalidArgumentError(f"rlsvi sweeps = {config.sweeps}: the finite setting plans by "
+                                   "H backward steps, one per stage; sweeps applies to the "
+                                   "discounted setting")
     r_max = reward_scale(ctx.env)
+    sigma = config.noise_scale
+    if ctx.horizon is not None:
+        sigma = RLSVI_STAGE_NOISE_SCALE if config.stage_noise_scale is None else \
+            config.stage_noise_scale
     return value_based.Host(
-        RlsviParams(jnp.float32(config.noise_scale * r_max),
+        RlsviParams(jnp.float32(sigma * r_max),
                     jnp.float32(config.prior_count),
-                    jnp.float32(config.prior_mean * r_max / (1.0 - ctx.gamma))),
+                    jnp.float32(config.prior_mean * r_max * value_based.value_steps(ctx))),
         config.sweeps, config.rewards)
 
 
-METHOD = value_based.make_method("rlsvi", RlsviConfig, act_greedy, MODEL, host=_host, plan=_plan)
+METHOD = value_based.make_method("rlsvi", RlsviConfig, act_greedy, MODEL, host=_host, plan=_plan,
+                                 settings=("discounted", "finite"))

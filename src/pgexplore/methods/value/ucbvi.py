@@ -45,6 +45,7 @@ from pgexplore.methods.value.optimism import (
     MODEL,
     model_rewards,
     optimistic_sweeps,
+    target_width,
 )
 
 
@@ -72,7 +73,8 @@ def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.A
 
 def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: jax.Array,
                log_term: jax.Array, H: int, bonus: str = "hoeffding",
-               r: jax.Array | None = None) -> jax.Array:
+               r: jax.Array | None = None, pis: jax.Array | None = None,
+               variance: tuple | None = None) -> jax.Array:
     """UCBVI's optimistic H-step plan in the finite setting (Azar, Osband and Munos 2017,
     Algorithms 1 and 2), by backward induction on the empirical model P-hat of the counts:
     (H, S, A), stages[j] the Q with j + 1 steps to go,
@@ -85,14 +87,17 @@ def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: ja
     two terms of UCBVI-BF's (Algorithm 4): c (sqrt(8 L Var_{P-hat} V_j / n) + 14 H r_max L /
     (3 n)), stage by stage (the discounted form's ``optimism`` module leaves out the same
     third term). Departure: Algorithm 2 also takes the minimum with the last episode's Q_h
-    (a device of the proof); rlberry-research's UCBVI does not, nor does this."""
+    (a device of the proof); rlberry-research's UCBVI does not, nor does this.
+    ``pis`` (H, S, A), pis[j] the rule with j + 1 steps to go: the optimistic evaluation of
+    that non-stationary policy instead, V_j = sum_a pis[j - 1](a|s) Q_j(s, a) (optimistic-npg's
+    finite form); ``variance`` (c_v, Var_r): adds ``optimism.target_width``."""
     gamma = env.gamma
     n = jnp.maximum(visits, 1.0)
     p_hat = trans / n[..., None]
     rewards = env.r if r is None else r
     cap = H * r_max
 
-    def back(V, _):
+    def back(V, pi):
         nxt = V[env.succ]
         mean = jnp.sum(p_hat * nxt, axis=-1)
         if bonus == "hoeffding":
@@ -100,10 +105,14 @@ def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: ja
         else:
             var = jnp.maximum(jnp.sum(p_hat * nxt * nxt, axis=-1) - mean * mean, 0.0)
             b = c * (jnp.sqrt(8.0 * log_term * var / n) + 14.0 * cap * log_term / (3.0 * n))
+        if variance is not None:
+            b = b + target_width(variance[0], variance[1], p_hat, nxt, mean, n, gamma, log_term)
         Q = jnp.where(visits > 0, jnp.minimum(rewards + b + gamma * mean, cap), cap)
-        return jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1)), Q
+        V = jnp.max(Q, axis=-1) if pi is None else jnp.sum(pi * Q, axis=-1)
+        return jnp.where(env.terminal, 0.0, V), Q
 
-    return jax.lax.scan(back, jnp.zeros(visits.shape[0], visits.dtype), None, length=H)[1]
+    V0 = jnp.zeros(visits.shape[0], visits.dtype)
+    return jax.lax.scan(back, V0, pis, length=H)[1]
 
 
 def _plan(static, params, states, n, keys):
