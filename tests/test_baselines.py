@@ -107,7 +107,10 @@ def test_optimism_with_its_default_bonus_explores_a_deep_chain_from_s0():
     # the finite-horizon setting: PSRL's H-step plans, random's uniform rule at every step
     ("psrl", {"setting": "finite", "horizon": 20, "mdp": "riverswim:variant=osband"}),
     ("random", {"setting": "finite", "horizon": 10}),
-    ("ucbvi", {"setting": "finite", "horizon": 20, "mdp": "riverswim:variant=osband"})])
+    ("ucbvi", {"setting": "finite", "horizon": 20, "mdp": "riverswim:variant=osband"}),
+    # ... RLSVI's fresh noise per stage, UCB-Q's tables per step, optimistic NPG's stage logits
+    *((a, {"setting": "finite", "horizon": 10, "mdp": "riverswim:variant=osband"})
+      for a in ("rlsvi", "ucb-q", "optimistic-npg"))])
 def test_baselines_resume_and_split_runs_bit_for_bit(tmp_path, algorithm, options):
     options = {"mdp": "riverswim", **options}
     cfg = RunConfig(algorithm=algorithm, runs=3, episodes=300,

@@ -273,3 +273,42 @@ def test_ray_backend_gives_the_local_table(tmp_path, capsys):
     remote = json.loads(proc.stdout.strip().splitlines()[-1])
     strip = lambda t: [{k: v for k, v in r.items() if k != "wall_s"} for r in t]  # noqa: E731
     assert strip(remote) == strip(local)
+
+
+def test_the_finite_matrix_runs_the_finite_forms_and_says_so(tmp_path, capsys):
+    """``benchmark --setting finite``: the rows at their H, each cell in the finite setting;
+    random's regret is K times the uniform rule's exact H-step error (``exact.horizon``, an
+    independent backward induction); the table, the pivot and the page name the setting."""
+    from pgexplore.exact.horizon import optimal_stages, policy_stages
+    from pgexplore.mdp.io import load_mdp
+
+    out = tmp_path / "f"
+    argv = ["benchmark", "--setting", "finite", "--quick", "--only", "riverswim-osband",
+            "--only", "random", "--only", "ucbvi", "--runs", "2", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    table = json.loads(capsys.readouterr().out)
+    assert {(r["algorithm"], r["setting"], r["horizon"]) for r in table} == {
+        ("random", "finite", 20), ("ucbvi", "finite", 20)}
+    mdp = load_mdp("riverswim:variant=osband")
+    V, _ = optimal_stages(mdp, 20)
+    Vu, _ = policy_stages(mdp, np.full((mdp.n_states, 2), 0.5), 20)
+    by = {r["algorithm"]: r for r in table}
+    assert by["random"]["v_star"] == pytest.approx(mdp.start @ V[0], rel=1e-6)
+    assert by["random"]["regret_mean"] == pytest.approx(1000 * mdp.start @ (V[0] - Vu[0]), rel=1e-4)
+    assert by["ucbvi"]["solved_share"] == 1.0
+    config = (out / "cells" / "ucbvi__riverswim_variant-osband__g0" / "config.toml").read_text()
+    assert 'setting = "finite"' in config and "horizon = 20" in config
+    assert "| riverswim:variant=osband (H 20) | 1,000 |" in pivot_markdown(read_table(
+        out / "benchmark.json")[1])
+    page = (out / "benchmark.html").read_text()
+    assert "finite-horizon setting" in page and "riverswim:variant=osband (H 20)" in page
+    assert json.loads((out / "benchmark.json").read_text())["settings"]["setting"] == "finite"
+
+
+def test_the_finite_matrix_refuses_a_method_without_a_finite_form(tmp_path, capsys):
+    out = tmp_path / "f"
+    assert main(["benchmark", "--setting", "finite", "--quick", "--only", "pg", "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'pg' has no finite-horizon form" in err[0] and "ucbvi" in err[0]
+    assert not out.exists()

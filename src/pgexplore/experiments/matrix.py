@@ -137,6 +137,9 @@ def select(rows: tuple[Row, ...], only: list[str] | None) -> tuple[tuple[Row, ..
         return rows, algorithms
     known = set(algorithms) | {r.family for r in rows} | {r.spec for r in rows}
     unknown = [o for o in only if o not in known]
+    if unknown and unknown[0] in registry.names():
+        raise InvalidArgumentError(f"--only {unknown[0]!r} has no finite-horizon form (the "
+                                   f"finite matrix runs {', '.join(algorithms)})")
     if unknown:
         raise InvalidArgumentError(
             f"--only {unknown[0]!r} is not an algorithm ({', '.join(algorithms)}), an MDP family "
