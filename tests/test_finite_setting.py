@@ -129,10 +129,12 @@ def test_the_command_line_runs_the_finite_setting_and_says_so(tmp_path, capsys):
 
 
 def _np_stage_plan(trans, visits, succ, r, terminal, c, r_max, L, H, bonus, gamma=1.0,
-                   pis=None, c_v=0.0):
+                   pis=None, c_v=0.0, stage_visits=None):
     """UCBVI's finite-setting plan in float64 NumPy, loop by loop (``ucbvi.stage_plan``); with
     ``pis`` (H, S, A) the optimistic evaluation of those rules, with c_v the target's variance
-    width c_v sqrt(2 L gamma^2 Var_{P-hat} V / n) (known rewards)."""
+    width c_v sqrt(2 L gamma^2 Var_{P-hat} V / n) (known rewards); with ``stage_visits``
+    (H, S) UCBVI-BF's third term, from the visits of each successor at the next step h + 1 =
+    H - j (none after the last step)."""
     S, A, K = trans.shape
     cap = H * r_max
     V = np.zeros(S)
@@ -151,7 +153,16 @@ def _np_stage_plan(trans, visits, succ, r, terminal, c, r_max, L, H, bonus, gamm
                     b = c * cap * L * np.sqrt(1.0 / n)
                 else:
                     var = max(float(p @ (nxt * nxt)) - mean * mean, 0.0)
-                    b = c * (np.sqrt(8 * L * var / n) + 14 * cap * L / (3 * n))
+                    b = np.sqrt(8 * L * var / n) + 14 * cap * L / (3 * n)
+                    if stage_visits is not None and j > 0:  # step h = H - 1 - j, next H - j
+                        S_, A_ = visits.shape
+                        err = 0.0
+                        for k in range(K):
+                            m = stage_visits[H - j, succ[s, a, k]]
+                            bound = 1e4 * H**3 * S_**2 * A_ * L**2 * r_max**2 / m if m else np.inf
+                            err += p[k] * min(bound, cap * cap)
+                        b += np.sqrt(8 * err / n)
+                    b *= c
                 spread = float(p @ (nxt - mean) ** 2)
                 b += c_v * np.sqrt(2 * L * gamma**2 * spread / n)
                 Q[s, a] = min(r[s, a] + b + gamma * mean, cap)
@@ -160,12 +171,15 @@ def _np_stage_plan(trans, visits, succ, r, terminal, c, r_max, L, H, bonus, gamm
     return stages
 
 
-@pytest.mark.parametrize("bonus,rules", [("hoeffding", False), ("bernstein", False),
-                                         ("hoeffding", True), ("bernstein", True)])
-def test_ucbvis_stage_plan_is_the_papers_recursion(bonus, rules):
+@pytest.mark.parametrize("bonus,rules,third", [
+    ("hoeffding", False, False), ("bernstein", False, False), ("bernstein", False, True),
+    ("hoeffding", True, False), ("bernstein", True, False)])
+def test_ucbvis_stage_plan_is_the_papers_recursion(bonus, rules, third):
     """``ucbvi.stage_plan`` (JAX, float32) against a plain loop in float64 on random counts of
     a random MDP's successor lists, some pairs unvisited; with ``rules`` the optimistic
-    evaluation of random non-stationary rules with the variance width (optimistic-npg's)."""
+    evaluation of random non-stationary rules with the variance width (optimistic-npg's); with
+    ``third`` UCBVI-BF's third term from random per-step state counts, some 0 (its cap) and
+    some large enough that the cap does not bind."""
     from pgexplore.methods.value.ucbvi import stage_plan
     from pgexplore.sampling.tables import env_tables
 
@@ -179,13 +193,31 @@ def test_ucbvis_stage_plan_is_the_papers_recursion(bonus, rules):
     env1 = env._replace(gamma=jnp.float32(1.0))
     pis = rng.dirichlet(np.ones(2), size=(7, 6)).astype(np.float32) if rules else None
     c_v = 0.3 if rules else 0.0
+    stage_visits = None
+    if third:
+        stage_visits = rng.choice([0.0, 3.0, 1e9, 1e12], size=(7, 6)).astype(np.float32)
     got = stage_plan(jnp.asarray(trans), jnp.asarray(visits), env1, jnp.float32(0.05),
                      jnp.float32(1.0), jnp.float32(3.0), 7, bonus,
                      pis=None if pis is None else jnp.asarray(pis),
-                     variance=(jnp.float32(c_v), 0.0) if rules else None)
+                     variance=(jnp.float32(c_v), 0.0) if rules else None,
+                     stage_visits=None if stage_visits is None else jnp.asarray(stage_visits))
     want = _np_stage_plan(trans, visits, np.asarray(env.succ), mdp.r, mdp.terminal, 0.05, 1.0,
-                          3.0, 7, bonus, pis=pis, c_v=c_v)
+                          3.0, 7, bonus, pis=pis, c_v=c_v, stage_visits=stage_visits)
     np.testing.assert_allclose(np.asarray(got), want, rtol=2e-6, atol=1e-6)
+
+
+def test_ucbvi_counts_each_states_visits_at_each_step():
+    """The per-step state counts N'_h(s) UCBVI-BF's third term reads: over the steps they sum
+    to each state's visits, every episode puts one count at step 0 on its start, and H counts
+    in all (no terminal state on RiverSwim)."""
+    cfg = RunConfig(mdp=OSBAND, algorithm="ucbvi", setting="finite", horizon=12, runs=2,
+                    episodes=40, seed=1, bonus="bernstein", metrics=False)
+    _, states, _ = run(cfg)
+    counts = np.asarray(states.own.extra.stage_visits)
+    np.testing.assert_array_equal(counts.sum(1), np.asarray(states.own.visits).sum(-1))
+    assert (counts.sum(2) == 40).all()
+    start = np.flatnonzero(load_mdp(OSBAND).start)
+    assert counts[:, 0, start].sum() == 80
 
 
 def test_ucbvi_with_the_true_counts_and_no_bonus_acts_optimally_in_episode_1():

@@ -76,6 +76,7 @@ UCBVI_BONUS_SCALE = 1e-3
 # take 7 (preset theory); the default is measured (docs/baselines.md, "UCBVI in the finite
 # setting").
 UCBVI_PAPER_SCALE = 7.0
+UCBVI_BF_PAPER_SCALE = 1.0  # UCBVI-BF's constants (8, 14/3, 100^2) sit in its three terms
 UCBVI_STAGE_SCALE = 0.003
 
 
@@ -89,7 +90,7 @@ class UcbviConfig(ValueConfig):
                         OneOf(BONUSES), was="ucbvi_bonus")
     stage_bonus_scale: float | None = option(
         None, "setting = finite: c of the bonus c H r_max L sqrt(1/n) (default: measured; "
-              "preset theory: Azar et al.'s 7)", Num(0))
+              "preset theory: Azar et al.'s 7, UCBVI-BF's 1)", Num(0))
     rewards: str = option("auto", "auto: empirical on an MDP with reward noise, else known "
                                   "| known: r(s, a) | empirical: the mean reward drawn",
                           OneOf(REWARDS), was="ucbvi_rewards")

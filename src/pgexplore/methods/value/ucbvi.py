@@ -19,9 +19,11 @@ paper's algorithm.
 
 In the finite setting (``setting = finite``) ``ucbvi`` is the paper's: a plan per episode by
 backward induction over the H steps (``stage_plan``), Q_h capped at H r_max, the greedy rule
-of each step's Q_h, and UCBVI-CH's bonus c H r_max L sqrt(1/n) (or UCBVI-BF's first two
-terms) with c = ``stage_bonus_scale``: Azar et al.'s 7 under preset ``theory``, else
-UCBVI_STAGE_SCALE = 0.003, measured (docs/baselines.md, "The finite setting").
+of each step's Q_h, and UCBVI-CH's bonus c H r_max L sqrt(1/n) (or UCBVI-BF's three terms,
+the third from the visits of each state at each step) with c = ``stage_bonus_scale``: the
+paper's under preset ``theory`` (UCBVI-CH's 7; 1 for UCBVI-BF, whose constants sit in its
+terms), else UCBVI_STAGE_SCALE = 0.003, measured
+(docs/baselines.md, "The finite setting").
 """
 
 from __future__ import annotations
@@ -31,9 +33,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import (
+    UCBVI_BF_PAPER_SCALE,
     UCBVI_DELTA,
     UCBVI_PAPER_SCALE,
     UCBVI_STAGE_SCALE,
@@ -43,6 +47,7 @@ from pgexplore.methods.value.config import (
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import (
     MODEL,
+    model_counts,
     model_rewards,
     optimistic_sweeps,
     target_width,
@@ -74,7 +79,7 @@ def ucbvi_plan(Q0: jax.Array, trans: jax.Array, visits: jax.Array, env, c: jax.A
 def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: jax.Array,
                log_term: jax.Array, H: int, bonus: str = "hoeffding",
                r: jax.Array | None = None, pis: jax.Array | None = None,
-               variance: tuple | None = None) -> jax.Array:
+               variance: tuple | None = None, stage_visits: jax.Array | None = None) -> jax.Array:
     """UCBVI's optimistic H-step plan in the finite setting (Azar, Osband and Munos 2017,
     Algorithms 1 and 2), by backward induction on the empirical model P-hat of the counts:
     (H, S, A), stages[j] the Q with j + 1 steps to go,
@@ -83,10 +88,14 @@ def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: ja
         V_j = max_a Q_j (0 at terminal states, V_0 = 0),  Q_{j+1}(s, a) = H r_max where n = 0,
 
     with UCBVI-CH's bonus b = c H r_max L sqrt(1/n) (their Algorithm 3, bonus_1 = 7 H L
-    sqrt(1/n) for rewards in [0, 1], L = ln(5 S A T/delta)) or, with ``bernstein``, the first
-    two terms of UCBVI-BF's (Algorithm 4): c (sqrt(8 L Var_{P-hat} V_j / n) + 14 H r_max L /
-    (3 n)), stage by stage (the discounted form's ``optimism`` module leaves out the same
-    third term). Departure: Algorithm 2 also takes the minimum with the last episode's Q_h
+    sqrt(1/n) for rewards in [0, 1], L = ln(5 S A T/delta)) or, with ``bernstein``, UCBVI-BF's
+    (Algorithm 4), stage by stage: c (sqrt(8 L Var_{P-hat} V_j / n) + 14 H r_max L / (3 n) +
+    sqrt(8 sum_y P-hat(y|s, a) min(10^4 H^3 S^2 A L^2 r_max^2 / N'(y), H^2 r_max^2) / n)),
+    N'(y) the visits of y at the next step (``stage_visits`` (H, S), [h, y] at step h; 0 visits
+    give the cap H^2 r_max^2, and after the last step the term is 0, V there being known);
+    without ``stage_visits`` the third term is left out (optimistic-npg's finite form, and the
+    discounted ``optimism`` module, as empirical-Bernstein implementations do). Departure:
+    Algorithm 2 also takes the minimum with the last episode's Q_h
     (a device of the proof); rlberry-research's UCBVI does not, nor does this.
     ``pis`` (H, S, A), pis[j] the rule with j + 1 steps to go: the optimistic evaluation of
     that non-stationary policy instead, V_j = sum_a pis[j - 1](a|s) Q_j(s, a) (optimistic-npg's
@@ -96,23 +105,61 @@ def stage_plan(trans: jax.Array, visits: jax.Array, env, c: jax.Array, r_max: ja
     p_hat = trans / n[..., None]
     rewards = env.r if r is None else r
     cap = H * r_max
+    S, A = visits.shape
+    third = stage_visits is not None and bonus == "bernstein"
+    if third:  # N' of the next step at backward step j: [0] none (after the last step)
+        later = jnp.concatenate([jnp.full((1, S), jnp.inf, visits.dtype),
+                                 jnp.flip(stage_visits, axis=0)[:-1]])
+        width = 1e4 * H**3 * S**2 * A * log_term**2 * r_max**2
+    else:
+        later = None
 
-    def back(V, pi):
+    def back(V, x):
+        pi, counts = x
         nxt = V[env.succ]
         mean = jnp.sum(p_hat * nxt, axis=-1)
         if bonus == "hoeffding":
             b = c * cap * log_term * jnp.sqrt(1.0 / n)
         else:
             var = jnp.maximum(jnp.sum(p_hat * nxt * nxt, axis=-1) - mean * mean, 0.0)
-            b = c * (jnp.sqrt(8.0 * log_term * var / n) + 14.0 * cap * log_term / (3.0 * n))
+            b = jnp.sqrt(8.0 * log_term * var / n) + 14.0 * cap * log_term / (3.0 * n)
+            if counts is not None:
+                err = jnp.minimum(width / counts, cap * cap)[env.succ]  # 0 where counts = inf
+                b = b + jnp.sqrt(8.0 * jnp.sum(p_hat * err, axis=-1) / n)
+            b = c * b
         if variance is not None:
             b = b + target_width(variance[0], variance[1], p_hat, nxt, mean, n, gamma, log_term)
         Q = jnp.where(visits > 0, jnp.minimum(rewards + b + gamma * mean, cap), cap)
         V = jnp.max(Q, axis=-1) if pi is None else jnp.sum(pi * Q, axis=-1)
         return jnp.where(env.terminal, 0.0, V), Q
 
-    V0 = jnp.zeros(visits.shape[0], visits.dtype)
-    return jax.lax.scan(back, V0, pis, length=H)[1]
+    V0 = jnp.zeros(S, visits.dtype)
+    return jax.lax.scan(back, V0, (pis, later), length=H)[1]
+
+
+class StageCounts(NamedTuple):
+    """The finite setting's tables: ``optimism.ModelCounts``' and the visits of each state at
+    each step, N'_h(y) (H, S), UCBVI-BF's third term reads."""
+
+    trans: jax.Array
+    reward_sum: jax.Array
+    stage_visits: jax.Array
+
+
+def _tables(static, start=None):
+    counts = model_counts(static)
+    if static.setting != "finite":
+        return counts
+    return StageCounts(*counts, np.zeros((static.max_horizon, static.n_states), np.float32))
+
+
+def _learn(static, params, st, s, a, r, nxt, alive, t):
+    st = MODEL.learn(static, params, st, s, a, r, nxt, alive, t)
+    if static.setting != "finite":
+        return st
+    tables = st.extra
+    return st._replace(extra=tables._replace(
+        stage_visits=tables.stage_visits.at[t, s].add(alive.astype(tables.stage_visits.dtype))))
 
 
 def _plan(static, params, states, n, keys):
@@ -121,7 +168,8 @@ def _plan(static, params, states, n, keys):
         def plan(st):
             return stage_plan(st.extra.trans, st.visits, params.env, own.extra.stage_bonus,
                               own.r_max, own.extra.log_term, static.max_horizon,
-                              static.own.options, model_rewards(static, st))
+                              static.own.options, model_rewards(static, st),
+                              stage_visits=st.extra.stage_visits)
 
         return states, jax.vmap(plan)(states)
 
@@ -143,10 +191,12 @@ def _host(config, ctx, schedule) -> value_based.Host:
                                 config.bonus, config.rewards)
     c = config.stage_bonus_scale
     if c is None:
-        c = UCBVI_PAPER_SCALE if config.preset == "theory" else UCBVI_STAGE_SCALE
+        paper = UCBVI_PAPER_SCALE if config.bonus == "hoeffding" else UCBVI_BF_PAPER_SCALE
+        c = paper if config.preset == "theory" else UCBVI_STAGE_SCALE
     return value_based.Host(UcbviStageParams(jnp.float32(c), log_term), config.bonus,
                             config.rewards)
 
 
-METHOD = value_based.make_method("ucbvi", UcbviConfig, act_greedy, MODEL, host=_host, plan=_plan,
-                                 optimistic=True, settings=("discounted", "finite"))
+METHOD = value_based.make_method("ucbvi", UcbviConfig, act_greedy,
+                                 value_based.Learner(_learn, _tables, MODEL.moves), host=_host,
+                                 plan=_plan, optimistic=True, settings=("discounted", "finite"))
