@@ -129,3 +129,36 @@ def test_compare_aggregates_methods_across_mdps(tmp_path, capsys):
     assert "Across rows: how often each method is near the best" in text
     # ucbvi has the lower regret on both MDPs: rho(1) = 1 for it, 0 for random
     assert "<tr><td>ucbvi</td><td>1.00 " in text and "<tr><td>random</td><td>0.00 " in text
+
+
+def test_compare_reads_finite_setting_runs_and_keeps_them_apart_from_discounted_ones(tmp_path,
+                                                                                     capsys):
+    """Two finite-horizon runs side by side: the problem names its H and the table's figures
+    are the runs' own (the regret the sum of their H-step errors); a discounted run of the same
+    MDP is another problem, refused unless --allow-different-mdps."""
+    spec = "riverswim:variant=osband"
+    made = {}
+    for name, options in (("psrl", ["--algorithm", "psrl", "--setting", "finite"]),
+                          ("ucbvi", ["--algorithm", "ucbvi", "--setting", "finite"]),
+                          ("discounted", ["--algorithm", "ucbvi"])):
+        made[name] = tmp_path / name
+        code, _, err = _run(capsys, "run", spec, "--runs", "3", "--episodes", "100", "--horizon",
+                            "10", "--metrics-every", "1", "--out", str(made[name]), "--json",
+                            *options)
+        assert code == 0, err
+    code, out, err = _run(capsys, "compare", str(made["psrl"]), str(made["ucbvi"]), "--json")
+    assert code == 0, err
+    rows = json.loads(out)
+    assert {r["mdp"] for r in rows} == {f"{spec} (finite, H 10)"}
+    from pgexplore.exact.horizon import optimal_stages
+    from pgexplore.mdp.io import load_mdp
+    from pgexplore.report.reproduce import load_curves
+
+    mdp = load_mdp(spec)
+    v_star = float(mdp.start @ optimal_stages(mdp, 10)[0][0])
+    for row, name in zip(rows, ("psrl", "ucbvi"), strict=True):
+        assert row["algorithm"] == name and row["v_star"] == pytest.approx(v_star, rel=1e-9)
+        errors = np.asarray(load_curves(made[name])["error"], float)
+        np.testing.assert_allclose(row["regret_runs"], errors.sum(-1), rtol=1e-5)
+    code, _, err = _run(capsys, "compare", str(made["psrl"]), str(made["discounted"]))
+    assert code == 2 and "different MDPs" in err and "(finite, H 10)" in err

@@ -126,3 +126,28 @@ def test_the_readme_sweep_file_runs_and_its_summary_says_what_was_solved(tmp_pat
     for row in rows:
         solved = json.loads((out / row["cell"] / "summary.json").read_text())["solved"]
         assert row["solved"] == sum(solved) / len(solved)
+
+
+def test_a_sweep_in_the_finite_setting_runs_its_cells_there(tmp_path, capsys):
+    """A sweep's [run] table takes the setting and H like any key: every cell is a finite-
+    horizon run (its summary says so, V* the H-step optimum of ``exact.horizon``), and compare
+    reads the sweep's cells as that problem."""
+    from pgexplore.exact.horizon import optimal_stages
+    from pgexplore.mdp.io import load_mdp
+
+    spec = tmp_path / "finite.toml"
+    spec.write_text('[run]\nmdp = "riverswim:variant=osband"\nsetting = "finite"\nhorizon = 8\n'
+                    'runs = 2\nepisodes = 40\n[grid]\nalgorithm = ["psrl", "ucbvi"]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out)]) == 0
+    capsys.readouterr()
+    mdp = load_mdp("riverswim:variant=osband")
+    v_star = float(mdp.start @ optimal_stages(mdp, 8)[0][0])
+    summaries = [json.loads(p.read_text()) for p in sorted(out.glob("*/summary.json"))]
+    assert len(summaries) == 2
+    for s in summaries:
+        assert s["setting"] == "finite" and s["horizon"] == 8
+        assert s["v_star"] == pytest.approx(v_star, rel=1e-9)
+    assert main(["compare", str(out), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["mdp"] for r in rows} == {"riverswim:variant=osband (finite, H 8)"}

@@ -42,11 +42,24 @@ def _config(directory: Path) -> dict:
     return data.get("run", data)
 
 
+def _problem(directory: Path, mdp: str) -> str:
+    """The problem a run solved: its MDP, and in the finite setting its H ("SPEC (finite, H
+    20)"), since an H-step error is on another scale than a discounted one."""
+    from pgexplore.engine.options import read_toml
+
+    data = read_toml(directory / "config.toml")
+    run = data.get("run", data)
+    if run.get("setting", "discounted") != "finite":
+        return mdp
+    return f"{mdp} (finite, H {data.get(run['algorithm'], {}).get('horizon')})"
+
+
 def _run_entry(directory: Path, label: str | None = None) -> Entry:
     if not (directory / "summary.json").exists():
         raise InvalidArgumentError(f"{directory} holds no finished run (no summary.json)")
     run = _config(directory)
-    return Entry(label or f"{run['algorithm']} on {run['mdp']} ({directory.name})", run["mdp"],
+    mdp = _problem(directory, run["mdp"])
+    return Entry(label or f"{run['algorithm']} on {mdp} ({directory.name})", mdp,
                  run["algorithm"], (directory,))
 
 
@@ -70,7 +83,7 @@ def entries(directory: str | Path) -> list[Entry]:
         for dirs in groups.values():
             run = _config(dirs[0])
             # the benchmark's row: its groups differ in layout only (the table pools them)
-            row = re.sub(r"[,:]layout_seed=\d+", "", run["mdp"])
+            row = _problem(dirs[0], re.sub(r"[,:]layout_seed=\d+", "", run["mdp"]))
             out.append(Entry(f"{run['algorithm']} on {row} ({directory.name}, {len(dirs)} groups)",
                              row, run["algorithm"], tuple(dirs)))
         return out
@@ -144,8 +157,9 @@ def measure(entry: Entry, loaded: tuple | None = None) -> dict:
 
 
 def compare(dirs: list[str | Path], allow_different_mdps: bool = False) -> list[Entry]:
-    """The entries of ``dirs`` in order; entries of different MDPs are refused, naming two,
-    unless ``allow_different_mdps``."""
+    """The entries of ``dirs`` in order; entries of different MDPs (a finite-horizon run's MDP
+    with its H being another one than the discounted run's) are refused, naming two, unless
+    ``allow_different_mdps``."""
     found = [e for d in dirs for e in entries(d)]
     if not found:
         raise InvalidArgumentError("no finished runs in " + ", ".join(map(str, dirs)))
