@@ -5,6 +5,11 @@ a size (seed 0, the default layout), budget max(2,000, 4 N^2) episodes, the exac
 every episode (``metrics_every = 1``; ``experiments.measures``).
 
     python benchmarks/exploration/npg_growth.py OUT.json
+    python benchmarks/exploration/npg_growth.py --large OUT.json   # N = 70, 100 at c = 1e-5
+
+``--large``: DeepSea 70 and 100 at ``bonus_scale`` 1e-5, 4 runs x 20,000 episodes, seed 0, the
+error read every 5 episodes (first solve and calls to solve read to 5 episodes; the episodes
+off the optimum counted on those points, times 5).
 
 Slope: the least-squares slope of log(median over runs) against log N; its interval resamples
 the runs within each size (2,000 resamples, seed 0, percentile). A calls-to-solve median that is
@@ -87,5 +92,31 @@ def main(path: str) -> None:
         atomic_write_json(path, out)
 
 
+def large(path: str, bonus: float = 1e-5) -> None:
+    out = {}
+    for N in (70, 100):
+        cfg = RunConfig(mdp=f"deepsea:size={N}", algorithm="optimistic-npg", runs=RUNS,
+                        episodes=20_000, seed=0, sampling="start", metrics=True, metrics_every=5,
+                        record_every=5, regret="full", bonus_scale=bonus)
+        t = time.perf_counter()
+        program, _, curves = run(cfg)
+        wall = time.perf_counter() - t
+        v = float(program.params.v_star)
+        err, calls = np.asarray(curves["error"]), np.asarray(curves["calls"])
+        seen = np.isfinite(err[0])
+        pairs = list(zip(err[:, seen], calls[:, seen], strict=True))
+        out[str(N)] = {"bonus_scale": bonus,
+                       "first_solve": [measures.calls_to_first_solve(e, c, v) for e, c in pairs],
+                       "solve": [measures.calls_to_solve(e, c, v) for e, c in pairs],
+                       "unsolved_episodes_read_every_5": [int(np.sum(e > 0.1 * v)) * 5
+                                                          for e, _ in pairs],
+                       "wall_s": round(wall, 1)}
+        print(N, out[str(N)], flush=True)
+        atomic_write_json(path, out)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "--large":
+        large(sys.argv[2])
+    else:
+        main(sys.argv[1])
