@@ -98,6 +98,10 @@ def test_psrl_learns_osbands_riverswim_and_run_i_does_not_depend_on_r():
     (dict(algorithm="optimistic-npg", horizon=10, sweeps=5), "optimistic-npg sweeps = 5"),
     (dict(algorithm="optimistic-npg", horizon=10, critic="posterior"), "critic = 'posterior'"),
     (dict(algorithm="qlearning", horizon=10), "runs random, ucb-q, ucbvi, optimistic-npg"),
+    # a scale of the other setting is refused naming the one that applies, not ignored
+    (dict(algorithm="rlsvi", horizon=10, noise_scale=1.0), "takes stage_noise_scale"),
+    *((dict(algorithm=a, horizon=10, bonus_scale=0.1), "takes stage_bonus_scale")
+      for a in ("ucb-q", "ucbvi", "optimistic-npg")),
 ])
 def test_a_method_without_a_finite_form_is_refused_naming_it(kw, message):
     with pytest.raises(InvalidArgumentError, match=message):
@@ -106,6 +110,7 @@ def test_a_method_without_a_finite_form_is_refused_naming_it(kw, message):
 
 @pytest.mark.parametrize("args,message", [
     (["--setting", "finite"], "needs horizon = H"),
+    (["--algorithm", "ucbvi", "--stage-bonus-scale", "0.1"], "applies to setting = finite"),
     (["--gamma", "1"], "gamma = 1.0 is outside [0, 1)"),
 ])
 def test_the_command_line_refuses_a_setting_it_cannot_run(tmp_path, capsys, args, message):

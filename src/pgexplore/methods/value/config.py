@@ -4,7 +4,7 @@ constants. No JAX: the command line checks a command line before the engine load
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from pgexplore.engine.options import Int, Num, OneOf, check_fields, option
 from pgexplore.engine.schedule import MAX_HORIZON
@@ -25,6 +25,22 @@ class ValueConfig:
 
     def resolved(self):
         return self
+
+
+def check_setting_keys(name: str, config, finite: bool, pairs: tuple) -> None:
+    """Refuse a key of the other setting, given (not at its default), naming the one that
+    applies: ``pairs`` ((discounted key, finite key), ...), e.g. ("bonus_scale",
+    "stage_bonus_scale"); the finite keys default to None."""
+    defaults = {f.name: f.default for f in fields(config)}
+    for discounted, staged in pairs:
+        if finite and getattr(config, discounted) != defaults[discounted]:
+            raise InvalidArgumentError(
+                f"{name} {discounted} = {getattr(config, discounted)!r} applies to the "
+                f"discounted setting; setting = finite takes {staged}")
+        if not finite and getattr(config, staged) is not None:
+            raise InvalidArgumentError(
+                f"{name} {staged} = {getattr(config, staged)!r} applies to setting = finite; "
+                f"the discounted setting takes {discounted}")
 
 
 REWARDS = ("auto", "known", "empirical")

@@ -117,6 +117,7 @@ from pgexplore.methods.value.config import (
     UCBVI_STAGE_SCALE,
     OptimisticNpgConfig,
     PsrlConfig,
+    check_setting_keys,
 )
 from pgexplore.methods.value.optimism import (
     count_successor,
@@ -351,6 +352,8 @@ def _static(config) -> NpgStatic:
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    check_setting_keys("optimistic-npg", config, ctx.horizon is not None,
+                       (("bonus_scale", "stage_bonus_scale"),))
     if ctx.horizon is not None and config.critic != "optimistic":
         raise InvalidArgumentError(f"optimistic-npg critic = {config.critic!r} is the "
                                    "discounted form's; the finite setting evaluates "

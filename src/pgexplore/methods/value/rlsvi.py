@@ -48,7 +48,11 @@ import jax.numpy as jnp
 
 from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value import family as value_based
-from pgexplore.methods.value.config import RLSVI_STAGE_NOISE_SCALE, RlsviConfig
+from pgexplore.methods.value.config import (
+    RLSVI_STAGE_NOISE_SCALE,
+    RlsviConfig,
+    check_setting_keys,
+)
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import MODEL, model_rewards
 from pgexplore.sampling.tables import reward_scale
@@ -115,6 +119,8 @@ def _plan(static, params, states, n, keys):
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    check_setting_keys("rlsvi", config, ctx.horizon is not None,
+                       (("noise_scale", "stage_noise_scale"),))
     if ctx.horizon is not None and config.sweeps is not None:
         raise InvalidArgumentError(f"rlsvi sweeps = {config.sweeps}: the finite setting plans by "
                                    "H backward steps, one per stage; sweeps applies to the "

@@ -47,6 +47,7 @@ from pgexplore.methods.value.config import (
     UCB_Q_PAPER_SCALE,
     UCB_Q_STAGE_SCALE,
     UcbQConfig,
+    check_setting_keys,
 )
 from pgexplore.methods.value.family import act_greedy
 
@@ -135,6 +136,8 @@ def _plan(static, params, states, n, keys):
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    check_setting_keys("ucb-q", config, ctx.horizon is not None,
+                       (("bonus_scale", "stage_bonus_scale"),))
     if ctx.horizon is None:
         return value_based.Host(UcbQParams(jnp.float32(config.bonus_scale),
                                            jnp.float32(ucb_horizon(float(ctx.env.gamma)))))

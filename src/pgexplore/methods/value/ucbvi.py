@@ -43,6 +43,7 @@ from pgexplore.methods.value.config import (
     UCBVI_STAGE_SCALE,
     UCBVI_SWEEPS,
     UcbviConfig,
+    check_setting_keys,
 )
 from pgexplore.methods.value.family import act_greedy
 from pgexplore.methods.value.optimism import (
@@ -183,6 +184,8 @@ def _plan(static, params, states, n, keys):
 
 
 def _host(config, ctx, schedule) -> value_based.Host:
+    check_setting_keys("ucbvi", config, ctx.horizon is not None,
+                       (("bonus_scale", "stage_bonus_scale"),))
     S, A = ctx.n_states, ctx.n_actions
     steps = schedule.episodes * schedule.max_horizon
     log_term = jnp.float32(math.log(5 * S * A * steps / UCBVI_DELTA))
