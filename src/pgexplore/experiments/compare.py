@@ -35,19 +35,21 @@ class Entry:
     dirs: tuple[Path, ...]
 
 
-def _config(directory: Path) -> dict:
+def _toml(directory: Path) -> dict:
     from pgexplore.engine.options import read_toml
 
-    data = read_toml(directory / "config.toml")
+    return read_toml(directory / "config.toml")
+
+
+def _config(directory: Path) -> dict:
+    data = _toml(directory)
     return data.get("run", data)
 
 
-def _problem(directory: Path, mdp: str) -> str:
-    """The problem a run solved: its MDP, and in the finite setting its H ("SPEC (finite, H
-    20)"), since an H-step error is on another scale than a discounted one."""
-    from pgexplore.engine.options import read_toml
-
-    data = read_toml(directory / "config.toml")
+def _problem(data: dict, mdp: str) -> str:
+    """The problem a run solved (``data`` its config.toml): its MDP, and in the finite setting
+    its H ("SPEC (finite, H 20)"), since an H-step error is on another scale than a discounted
+    one."""
     run = data.get("run", data)
     if run.get("setting", "discounted") != "finite":
         return mdp
@@ -57,8 +59,9 @@ def _problem(directory: Path, mdp: str) -> str:
 def _run_entry(directory: Path, label: str | None = None) -> Entry:
     if not (directory / "summary.json").exists():
         raise InvalidArgumentError(f"{directory} holds no finished run (no summary.json)")
-    run = _config(directory)
-    mdp = _problem(directory, run["mdp"])
+    data = _toml(directory)
+    run = data.get("run", data)
+    mdp = _problem(data, run["mdp"])
     return Entry(label or f"{run['algorithm']} on {mdp} ({directory.name})", mdp,
                  run["algorithm"], (directory,))
 
@@ -81,9 +84,10 @@ def entries(directory: str | Path) -> list[Entry]:
                 groups.setdefault(re.sub(r"__g\d+$", "", cell.name), []).append(cell)
         out = []
         for dirs in groups.values():
-            run = _config(dirs[0])
+            data = _toml(dirs[0])
+            run = data.get("run", data)
             # the benchmark's row: its groups differ in layout only (the table pools them)
-            row = _problem(dirs[0], re.sub(r"[,:]layout_seed=\d+", "", run["mdp"]))
+            row = _problem(data, re.sub(r"[,:]layout_seed=\d+", "", run["mdp"]))
             out.append(Entry(f"{run['algorithm']} on {row} ({directory.name}, {len(dirs)} groups)",
                              row, run["algorithm"], tuple(dirs)))
         return out

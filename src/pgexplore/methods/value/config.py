@@ -27,10 +27,12 @@ class ValueConfig:
         return self
 
 
-def check_setting_keys(name: str, config, finite: bool, pairs: tuple) -> None:
+def check_setting_keys(name: str, config, finite: bool, pairs: tuple = (),
+                       discounted_only: tuple = ()) -> None:
     """Refuse a key of the other setting, given (not at its default), naming the one that
     applies: ``pairs`` ((discounted key, finite key), ...), e.g. ("bonus_scale",
-    "stage_bonus_scale"); the finite keys default to None."""
+    "stage_bonus_scale"), the finite keys defaulting to None; ``discounted_only``: keys with no
+    finite counterpart (the finite setting plans by backward induction over the H steps)."""
     defaults = {f.name: f.default for f in fields(config)}
     for discounted, staged in pairs:
         if finite and getattr(config, discounted) != defaults[discounted]:
@@ -41,6 +43,11 @@ def check_setting_keys(name: str, config, finite: bool, pairs: tuple) -> None:
             raise InvalidArgumentError(
                 f"{name} {staged} = {getattr(config, staged)!r} applies to setting = finite; "
                 f"the discounted setting takes {discounted}")
+    for key in discounted_only if finite else ():
+        if getattr(config, key) != defaults[key]:
+            raise InvalidArgumentError(
+                f"{name} {key} = {getattr(config, key)!r} applies to the discounted setting; "
+                "setting = finite plans by backward induction over the H steps")
 
 
 REWARDS = ("auto", "known", "empirical")

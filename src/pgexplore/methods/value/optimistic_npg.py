@@ -105,7 +105,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pgexplore.errors import InvalidArgumentError
 from pgexplore.exact import softmax
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import (
@@ -113,7 +112,6 @@ from pgexplore.methods.value.config import (
     NPG_DELTA,
     NPG_LOGIT_FLOOR,
     NPG_STEP_CAP,
-    NPG_SWEEPS,
     UCBVI_STAGE_SCALE,
     OptimisticNpgConfig,
     PsrlConfig,
@@ -241,28 +239,43 @@ def _variance(static, params, st):
     return own.variance, var_r
 
 
+def _eta(opts, own, n) -> jax.Array:
+    """The step of the update at episode n: eta g^k at the k-th update (k = n // K) under
+    ``step_growth``, else eta."""
+    if opts.growth:
+        return growing_step(own.extra.step, own.extra.growth, n // opts.every)
+    return own.extra.step
+
+
+def _step(theta, q_norm, eta, opts, own) -> jax.Array:
+    """``npg_step`` with the method's barrier, logit floor and entropy contraction."""
+    return npg_step(theta, q_norm, eta, own.extra.barrier if opts.barrier else None,
+                    own.extra.floor, own.extra.entropy if opts.entropy else None)
+
+
+def _every(opts, n, update, *operands):
+    """update(*operands) every K-th episode (K = ``update_every``), else the first operand."""
+    if opts.every == 1:
+        return update(*operands)
+    return jax.lax.cond(n % opts.every == 0, update, lambda *ops: ops[0], *operands)
+
+
 def _stage_plan(static, params, states, n, keys):
     """The finite setting (module docstring): every K-th episode the stage evaluation and the
     step of every stage; the plan's stages are the logits."""
     opts, own, env = static.own.options, params.own, params.env
-    H = static.max_horizon
-    eta = growing_step(own.extra.step, own.extra.growth, n // opts.every) if opts.growth else \
-        own.extra.step
+    eta = _eta(opts, own, n)
 
     def one(st):
         theta = st.extra.theta
         q = stage_plan(st.extra.trans, st.visits, env, own.extra.bonus, own.r_max,
-                       own.extra.log_term, H, opts.bonus, model_rewards(static, st),
-                       softmax_policy(theta), _variance(static, params, st))
-        theta = npg_step(theta, q * (own.r_max / own.start), eta,
-                         own.extra.barrier if opts.barrier else None, own.extra.floor,
-                         own.extra.entropy if opts.entropy else None)
+                       own.extra.log_term, static.max_horizon, opts.bonus,
+                       model_rewards(static, st), softmax_policy(theta),
+                       _variance(static, params, st))
+        theta = _step(theta, q * (own.r_max / own.start), eta, opts, own)  # Q_h / H
         return st._replace(extra=st.extra._replace(theta=theta))
 
-    if opts.every > 1:
-        states = jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s: s, states)
-    else:
-        states = jax.vmap(one)(states)
+    states = _every(opts, n, jax.vmap(one), states)
     return states, states.extra.theta
 
 
@@ -271,30 +284,21 @@ def _plan(static, params, states, n, keys):
     if static.setting == "finite":
         return _stage_plan(static, params, states, n, keys)
     opts, own, env = static.own.options, params.own, params.env
+    eta = _eta(opts, own, n)
 
     def one(st, key):
         pi = softmax_policy(st.table)
         if opts.critic == "posterior":
             q = posterior_q(key, st.extra.q, pi, st, env, static, own.extra.posterior,
                             opts.sweeps)
-            return stepped(st, q)
-        q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
-                         own.r_max, own.extra.log_term, opts.sweeps, opts.bonus,
-                         model_rewards(static, st), _variance(static, params, st))
-        return stepped(st, q)
-
-    eta = growing_step(own.extra.step, own.extra.growth, n // opts.every) if opts.growth else \
-        own.extra.step
-
-    def stepped(st, q):
-        logits = npg_step(st.table, (1.0 - env.gamma) * q, eta,
-                          own.extra.barrier if opts.barrier else None, own.extra.floor,
-                          own.extra.entropy if opts.entropy else None)
+        else:
+            q = optimistic_q(st.extra.q, pi, st.extra.trans, st.visits, env, own.extra.bonus,
+                             own.r_max, own.extra.log_term, opts.sweeps, opts.bonus,
+                             model_rewards(static, st), _variance(static, params, st))
+        logits = _step(st.table, (1.0 - env.gamma) * q, eta, opts, own)
         return st._replace(table=logits, extra=st.extra._replace(q=q))
 
-    if opts.every == 1:
-        return jax.vmap(one)(states, keys), None
-    return jax.lax.cond(n % opts.every == 0, jax.vmap(one), lambda s, k: s, states, keys), None
+    return _every(opts, n, jax.vmap(one), states, keys), None
 
 
 def posterior_q(key, Q0, pi, st, env, static, prior: PsrlParams, sweeps: int) -> jax.Array:
@@ -353,15 +357,7 @@ def _static(config) -> NpgStatic:
 
 def _host(config, ctx, schedule) -> value_based.Host:
     check_setting_keys("optimistic-npg", config, ctx.horizon is not None,
-                       (("bonus_scale", "stage_bonus_scale"),))
-    if ctx.horizon is not None and config.critic != "optimistic":
-        raise InvalidArgumentError(f"optimistic-npg critic = {config.critic!r} is the "
-                                   "discounted form's; the finite setting evaluates "
-                                   "optimistically by backward induction")
-    if ctx.horizon is not None and config.sweeps != NPG_SWEEPS:
-        raise InvalidArgumentError(f"optimistic-npg sweeps = {config.sweeps}: the finite "
-                                   "setting evaluates by H backward steps; sweeps applies to "
-                                   "the discounted setting")
+                       (("bonus_scale", "stage_bonus_scale"),), ("sweeps", "critic"))
     return value_based.Host(_params(config, ctx, schedule), _static(config), config.rewards)
 
 

@@ -46,7 +46,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value import family as value_based
 from pgexplore.methods.value.config import (
     RLSVI_STAGE_NOISE_SCALE,
@@ -120,11 +119,7 @@ def _plan(static, params, states, n, keys):
 
 def _host(config, ctx, schedule) -> value_based.Host:
     check_setting_keys("rlsvi", config, ctx.horizon is not None,
-                       (("noise_scale", "stage_noise_scale"),))
-    if ctx.horizon is not None and config.sweeps is not None:
-        raise InvalidArgumentError(f"rlsvi sweeps = {config.sweeps}: the finite setting plans by "
-                                   "H backward steps, one per stage; sweeps applies to the "
-                                   "discounted setting")
+                       (("noise_scale", "stage_noise_scale"),), ("sweeps",))
     r_max = reward_scale(ctx.env)
     sigma = config.noise_scale
     if ctx.horizon is not None:
