@@ -48,6 +48,7 @@ import json
 import platform
 import subprocess
 import time
+from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 from pathlib import Path
 
@@ -61,6 +62,8 @@ ROWS = {  # name: (pgexplore spec, H, budget in episodes)
     "riverswim-6": ("riverswim", 60, 4000),
     "riverswim-12": ("riverswim:n_states=12", 60, 8000),
 }
+VARIANTS = {"plan": ("plan", "one"), "stationary": ("stationary", "one"),
+            "plan-all": ("plan", "all")}  # name: (acts, elsewhere) of pgexplore's psrl
 KNOWN = 1e12
 FINITE_ROWS = {  # name: (pgexplore spec, H, budget in episodes), gamma 1
     "osband-riverswim-h20": ("riverswim:variant=osband", 20, 2000),
@@ -150,6 +153,25 @@ def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
     return err
 
 
+def reference_runs(setting: str, agent: str, spec: str, H: int, episodes: int, seeds: int,
+                   prior_mass: float, jobs: int) -> np.ndarray:
+    """The reference's errors (seeds, episodes), seed i in run i, over ``jobs`` processes (each
+    seed is one process's own run: the same numbers for any ``jobs``)."""
+    tasks = [(setting, agent, spec, H, episodes, seed, prior_mass) for seed in range(seeds)]
+    if jobs == 1:
+        return np.stack([_reference_seed(t) for t in tasks])
+    with ProcessPoolExecutor(jobs) as pool:
+        return np.stack(list(pool.map(_reference_seed, tasks)))
+
+
+def _reference_seed(task) -> np.ndarray:
+    setting, agent, spec, H, episodes, seed, prior_mass = task
+    if setting == "finite":
+        return reference_finite(agent, spec, H, episodes, seed, prior_mass,
+                                finite_scorer(spec, H)[0])
+    return reference_errors(spec, H, episodes, seed, prior_mass, scorer(spec)[0])
+
+
 def finite_scorer(spec: str, H: int):
     """err of the greedy plan of Q (H, S, A), exact H-step values (``exact.horizon``), cached."""
     from pgexplore.envs import from_spec
@@ -199,7 +221,7 @@ def finite_rows(args) -> dict:
     rows = {}
     for name in args.rows.split(","):
         spec, H, K = FINITE_ROWS[name]
-        score, v_star = finite_scorer(spec, H)
+        v_star = finite_scorer(spec, H)[1]
         row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
         calls = None
         agents = args.agents.split(",")
@@ -211,8 +233,8 @@ def finite_rows(args) -> dict:
             row[label] = measure(err, calls, v_star) | {"seconds": time.perf_counter() - t}
         for agent in agents:
             t = time.perf_counter()
-            ref = np.stack([reference_finite(agent, spec, H, K, seed, args.prior_mass, score)
-                            for seed in range(args.seeds)])
+            ref = reference_runs("finite", agent, spec, H, K, args.seeds, args.prior_mass,
+                                 args.jobs)
             row[f"rlberry-research {REFERENCE_NAMES[agent]}"] = measure(ref, calls, v_star) | {
                 "seconds": time.perf_counter() - t}
         rows[name] = row
@@ -317,6 +339,9 @@ def main() -> None:
                     "psrl, ucbvi, rlsvi, optql (rlberry's UCBVI takes about 5 min a seed on "
                     "DeepSea 10 here)")
     ap.add_argument("--prior-mass", type=float, default=1.0)
+    ap.add_argument("--variants", default=",".join(VARIANTS), help="discounted setting: "
+                    "pgexplore's psrl variants run, of " + ", ".join(VARIANTS))
+    ap.add_argument("--jobs", type=int, default=1, help="processes for the reference's seeds")
     ap.add_argument("--snapshot", default=None, help="the rlberry-research commit installed")
     ap.add_argument("--json", default=None, help="write the results here")
     args = ap.parse_args()
@@ -326,14 +351,15 @@ def main() -> None:
         out["rows"] = finite_rows(args)
     for name in (args.rows.split(",") if args.setting == "discounted" else ()):
         spec, H, K = ROWS[name]
-        score, v_star = scorer(spec)
+        v_star = scorer(spec)[1]
         t = time.perf_counter()
-        ref = np.stack([reference_errors(spec, H, K, seed, args.prior_mass, score)
-                        for seed in range(args.seeds)])
+        ref = reference_runs("discounted", "psrl", spec, H, K, args.seeds, args.prior_mass,
+                             args.jobs)
         t_ref = time.perf_counter() - t
         row = {"spec": spec, "H": H, "budget": K, "v_star": v_star}
         calls = None
-        for acts, elsewhere in (("plan", "one"), ("stationary", "one"), ("plan", "all")):
+        for variant in args.variants.split(","):
+            acts, elsewhere = VARIANTS[variant]
             t = time.perf_counter()
             err, calls = ours(spec, H, K, args.seeds, args.prior_mass, acts, elsewhere)
             name_ = f"pgexplore psrl, acts = {acts}" + (", elsewhere = all" if elsewhere == "all"
@@ -343,7 +369,7 @@ def main() -> None:
         row["rlberry-research PSRL"] = measure(ref, calls, v_star) | {"seconds": t_ref}
         out["rows"][name] = row
         _print_row(name, row, args)
-    _write(args, out)
+        _write(args, out)  # each row as it ends
 
 
 if __name__ == "__main__":

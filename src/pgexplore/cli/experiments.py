@@ -105,6 +105,10 @@ def benchmark(
     setting: Annotated[str, Opt("--setting", help="discounted: the thesis' matrix | finite: "
                                                   "the finite-horizon rows (episodes of H "
                                                   "steps, the peers' published forms)")] = "discounted",
+    scaling: Annotated[bool, Opt("--scaling", help="DeepSea's scaling grid instead: N = 10 to "
+                                                   "100 (stochastic: to 50), 20,000 calls, "
+                                                   "slopes on log-log axes (quick: N = 10, 20, "
+                                                   "30, 2,000 calls)")] = False,
 ) -> None:
     """Algorithms x exploration MDPs from s0 on one sampler: calls to solve, runs solved and
     regret, each read from the error of every episode, with 95% intervals; writes
@@ -119,7 +123,7 @@ def benchmark(
     try:
         table = run_benchmark(out, quick=quick, only=only, runs=runs, backend=backend, jobs=jobs,
                               address=address, log=log, options=options, remeasure=remeasure,
-                              setting=setting)
+                              setting=setting, scaling=scaling)
     finally:
         log.close()
     if as_json:

@@ -49,6 +49,7 @@ from pgexplore.experiments.matrix_rows import (
     QUICK_ROWS,
     Row,
     lower_bound,
+    scaling_rows,
 )
 from pgexplore.experiments.progress import Eta, follow
 from pgexplore.experiments.provenance import differing, provenance
@@ -164,6 +165,8 @@ def _run_measures(cell: Cell, directory: Path) -> dict:
     return {"solve": [measures.calls_to_solve(e, c, v) for e, c, _ in runs],
             "first_solve": [measures.calls_to_first_solve(e, c, v) for e, c, _ in runs],
             "first": [measures.first_reward(r, c) for _, c, r in runs],
+            "bsuite": [measures.bsuite_learning(r, c) for _, c, r in runs]
+            if cell.row.family == "deepsea" else [],
             "solved": summary["solved"], "final_error": summary["final_error"],
             "regret_curve": regret, "calls": np.stack([c for _, c, _ in runs]), "v_star": v,
             "seconds": manifest.get("seconds", float("nan")), "n_actions": n_actions,
@@ -198,6 +201,10 @@ def aggregate(cell_list: list[Cell], out: Path) -> list[dict]:
                  "median_calls_to_solve_ci95": measures.bootstrap_interval(solve, np.median),
                  "median_calls_to_first_solve": float(np.median(cat("first_solve"))),
                  "median_calls_to_first_reward": float(np.median(cat("first"))),
+                 "calls_to_solve_runs": solve.tolist(),
+                 "calls_to_first_solve_runs": cat("first_solve").tolist(),
+                 **({"bsuite_learning_runs": cat("bsuite").tolist()}
+                    if row.family == "deepsea" else {}),
                  "final_error_mean": float(np.mean(cat("final_error"))),
                  "final_error_over_v_star": float(np.mean(cat("final_error")) / v_star),
                  "regret_mean": float(np.mean(total)),
@@ -242,19 +249,22 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
                   runs: int | None = None, groups: int = 2, backend: str = "local",
                   jobs: int = 1, address: str | None = None, log=print,
                   options: dict | None = None, remeasure: bool = False,
-                  setting: str = "discounted") -> list[dict]:
+                  setting: str = "discounted", scaling: bool = False) -> list[dict]:
     """Run the grid into ``out`` (resumable), then write benchmark.json / .parquet, the plots,
     benchmark.html and progress.json (the time estimates against the end,
     ``experiments.progress``); returns the table. Cells of ``out`` measured on the old metric grid
     are refused, or with ``remeasure`` run again. ``setting``: discounted (the thesis'
-    matrix) or finite (the finite-horizon rows, ``FINITE_ROWS``)."""
+    matrix) or finite (the finite-horizon rows, ``FINITE_ROWS``). ``scaling``: DeepSea's
+    scaling grid instead (``matrix_rows.scaling_rows``, ``experiments.scaling``), in either
+    setting."""
     if backend not in ("local", "ray"):
         raise InvalidArgumentError(f"--backend {backend!r} must be local or ray")
     if setting not in ("discounted", "finite"):
         raise InvalidArgumentError(f"--setting {setting!r} must be discounted or finite")
     grids = {("discounted", False): FULL_ROWS, ("discounted", True): QUICK_ROWS,
              ("finite", False): FINITE_ROWS, ("finite", True): FINITE_QUICK_ROWS}
-    rows, algorithms = select(grids[setting, quick], only)
+    rows, algorithms = select(scaling_rows(quick, setting == "finite") if scaling
+                              else grids[setting, quick], only)
     runs = runs if runs is not None else (4 if quick else 20)
     grid = cells(rows, algorithms, runs, min(groups, runs), options=options)
     out = Path(out)
@@ -290,8 +300,8 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
     eta.finish()
     atomic_write_json(out / "progress.json", eta.record())
     table = aggregate(grid, out)
-    settings = {"setting": setting, "quick": quick, "runs": runs, "groups": min(groups, runs),
-                "backend": backend,
+    settings = {"setting": setting, "quick": quick, "scaling": scaling, "runs": runs,
+                "groups": min(groups, runs), "backend": backend,
                 "sampling": "start", "algorithms": list(algorithms),
                 "rows": [{"spec": r.spec, "budget": r.budget,
                           **({"horizon": r.horizon} if r.horizon else {})} for r in rows],
@@ -304,7 +314,8 @@ def run_benchmark(out: str | Path, quick: bool = False, only: list[str] | None =
 # The table's figures that are Infinity when no run reaches them (benchmark.json, strict JSON,
 # writes them as null, as it writes NaN: ``read_table`` tells the two apart by the key).
 UNREACHED_KEYS = ("median_calls_to_solve", "median_calls_to_solve_ci95",
-                  "median_calls_to_first_solve", "median_calls_to_first_reward")
+                  "median_calls_to_first_solve", "median_calls_to_first_reward",
+                  "calls_to_solve_runs", "calls_to_first_solve_runs", "bsuite_learning_runs")
 
 
 def _revive(key: str, value):
@@ -333,7 +344,8 @@ def _v_star(r: dict) -> float:
 
 def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     """benchmark.json, benchmark.parquet, aggregates.json (``experiments.aggregates``; null with
-    fewer than two methods on two common rows), the plots and benchmark.html."""
+    fewer than two methods on two common rows), scaling.json for the scaling grid
+    (``experiments.scaling``), the plots and benchmark.html."""
     import pyarrow as pa
 
     from pgexplore.experiments.aggregates import aggregate
@@ -345,6 +357,10 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     cells = [r if "v_star" in r else {**r, "v_star": _v_star(r)} for r in table]
     agg = aggregate(cells)
     atomic_write_json(out / "aggregates.json", agg)
+    if settings.get("scaling"):
+        from pgexplore.experiments.scaling import scaling_table
+
+        atomic_write_json(out / "scaling.json", scaling_table(table))
     write_benchmark_page(out, table, settings, agg)
 
 

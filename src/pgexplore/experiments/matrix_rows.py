@@ -1,6 +1,7 @@
 """``pgexplore benchmark``'s rows: the MDPs of the discounted matrix (``FULL_ROWS``, the quick
-grid ``QUICK_ROWS``) and of the finite-horizon one (``FINITE_ROWS``, ``FINITE_QUICK_ROWS``),
-each with its budget in calls, and the crossroads' information lower bound."""
+grid ``QUICK_ROWS``), of the finite-horizon one (``FINITE_ROWS``, ``FINITE_QUICK_ROWS``) and
+of DeepSea's scaling (``scaling_rows``), each with its budget in calls, and the crossroads'
+information lower bound."""
 
 from __future__ import annotations
 
@@ -62,6 +63,30 @@ FINITE_QUICK_ROWS = (
     Row("deepsea", "deepsea:size=10", 1000, sea_size=10, horizon=10),
     Row("stochastic-chain", "stochastic-chain:n_states=10", 1000, layouts=False, horizon=10),
 )
+
+
+# DeepSea's scaling (``--scaling``, ``experiments.scaling``): bsuite's deep_sea and
+# deep_sea_stochastic at every size, 20,000 episodes each (bsuite runs 10,000; the larger sizes
+# need more), at H = N in the finite setting.
+SCALING_SIZES = (10, 20, 30, 50, 70, 100)
+SCALING_STOCHASTIC_SIZES = (10, 20, 30, 50)
+SCALING_BUDGET = 20_000
+SCALING_QUICK_SIZES = (10, 20, 30)
+SCALING_QUICK_BUDGET = 2000
+
+
+def scaling_rows(quick: bool, finite: bool) -> tuple[Row, ...]:
+    """The scaling grid's rows: DeepSea at ``SCALING_SIZES`` and the stochastic DeepSea at
+    ``SCALING_STOCHASTIC_SIZES`` on ``SCALING_BUDGET`` calls; quick, both at
+    ``SCALING_QUICK_SIZES`` on ``SCALING_QUICK_BUDGET``; finite: H = N."""
+    sizes = (SCALING_QUICK_SIZES,) * 2 if quick else (SCALING_SIZES, SCALING_STOCHASTIC_SIZES)
+    budget = SCALING_QUICK_BUDGET if quick else SCALING_BUDGET
+    return tuple(Row(family, f"deepsea:size={n}{extra}", budget, sea_size=n,
+                     horizon=n if finite else None)
+                 for family, extra, ns in (("deepsea", "", sizes[0]),
+                                           ("deepsea-stochastic", ",deterministic=false",
+                                            sizes[1]))
+                 for n in ns)
 
 
 def lower_bound(depth: int, n_actions: int) -> float:

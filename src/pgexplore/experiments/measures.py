@@ -27,6 +27,7 @@ from pgexplore.engine.summary import SOLVED_SHARE
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
 SEED = 0
+BSUITE_THRESHOLD = 0.8
 
 
 def _every_episode(error: np.ndarray) -> np.ndarray:
@@ -59,6 +60,22 @@ def first_reward(ret: np.ndarray, calls: np.ndarray) -> float:
     """The first call whose episode return is positive (inf: none; NaN returns, the Visit-only
     episodes of Algorithm 5, count as none)."""
     hit = np.flatnonzero(np.nan_to_num(ret, nan=0.0) > 0)
+    return float(calls[hit[0]]) if hit.size else float("inf")
+
+
+def bsuite_learning(ret: np.ndarray, calls: np.ndarray, threshold: float = BSUITE_THRESHOLD,
+                    after: int = 1) -> float:
+    """bsuite's learning time on DeepSea (Osband et al. 2020, ``deep_sea/analysis.py``
+    ``find_solution``): the first call at whose episode k (counted from 1, k >= ``after``)
+    the share of bad episodes so far, total_bad_episodes / k, is below ``threshold`` (bsuite's
+    0.8; its plots' label says "< 90% bad episodes"); inf: none. A bad episode here is one
+    whose return is not positive (NaN, Algorithm 5's Visit-only episodes, counts as bad): on
+    the deterministic DeepSea that is exactly bsuite's bad episode, a move left on the
+    diagonal, since every other episode ends without the treasure's +1 and pays only move
+    costs. ``ret``, ``calls``: (K,), every episode."""
+    bad = ~(np.nan_to_num(np.asarray(ret, np.float64), nan=0.0) > 0)
+    k = np.arange(1, bad.size + 1)
+    hit = np.flatnonzero((np.cumsum(bad) < threshold * k) & (k >= after))
     return float(calls[hit[0]]) if hit.size else float("inf")
 
 
