@@ -50,8 +50,9 @@ CASES: dict[str, dict] = {
     "ucb-q": dict(SMALL, algorithm="ucb-q"),
     "ucbvi": dict(SMALL, algorithm="ucbvi"),
     "optimistic-npg": dict(SMALL, algorithm="optimistic-npg"),
-    "psrl": dict(SMALL, algorithm="psrl", acts="stationary"),  # recorded before the H-step plan
-    "psrl-plan": dict(SMALL, algorithm="psrl"),
+    # recorded before the H-step plan and the Johnk draw (the default since)
+    "psrl": dict(SMALL, algorithm="psrl", acts="stationary", draw="gamma"),
+    "psrl-plan": dict(SMALL, algorithm="psrl", draw="gamma"),
     "psrl-plan-johnk": dict(SMALL, algorithm="psrl", draw="johnk"),
     "rlsvi": dict(SMALL, algorithm="rlsvi"),
     # the other branches of the engine
@@ -70,9 +71,9 @@ CASES: dict[str, dict] = {
     "optimistic-npg-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
                                       algorithm="optimistic-npg"),
     "psrl-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
-                            acts="stationary"),
+                            acts="stationary", draw="gamma"),
     "psrl-plan-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
-                                 resample_every=2),
+                                 resample_every=2, draw="gamma"),
     "psrl-plan-johnk-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
                                        algorithm="psrl", draw="johnk"),
     "rlsvi-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="rlsvi"),

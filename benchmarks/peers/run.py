@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import platform
 import subprocess
 import time
@@ -160,7 +161,8 @@ def reference_runs(setting: str, agent: str, spec: str, H: int, episodes: int, s
     tasks = [(setting, agent, spec, H, episodes, seed, prior_mass) for seed in range(seeds)]
     if jobs == 1:
         return np.stack([_reference_seed(t) for t in tasks])
-    with ProcessPoolExecutor(jobs) as pool:
+    # spawned, not forked: the parent has JAX's threads running by the second row
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         return np.stack(list(pool.map(_reference_seed, tasks)))
 
 
