@@ -211,10 +211,10 @@ class PsrlConfig(ValueConfig):
                                    "draw reached, on one random state (one) or spread over "
                                    "them as the exact Dirichlet (all; S^2 A memory)",
                             OneOf(PSRL_ELSEWHERE))
-    draw: str = option("johnk", "the Dirichlet sampler: johnk (Johnk's rejection method with "
-                                "an exact fallback; 15x faster than gamma at DeepSea 50) | "
-                                "gamma (normalized Gamma draws): the same distribution, other "
-                                "bits", OneOf(PSRL_DRAWS))
+    draw: str = option("gamma", "the Dirichlet sampler: gamma (normalized Gamma draws; the "
+                                "benchmark's numbers) | johnk (Johnk's rejection method with an "
+                                "exact fallback: the same distribution, 15x faster at DeepSea "
+                                "50, other bits)", OneOf(PSRL_DRAWS))
     sweeps: int | None = option(None, "with acts = stationary: value-iteration sweeps per "
                                       "sample (default H), warm-started", Int(),
                                 was="psrl_sweeps")

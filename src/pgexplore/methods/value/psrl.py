@@ -20,9 +20,10 @@ alpha0 = ``prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/L
 and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
 visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
 state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0 + n(s, a, .)), drawn
-by ``draw`` (``dirichlet``: ``johnk``, the default, Johnk's rejection method with an exact
-fallback, or ``gamma``, normalized Gamma draws: the same distribution, other bits; ``johnk``
-takes 1/15 of the time at DeepSea 50). The run's counts sit in the successor slots of the tables, so a sample is drawn
+by ``draw`` (``dirichlet``: ``gamma``, the default, normalized Gamma draws, or ``johnk``,
+Johnk's rejection method with an exact fallback: the same distribution, other bits, 1/15 of
+the time at DeepSea 50; ``gamma`` stays the default until the benchmark's PSRL cells are
+re-measured with ``johnk``). The run's counts sit in the successor slots of the tables, so a sample is drawn
 in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
 successor slots and of "elsewhere" (the S - K states no draw has reached) are Dirichlet(alpha0
 + n(s, a, k) for each slot, (S - K) alpha0). The elsewhere mass is then put on one state
@@ -65,7 +66,7 @@ class PsrlStatic(NamedTuple):
     sweeps: int | None
     acts: str = "plan"
     elsewhere: str = "one"
-    draw: str = "johnk"
+    draw: str = "gamma"
 
 
 class SampledModel(NamedTuple):
