@@ -145,3 +145,17 @@ def test_the_scaling_grid_writes_its_slopes_and_figure(tmp_path, capsys):
     page = (out / "benchmark.html").read_text()
     assert "how the cost of exploration grows with N" in page and "scaling_deepsea.png" in page
     assert (out / "scaling_deepsea.png").stat().st_size > 10_000
+
+
+def test_the_finite_scaling_grid_runs_at_h_equal_n(tmp_path, capsys):
+    out = tmp_path / "f"
+    argv = ["benchmark", "--scaling", "--setting", "finite", "--quick", "--only", "ucbvi",
+            "--only", "deepsea:size=10", "--runs", "2", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    _, table = read_table(out / "benchmark.json")
+    assert [(r["mdp"], r["setting"], r["horizon"]) for r in table] == [
+        ("deepsea:size=10", "finite", 10)]
+    (e,) = json.loads((out / "scaling.json").read_text())
+    assert (e["setting"], e["sizes"]) == ("finite", [10])
+    assert "finite setting" in (out / "benchmark.html").read_text()

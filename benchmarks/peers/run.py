@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing
 import platform
 import subprocess
@@ -55,6 +56,8 @@ from pathlib import Path
 
 import gymnasium
 import numpy as np
+
+from pgexplore.methods.value.config import UCBVI_DELTA
 
 # rlberry 0.7.3 calls gymnasium.logger.set_level, which gymnasium 1 removed
 gymnasium.logger.set_level = getattr(gymnasium.logger, "set_level", lambda level: None)
@@ -147,7 +150,12 @@ def reference_finite(agent: str, spec: str, H: int, episodes: int, seed: int,
             a._run_episode()
             err[k] = score(a.Q)
         return err
-    a = (OptQLAgent if agent == "optql" else UCBVIAgent)(env, gamma=1.0, horizon=H, seeder=seed)
+    if agent == "ucbvi-paper":  # its first term at UCBVI-CH's 7 H L sqrt(1/n) (rewards in [0, 1])
+        L = math.log(5 * mdp.n_states * mdp.n_actions * episodes * H / UCBVI_DELTA)
+        a = UCBVIAgent(env, gamma=1.0, horizon=H, bonus_scale_factor=7.0 * H * L, seeder=seed)
+    else:
+        a = (OptQLAgent if agent == "optql" else UCBVIAgent)(env, gamma=1.0, horizon=H,
+                                                              seeder=seed)
     for k in range(episodes):
         err[k] = score(a.Q_bar if agent == "optql" else a.Q)
         a._run_episode()
@@ -205,12 +213,15 @@ def ours_finite(algorithm: str, spec: str, H: int, episodes: int, seeds: int, **
     return np.asarray(curves["error"], np.float64), np.asarray(curves["calls"])
 
 
-REFERENCE_NAMES = {"psrl": "PSRL", "ucbvi": "UCBVI", "rlsvi": "RLSVI", "optql": "OptQL"}
+REFERENCE_NAMES = {"psrl": "PSRL", "ucbvi": "UCBVI", "rlsvi": "RLSVI", "optql": "OptQL",
+                   "ucbvi-paper": "UCBVI, c = 7 H L (UCBVI-CH's first term)"}
 OURS = {  # a reference agent: pgexplore's runs beside it, (label, algorithm, options)
     "psrl": lambda args: [("pgexplore psrl", "psrl", {"prior_mass": args.prior_mass})],
     "ucbvi": lambda args: [("pgexplore ucbvi, c = 7 (the paper's)", "ucbvi",
                             {"stage_bonus_scale": 7.0}),
                            ("pgexplore ucbvi (its default c)", "ucbvi", {})],
+    "ucbvi-paper": lambda args: [("pgexplore ucbvi, c = 7 (the paper's)", "ucbvi",
+                                  {"stage_bonus_scale": 7.0})],
     "rlsvi": lambda args: [("pgexplore rlsvi", "rlsvi", {})],
     "optql": lambda args: [("pgexplore ucb-q, c = 1 (preset theory)", "ucb-q",
                             {"stage_bonus_scale": 1.0}),
@@ -338,7 +349,8 @@ def main() -> None:
                     + " (discounted); " + ", ".join(FINITE_ROWS) + " (finite)")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--agents", default="psrl,ucbvi", help="finite setting: the references run, of "
-                    "psrl, ucbvi, rlsvi, optql (rlberry's UCBVI takes about 5 min a seed on "
+                    "psrl, ucbvi, ucbvi-paper (rlberry's UCBVI with its bonus scale at UCBVI-CH's "
+                    "7 H L), rlsvi, optql (rlberry's UCBVI takes about 5 min a seed on "
                     "DeepSea 10 here)")
     ap.add_argument("--prior-mass", type=float, default=1.0)
     ap.add_argument("--variants", default=",".join(VARIANTS), help="discounted setting: "
