@@ -357,10 +357,12 @@ def write_outputs(out: Path, table: list[dict], settings: dict) -> None:
     cells = [r if "v_star" in r else {**r, "v_star": _v_star(r)} for r in table]
     agg = aggregate(cells)
     atomic_write_json(out / "aggregates.json", agg)
+    scaling = None
     if settings.get("scaling"):
         from pgexplore.experiments.scaling import scaling_table
 
-        atomic_write_json(out / "scaling.json", scaling_table(table))
-    write_benchmark_page(out, table, settings, agg)
+        scaling = scaling_table(table)
+        atomic_write_json(out / "scaling.json", scaling)
+    write_benchmark_page(out, table, settings, agg, scaling)
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from pgexplore.experiments.scaling import MEASURES
-from pgexplore.plots.figures import METHOD_COLORS, METHOD_MARKERS, STYLES, plt, save
-from pgexplore.plots.matrix import family_name
+from pgexplore.plots.figures import STYLES, plt, save
+from pgexplore.plots.matrix import _style, family_name
 
 
 def scaling_plot(entries: list[dict], family: str, setting: str, stem: Path) -> list[Path]:
@@ -34,8 +34,7 @@ def scaling_plot(entries: list[dict], family: str, setting: str, stem: Path) -> 
             ok = np.isfinite(y)
             hi = np.where(np.isfinite(ci[:, 1]), ci[:, 1], top)
             shift = 1 + 0.012 * (i - (len(entries) - 1) / 2)  # keeps the bars apart
-            st = {"color": METHOD_COLORS[i % len(METHOD_COLORS)],
-                  "marker": METHOD_MARKERS[i % len(METHOD_MARKERS)]}
+            st = _style(i)
             ax.plot(x * shift, np.where(ok, y, np.nan), ls=STYLES[i % len(STYLES)], ms=4,
                     label=e["algorithm"], **st)
             ax.errorbar(x[ok] * shift, y[ok], yerr=[y[ok] - ci[ok, 0], hi[ok] - y[ok]], fmt="none",

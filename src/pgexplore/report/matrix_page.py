@@ -234,20 +234,14 @@ def aggregates_html(agg: dict | None, out: Path, stem: str = "profile") -> str:
         f"<table class='cells'>{head}{''.join(body)}</table></section>")
 
 
-def _scaling(table: list[dict], settings: dict, out: Path) -> str:
-    """The scaling grid's section (``report.scaling_section``); none for the other grids."""
-    if not settings.get("scaling"):
-        return ""
-    from pgexplore.experiments.scaling import scaling_table
-    from pgexplore.report.scaling_section import scaling_html
-
-    return scaling_html(scaling_table(table), out)
-
-
-def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict | None = None) -> Path:
+def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict | None = None,
+                         scaling: list[dict] | None = None) -> Path:
     """Write each family's figures and ``out``/benchmark.html (atomic); returns the page.
-    ``agg``: the aggregates across rows (``experiments.aggregates.aggregate``), or None."""
+    ``agg``: the aggregates across rows (``experiments.aggregates.aggregate``), or None;
+    ``scaling``: the scaling grid's entries (``experiments.scaling.scaling_table``), its section
+    (``report.scaling_section``), or None."""
     from pgexplore.plots.matrix import calls_to_solve_plot, family_name, regret_plot
+    from pgexplore.report.scaling_section import scaling_html
 
     quick = bool(settings.get("quick"))
     finite = settings.get("setting") == "finite"
@@ -262,10 +256,10 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict
             images = plot(rows, family, out / f"{stem}_{family}")
             png = next(p for p in images if p.suffix == ".png")
             sections.append(f"<section><h2>{html.escape(name)}: {what}</h2>{_img(png)}</section>")
-    scaling = " (DeepSea's scaling)" if settings.get("scaling") else ""
-    title = ("pgexplore benchmark" + scaling + (", finite horizon" if finite else "")
+    grid = " (DeepSea's scaling)" if settings.get("scaling") else ""
+    title = ("pgexplore benchmark" + grid + (", finite horizon" if finite else "")
              + (" (quick grid)" if quick else ""))
-    heading = ("Exploration from s0: pgexplore's methods and the baselines" + scaling
+    heading = ("Exploration from s0: pgexplore's methods and the baselines" + grid
                + (", finite-horizon setting" if finite else "")
                + (" &mdash; quick grid (4 runs a cell, reduced budgets): not the full benchmark"
                   if quick else ""))
@@ -274,7 +268,7 @@ def write_benchmark_page(out: Path, table: list[dict], settings: dict, agg: dict
              f"</head><body><header><h1>{heading}</h1>", MEASURES,
              FINITE_MEASURES if finite else "",
              _provenance_html(table, reference, marked), _matrix_html(table, marked), "</header>",
-             aggregates_html(agg, out), _scaling(table, settings, out), *sections,
+             aggregates_html(agg, out), scaling_html(scaling, out) if scaling else "", *sections,
              "<section><h2>Every cell</h2><p>regret / (V* K): the regret (1.30) over the budget's "
              "K calls as a share of V*(s0) times K, the mean shortfall of an episode: comparable "
              "across MDPs, where the plain regret is on each MDP's own reward scale (RiverSwim's "

@@ -7,6 +7,7 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
+from pgexplore.experiments import measures
 from pgexplore.experiments.scaling import FIT_FROM, MEASURES
 from pgexplore.plots.matrix import family_name
 from pgexplore.report.html import _img
@@ -23,8 +24,9 @@ TEXT = (
     "Dashed: 2^N, bsuite's dithering line; dotted: N(N + 1), the reachable pairs, the cost of "
     "trying them one by one (slope 2).</p>"
     f"<p>Slope b: the least-squares slope of log median against log N over N &ge; {FIT_FROM}, "
-    "with the 95% percentile-bootstrap interval (runs resampled within each size, 10,000 "
-    "resamples, seed 0); sizes whose median is not reached are left out of the fit and named, "
+    "with the 95% percentile-bootstrap interval (runs resampled within each size, "
+    f"{measures.RESAMPLES:,} resamples, seed {measures.SEED}); sizes whose median is not "
+    "reached are left out of the fit and named, "
     "and a resample with such a size among the fitted ones has slope inf. Wall: the seconds "
     "of each size's cell (all its runs), on the machine the provenance names.</p>")
 
