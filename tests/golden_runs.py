@@ -50,10 +50,11 @@ CASES: dict[str, dict] = {
     "ucb-q": dict(SMALL, algorithm="ucb-q"),
     "ucbvi": dict(SMALL, algorithm="ucbvi"),
     "optimistic-npg": dict(SMALL, algorithm="optimistic-npg"),
-    # recorded before the H-step plan and the Johnk draw (the default since)
+    # recorded before the H-step plan, the Johnk draw and the exact posterior on small MDPs
+    # (the defaults since)
     "psrl": dict(SMALL, algorithm="psrl", acts="stationary", draw="gamma"),
-    "psrl-plan": dict(SMALL, algorithm="psrl", draw="gamma"),
-    "psrl-plan-johnk": dict(SMALL, algorithm="psrl", draw="johnk"),
+    "psrl-plan": dict(SMALL, algorithm="psrl", draw="gamma", elsewhere="one"),
+    "psrl-plan-johnk": dict(SMALL, algorithm="psrl", draw="johnk", elsewhere="one"),
     "rlsvi": dict(SMALL, algorithm="rlsvi"),
     # the other branches of the engine
     "pg-one-run-rms": dict(SMALL, algorithm="pg", runs=1, step_rule="rms", minibatch=2),
@@ -73,9 +74,9 @@ CASES: dict[str, dict] = {
     "psrl-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
                             acts="stationary", draw="gamma"),
     "psrl-plan-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="psrl",
-                                 resample_every=2, draw="gamma"),
+                                 resample_every=2, draw="gamma", elsewhere="one"),
     "psrl-plan-johnk-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6",
-                                       algorithm="psrl", draw="johnk"),
+                                       algorithm="psrl", draw="johnk", elsewhere="one"),
     "rlsvi-stochastic": dict(SMALL, mdp="stochastic-chain:n_states=6", algorithm="rlsvi"),
 }
 

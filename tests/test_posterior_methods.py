@@ -14,6 +14,7 @@ from pgexplore.engine.placement import run_keys
 from pgexplore.engine.program import prepare
 from pgexplore.engine.resets import episode_noises
 from pgexplore.envs import from_spec
+from pgexplore.errors import InvalidArgumentError
 from pgexplore.methods.value.dirichlet import dirichlet, johnk_try, log_gamma
 from pgexplore.methods.value.family import PLAN_STREAM
 from pgexplore.methods.value.psrl import (
@@ -221,24 +222,31 @@ def test_psrls_h_step_plan_on_the_true_model_is_backward_induction_and_acts_opti
     st = SimpleNamespace(extra=SimpleNamespace(trans=counts, reward_sum=jnp.zeros((S, A))),
                          visits=counts.sum(-1))
     params = PsrlParams(jnp.float32(1e-9), jnp.float32(0.0), jnp.float32(1.0), jnp.float32(1.0))
-    w_all, succ_all, _ = jax.jit(lambda k: sample_spread(k, st, env, real_slots(env), S, params,
-                                                         "johnk"))(jax.random.key(3))
+    w_all, _ = jax.jit(lambda k: sample_spread(k, st, env, real_slots(env), S, params,
+                                               "johnk"))(jax.random.key(3))
     np.testing.assert_allclose(np.asarray(w_all).sum(-1), 1.0, rtol=1e-5)
-    spread = np.asarray(backward_plan(w_all, succ_all, env.r, env, H), np.float64)
+    spread = np.asarray(backward_plan(w_all, None, env.r, env, H), np.float64)
     np.testing.assert_allclose(spread[::-1], Q, rtol=1e-3, atol=1e-6)
 
 
-def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0, draw):
+def _np_psrl_plan(key, trans, visits, env, S, A, sweeps, alpha0, draw, elsewhere):
     """PSRL's plan in NumPy: the posterior and model by hand, the draws from the same JAX
     calls (their bits are JAX's: the Dirichlet weights by ``dirichlet``, tested on its own
-    above), value iteration and the greedy policy in float64."""
+    above), value iteration and the greedy policy in float64. ``elsewhere`` one: the K slots
+    and one random state; all: Dirichlet(alpha0 + n(s, a, .)) over every state."""
     real = np.diff(np.asarray(env.succ_cdf, np.float64), axis=-1, prepend=0.0) > 0
     slots = np.where(real, alpha0 + trans, 0.0)
-    conc = np.concatenate([slots, (alpha0 * (S - real.sum(-1)))[..., None]], -1)
     k_p, k_j, _ = jax.random.split(key, 3)
+    if elsewhere == "all":
+        conc = np.full((S, A, S), alpha0)
+        for s, a, k in zip(*np.nonzero(real), strict=True):
+            conc[s, a, int(env.succ[s, a, k])] = slots[s, a, k]
+        succ = np.broadcast_to(np.arange(S), (S, A, S))
+    else:
+        conc = np.concatenate([slots, (alpha0 * (S - real.sum(-1)))[..., None]], -1)
+        j = np.asarray(jax.random.randint(k_j, (S, A), 0, S))
+        succ = np.concatenate([np.asarray(env.succ), j[..., None]], -1)
     w = np.asarray(DIRICHLET(k_p, jnp.asarray(conc, jnp.float32), draw), np.float64)
-    j = np.asarray(jax.random.randint(k_j, (S, A), 0, S))
-    succ = np.concatenate([np.asarray(env.succ), j[..., None]], -1)
     r, g, term = np.asarray(env.r, np.float64), float(env.gamma), np.asarray(env.terminal)
     return w, succ, r, g, term
 
@@ -251,16 +259,20 @@ def _np_value_iteration(Q, w, succ, r, g, term, sweeps, fixed=None, weight=None)
     return Q
 
 
-@pytest.mark.parametrize("algorithm,acts", [("psrl", "plan"), ("psrl", "stationary"),
-                                           ("rlsvi", None)])
-def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts):
+@pytest.mark.parametrize("algorithm,acts,elsewhere", [
+    ("psrl", "plan", "all"), ("psrl", "plan", "one"), ("psrl", "stationary", "one"),
+    ("rlsvi", None, None)])
+def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts, elsewhere):
     """A plain loop over 25 episodes of one run on RiverSwim: keys fold_in(run key, n) and the
     engine's uniforms, the plan in NumPy float64 (``_np_*``; PSRL's H-step plan by backward
     induction from 0, its stationary variant by warm-started sweeps), the greedy policy's
     rollout by ``reference.rollout`` (the plan's rule of each step), the successor slots
-    counted by hand; its visit counts n(s, a, s') equal the run's."""
+    counted by hand; its visit counts n(s, a, s') equal the run's. PSRL's plan with the exact
+    posterior (``elsewhere`` all, the default on RiverSwim's 6 states) and the one-state
+    stand-in."""
     cfg = RunConfig(mdp="riverswim", algorithm=algorithm, runs=1, episodes=25, seed=3,
-                    metrics=False, **({"acts": acts} if acts else {}))
+                    metrics=False, **({"acts": acts} if acts else {}),
+                    **({"elsewhere": elsewhere} if acts == "plan" else {}))
     program = prepare(cfg)
     static, params = program.static, program.params
     env, S, A = params.env, static.n_states, static.n_actions
@@ -279,7 +291,8 @@ def test_a_numpy_replay_reproduces_a_small_run(algorithm, acts):
         if algorithm == "psrl":
             w, succ, r, g, term = _np_psrl_plan(plan_key, trans, visits, env, S, A, sweeps,
                                                 float(params.own.extra.alpha0),
-                                                static.own.options.draw)
+                                                static.own.options.draw,
+                                                static.own.options.elsewhere)
             if acts == "plan":  # Q_k, k + 1 steps to go, k = 0..H-1; step t acts on Q_{H-t-1}
                 stages = [_np_value_iteration(np.zeros((S, A)), w, succ, r, g, term, k + 1)
                           for k in range(H)]
@@ -334,3 +347,25 @@ def test_the_issues_rows_are_solved_within_4000_calls(algorithm, spec):
     err, calls = np.asarray(curves["error"]), np.asarray(curves["calls"])
     solve = [measures.calls_to_solve(e, c, v_star) for e, c in zip(err, calls, strict=True)]
     assert sum(s <= 4000 for s in solve) >= 9, (spec, solve)
+
+
+def test_psrl_draws_the_exact_posterior_up_to_128_states_and_the_stand_in_beyond():
+    """``elsewhere = auto`` (the default) resolves to all on 101 states (DeepSea 10) and to
+    one on 401 (DeepSea 20) and under acts = stationary; a given value is kept; the exact
+    posterior's tables hold (S, A, S) weights and no successor indices."""
+    def resolved(mdp, **options):
+        program = prepare(RunConfig(mdp=mdp, algorithm="psrl", runs=1, episodes=1,
+                                    metrics=False, **options))
+        return program.static.own.options.elsewhere
+
+    assert resolved("deepsea:size=10") == "all"
+    assert resolved("deepsea:size=20") == "one"
+    assert resolved("deepsea:size=10", acts="stationary") == "one"
+    assert resolved("deepsea:size=10", elsewhere="one") == "one"
+    with pytest.raises(InvalidArgumentError, match="elsewhere = 'all' applies to acts"):
+        RunConfig(mdp="riverswim", algorithm="psrl", acts="stationary", elsewhere="all")
+    _, states, _ = run(RunConfig(mdp="riverswim", algorithm="psrl", runs=2, episodes=3,
+                                 metrics=False))
+    model = states.own.extra.model
+    assert model.weights.shape == (2, 6, 2, 6) and model.succ.shape == (2, 6, 2, 0)
+    np.testing.assert_allclose(np.asarray(model.weights).sum(-1), 1.0, rtol=1e-5)

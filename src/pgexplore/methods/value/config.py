@@ -191,8 +191,11 @@ class OptimisticNpgConfig(ValueConfig):
 
 
 PSRL_ACTS = ("plan", "stationary")
-PSRL_ELSEWHERE = ("one", "all")
+PSRL_ELSEWHERE = ("auto", "one", "all")
 PSRL_DRAWS = ("johnk", "gamma")  # methods.value.dirichlet
+# elsewhere = auto draws the exact posterior (all) up to this many states: its draw and plan
+# cost S^2 A a stage against S A (K + 1) (benchmarks/RESULTS.md, "PSRL's exact posterior").
+PSRL_EXACT_STATES = 128
 
 
 @dataclass(frozen=True)
@@ -207,14 +210,15 @@ class PsrlConfig(ValueConfig):
     acts: str = option("plan", "plan: the sampled model's H-step plan, a rule per step "
                                "(Osband et al. 2013) | stationary: one greedy policy of "
                                "warm-started sweeps for the episode", OneOf(PSRL_ACTS))
-    elsewhere: str = option("one", "with acts = plan: the posterior mass of the states no "
-                                   "draw reached, on one random state (one) or spread over "
-                                   "them as the exact Dirichlet (all; S^2 A memory)",
+    elsewhere: str = option("auto", "with acts = plan: the posterior mass of the states no "
+                                    "draw reached, spread over them as the exact Dirichlet "
+                                    "(all; S^2 A memory), on one random state (one), or all up "
+                                    f"to {PSRL_EXACT_STATES} states and one beyond (auto)",
                             OneOf(PSRL_ELSEWHERE))
-    draw: str = option("gamma", "the Dirichlet sampler: gamma (normalized Gamma draws; the "
-                                "benchmark's numbers) | johnk (Johnk's rejection method with an "
-                                "exact fallback: the same distribution, 15x faster at DeepSea "
-                                "50, other bits)", OneOf(PSRL_DRAWS))
+    draw: str = option("johnk", "the Dirichlet sampler: johnk (Johnk's rejection method with "
+                                "an exact fallback, 15x faster at DeepSea 50) | gamma "
+                                "(normalized Gamma draws): the same distribution, other bits",
+                       OneOf(PSRL_DRAWS))
     sweeps: int | None = option(None, "with acts = stationary: value-iteration sweeps per "
                                       "sample (default H), warm-started", Int(),
                                 was="psrl_sweeps")
@@ -230,13 +234,20 @@ class PsrlConfig(ValueConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.acts == "stationary" and self.elsewhere != "one":
-            raise InvalidArgumentError(f"elsewhere = {self.elsewhere!r} applies to acts = "
-                                       "'plan'; the stationary variant samples with 'one'")
+        if self.acts == "stationary" and self.elsewhere == "all":
+            raise InvalidArgumentError("elsewhere = 'all' applies to acts = 'plan'; the "
+                                       "stationary variant samples with 'one'")
         if self.acts == "plan" and self.sweeps is not None:
             raise InvalidArgumentError(
                 f"sweeps = {self.sweeps}: the H-step plan (acts = 'plan') is H backward "
                 "steps; sweeps applies to acts = 'stationary'")
+
+    def elsewhere_for(self, n_states: int) -> str:
+        """The posterior's elsewhere mass as drawn on ``n_states`` states: ``elsewhere``, with
+        auto read as all up to ``PSRL_EXACT_STATES`` states under acts = plan, else one."""
+        if self.elsewhere != "auto":
+            return self.elsewhere
+        return "all" if self.acts == "plan" and n_states <= PSRL_EXACT_STATES else "one"
 
 
 RLSVI_NOISE_SCALE = 0.1

@@ -20,17 +20,28 @@ alpha0 = ``prior_mass``/S (default mass 0.01, measured (benchmarks/exploration/L
 and 1 on RiverSwim, DeepSea 10 and the stochastic chain 10: the smaller the mass, the sooner a
 visited pair's model concentrates and the fewer calls to solve; TabulaRL's alpha0 = 1 per
 state is mass S). The posterior after n(s, a, s') is Dirichlet(alpha0 + n(s, a, .)), drawn
-by ``draw`` (``dirichlet``: ``gamma``, the default, normalized Gamma draws, or ``johnk``,
-Johnk's rejection method with an exact fallback: the same distribution, other bits, 1/15 of
-the time at DeepSea 50; ``gamma`` stays the default until the benchmark's PSRL cells are
-re-measured with ``johnk``). The run's counts sit in the successor slots of the tables, so a sample is drawn
-in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
-successor slots and of "elsewhere" (the S - K states no draw has reached) are Dirichlet(alpha0
-+ n(s, a, k) for each slot, (S - K) alpha0). The elsewhere mass is then put on one state
-drawn uniformly, fresh for each (s, a) and sample; the exact posterior spreads it as
-Dirichlet(alpha0 1_{S-K}), which has the same mean but would cost S draws per pair. So the
-sampler's successor lists are not a prior the method is told: an unvisited pair's sample puts
-almost all its mass on a random state, and the mass elsewhere falls as 1/(n + 1) with visits.
+by ``draw`` (``dirichlet``: ``johnk``, the default, Johnk's rejection method with an exact
+fallback, 1/15 of the time of ``gamma`` at DeepSea 50, or ``gamma``, normalized Gamma draws:
+the same distribution, other bits). ``elsewhere`` says how the mass of the S - K states no draw
+has reached is drawn:
+
+- ``all``: the exact posterior, Dirichlet(alpha0 + n(s, a, .)) over every state (S draws per
+  pair; the plan is then a dense (S, A, S) contraction), as the paper and rlberry-research
+  draw it;
+- ``one``: the run's counts sit in the successor slots of the tables, so the sample is drawn
+  in its aggregated form, exact by the Dirichlet's aggregation property: the masses of the K
+  successor slots and of "elsewhere" are Dirichlet(alpha0 + n(s, a, k) for each slot, (S - K)
+  alpha0); the elsewhere mass is then put on one state drawn uniformly, fresh for each (s, a)
+  and sample, where the exact posterior spreads it as Dirichlet(alpha0 1_{S-K}) (the same
+  mean, S A (K + 1) draws in place of S^2 A). A measured departure: at rlberry's prior mass 1
+  it costs 4.5% (RiverSwim 6) and 20% (RiverSwim 12) regret against ``all``
+  (docs/baselines.md); at mass 0.01 the exact draw is itself near one-hot;
+- ``auto`` (the default): ``all`` up to ``config.PSRL_EXACT_STATES`` (128) states, ``one``
+  beyond, where S^2 A a stage would dominate the episode.
+
+So the sampler's successor lists are not a prior the method is told: an unvisited pair's
+sample puts almost all its mass on a random state, and the mass elsewhere falls as 1/(n + 1)
+with visits.
 
 **Rewards** (``rewards``): ``auto`` (the default) takes the table's r(s, a) on an MDP
 without reward noise and, on one with noise, a Normal posterior per pair with known noise
@@ -65,15 +76,15 @@ class PsrlStatic(NamedTuple):
     every: int
     sweeps: int | None
     acts: str = "plan"
-    elsewhere: str = "one"
-    draw: str = "gamma"
+    elsewhere: str = "one"  # resolved: one or all (PsrlConfig.elsewhere_for)
+    draw: str = "johnk"
 
 
 class SampledModel(NamedTuple):
     """The model drawn at the last resample: weights (S, A, J) on successors succ (S, A, J)
     (``sample_model``'s K slots and the elsewhere state, J = K + 1; with ``elsewhere = all``
-    every state, J = S), mean rewards (S, A); kept so that K > 1 episodes act on one model's
-    plan."""
+    weights (S, A, S) on every state and succ (S, A, 0), unused), mean rewards (S, A); kept
+    so that K > 1 episodes act on one model's plan."""
 
     weights: jax.Array
     succ: jax.Array
@@ -92,8 +103,9 @@ class PsrlTables(NamedTuple):
 def _tables(static, start=None) -> PsrlTables:
     counts = model_counts(static)
     S, A, K = counts.trans.shape
-    J = S if static.own.options.elsewhere == "all" else K + 1
-    model = SampledModel(np.zeros((S, A, J), np.float32), np.zeros((S, A, J), np.int32),
+    spread = static.own.options.elsewhere == "all"
+    model = SampledModel(np.zeros((S, A, S if spread else K + 1), np.float32),
+                         np.zeros((S, A, 0 if spread else K + 1), np.int32),
                          np.zeros((S, A), np.float32))
     return PsrlTables(counts.trans, counts.reward_sum, model)
 
@@ -144,8 +156,8 @@ def sample_model(key, post: Posterior, n_states: int, draw: str):
 
 def sample_spread(key, st, env, real, n_states: int, p: PsrlParams, draw: str):
     """One MDP from the exact posterior, Dirichlet(alpha0 + n(s, a, .)) over all S states
-    (``elsewhere = all``): weights (S, A, S), successors (S, A, S) = every state, and the
-    rewards as ``sample_model`` draws them. S Gamma draws per pair: for small MDPs."""
+    (``elsewhere = all``): weights (S, A, S) on every state (``backward_plan``'s succ None),
+    and the rewards as ``sample_model`` draws them. S draws per pair: for small MDPs."""
     S = n_states
     post = posterior(st.extra.trans, st.visits, st.extra.reward_sum, real, S, p)
     k_p, _, k_r = jax.random.split(key, 3)
@@ -156,8 +168,7 @@ def sample_spread(key, st, env, real, n_states: int, p: PsrlParams, draw: str):
         jnp.where(real, post.slots, p.alpha0))  # a padding slot repeats a real one: max keeps it
     weights = dirichlet(k_p, conc, draw)
     r = post.mean + jax.random.normal(k_r, post.mean.shape) / jnp.sqrt(post.precision)
-    succ = jnp.broadcast_to(jnp.arange(S, dtype=jnp.int32), (S, A, S))
-    return weights, succ, r
+    return weights, r
 
 
 def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.max(Q, axis=-1)):
@@ -173,12 +184,14 @@ def plan_model(Q0, weights, elsewhere, r, env, sweeps: int, value=lambda Q: jnp.
 
 def backward_plan(weights, succ, r, env, H: int) -> jax.Array:
     """The sampled model's H-step plan by backward induction (``exact.horizon``'s recursion on
-    a sampled model, weights (S, A, J) on successors succ (S, A, J)): (H, S, A), stages[k]
-    the Q values, unnormalized and discounted by env.gamma, with k + 1 steps to go (Q_1 = r,
-    Q_{k+1} = r + gamma sum_j w_j V_k(succ_j), V_k = max_a Q_k, terminal states worth 0)."""
+    a sampled model, weights (S, A, J) on successors succ (S, A, J), or with succ None on every
+    state, J = S, a dense contraction): (H, S, A), stages[k] the Q values, unnormalized and
+    discounted by env.gamma, with k + 1 steps to go (Q_1 = r, Q_{k+1} = r + gamma sum_j w_j
+    V_k(succ_j), V_k = max_a Q_k, terminal states worth 0)."""
 
     def back(V, _):
-        Q = r + env.gamma * jnp.sum(weights * V[succ], axis=-1)
+        ahead = weights @ V if succ is None else jnp.sum(weights * V[succ], axis=-1)
+        Q = r + env.gamma * ahead
         return jnp.where(env.terminal, 0.0, jnp.max(Q, axis=-1)), Q
 
     return jax.lax.scan(back, jnp.zeros(r.shape[0], r.dtype), None, length=H)[1]
@@ -207,8 +220,9 @@ def _plan(static, params, states, n, keys):
 
     def resample(st, key):
         if opts.elsewhere == "all":
-            weights, succ, r = sample_spread(key, st, env, real, static.n_states, own, opts.draw)
-            model = SampledModel(weights, succ, static.own.rewards.of_sample(env.r, r))
+            weights, r = sample_spread(key, st, env, real, static.n_states, own, opts.draw)
+            model = SampledModel(weights, st.extra.model.succ,
+                                 static.own.rewards.of_sample(env.r, r))
         else:
             weights, elsewhere, r = draw(st, key)
             model = SampledModel(weights, jnp.concatenate([env.succ, elsewhere[..., None]],
@@ -221,8 +235,9 @@ def _plan(static, params, states, n, keys):
         states = jax.lax.cond(n % opts.every == 0, jax.vmap(resample), lambda s, k: s, states,
                               keys)
     m = states.extra.model
-    stages = jax.vmap(lambda w, j, r: backward_plan(w, j, r, env, static.max_horizon))(
-        m.weights, m.succ, m.r)
+    spread = opts.elsewhere == "all"
+    stages = jax.vmap(lambda w, j, r: backward_plan(w, None if spread else j, r, env,
+                                                    static.max_horizon))(m.weights, m.succ, m.r)
     return states, stages
 
 
@@ -240,7 +255,7 @@ def _host(config, ctx, schedule) -> value_based.Host:
                                    "finite setting acts on the H-step plan (acts = plan)")
     return value_based.Host(prior_params(config, ctx.n_states),
                             PsrlStatic(config.resample_every, config.sweeps, config.acts,
-                                       config.elsewhere, config.draw),
+                                       config.elsewhere_for(ctx.n_states), config.draw),
                             config.rewards)
 
 
