@@ -349,19 +349,23 @@ def test_the_issues_rows_are_solved_within_4000_calls(algorithm, spec):
     assert sum(s <= 4000 for s in solve) >= 9, (spec, solve)
 
 
-def test_psrl_draws_the_exact_posterior_up_to_128_states_and_the_stand_in_beyond():
-    """``elsewhere = auto`` (the default) resolves to all on 101 states (DeepSea 10) and to
-    one on 401 (DeepSea 20) and under acts = stationary; a given value is kept; the exact
-    posterior's tables hold (S, A, S) weights and no successor indices."""
+def test_psrl_draws_the_exact_posterior_where_s2a_is_small_and_the_stand_in_beyond():
+    """``elsewhere = auto`` (the default) resolves to all where S^2 A <= 4,096 (the chain 40:
+    3,200; the crossroads 20: 1,936) and to one beyond (the crossroads 50: 10,816; DeepSea 10:
+    20,402) and under acts = stationary; a given value is kept; the exact posterior's tables
+    hold (S, A, S) weights and no successor indices."""
     def resolved(mdp, **options):
         program = prepare(RunConfig(mdp=mdp, algorithm="psrl", runs=1, episodes=1,
                                     metrics=False, **options))
         return program.static.own.options.elsewhere
 
-    assert resolved("deepsea:size=10") == "all"
-    assert resolved("deepsea:size=20") == "one"
-    assert resolved("deepsea:size=10", acts="stationary") == "one"
-    assert resolved("deepsea:size=10", elsewhere="one") == "one"
+    assert resolved("stochastic-chain:n_states=40") == "all"
+    assert resolved("crossroads:depth=20") == "all"
+    assert resolved("crossroads:depth=50") == "one"
+    assert resolved("deepsea:size=10") == "one"
+    assert resolved("riverswim", acts="stationary") == "one"
+    assert resolved("riverswim", elsewhere="one") == "one"
+    assert resolved("deepsea:size=10", elsewhere="all") == "all"
     with pytest.raises(InvalidArgumentError, match="elsewhere = 'all' applies to acts"):
         RunConfig(mdp="riverswim", algorithm="psrl", acts="stationary", elsewhere="all")
     _, states, _ = run(RunConfig(mdp="riverswim", algorithm="psrl", runs=2, episodes=3,

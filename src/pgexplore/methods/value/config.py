@@ -193,9 +193,10 @@ class OptimisticNpgConfig(ValueConfig):
 PSRL_ACTS = ("plan", "stationary")
 PSRL_ELSEWHERE = ("auto", "one", "all")
 PSRL_DRAWS = ("johnk", "gamma")  # methods.value.dirichlet
-# elsewhere = auto draws the exact posterior (all) up to this many states: its draw and plan
-# cost S^2 A a stage against S A (K + 1) (benchmarks/RESULTS.md, "PSRL's exact posterior").
-PSRL_EXACT_STATES = 128
+# elsewhere = auto draws the exact posterior (all) up to this many entries S^2 A: its draw
+# costs S^2 A components an episode against S A (K + 1), 2-5x the episode's time at this size
+# and 7-17x at DeepSea 10's 20,402 (benchmarks/RESULTS.md, "PSRL's exact posterior").
+PSRL_EXACT_ENTRIES = 4096
 
 
 @dataclass(frozen=True)
@@ -213,7 +214,7 @@ class PsrlConfig(ValueConfig):
     elsewhere: str = option("auto", "with acts = plan: the posterior mass of the states no "
                                     "draw reached, spread over them as the exact Dirichlet "
                                     "(all; S^2 A memory), on one random state (one), or all up "
-                                    f"to {PSRL_EXACT_STATES} states and one beyond (auto)",
+                                    f"to S^2 A = {PSRL_EXACT_ENTRIES} and one beyond (auto)",
                             OneOf(PSRL_ELSEWHERE))
     draw: str = option("johnk", "the Dirichlet sampler: johnk (Johnk's rejection method with "
                                 "an exact fallback, 15x faster at DeepSea 50) | gamma "
@@ -242,12 +243,14 @@ class PsrlConfig(ValueConfig):
                 f"sweeps = {self.sweeps}: the H-step plan (acts = 'plan') is H backward "
                 "steps; sweeps applies to acts = 'stationary'")
 
-    def elsewhere_for(self, n_states: int) -> str:
-        """The posterior's elsewhere mass as drawn on ``n_states`` states: ``elsewhere``, with
-        auto read as all up to ``PSRL_EXACT_STATES`` states under acts = plan, else one."""
+    def elsewhere_for(self, n_states: int, n_actions: int) -> str:
+        """The posterior's elsewhere mass as drawn on an MDP of ``n_states`` x ``n_actions``:
+        ``elsewhere``, with auto read as all where S^2 A <= ``PSRL_EXACT_ENTRIES`` under acts
+        = plan, else one."""
         if self.elsewhere != "auto":
             return self.elsewhere
-        return "all" if self.acts == "plan" and n_states <= PSRL_EXACT_STATES else "one"
+        small = n_states * n_states * n_actions <= PSRL_EXACT_ENTRIES
+        return "all" if self.acts == "plan" and small else "one"
 
 
 RLSVI_NOISE_SCALE = 0.1

@@ -36,8 +36,10 @@ has reached is drawn:
   mean, S A (K + 1) draws in place of S^2 A). A measured departure: at rlberry's prior mass 1
   it costs 4.5% (RiverSwim 6) and 20% (RiverSwim 12) regret against ``all``
   (docs/baselines.md); at mass 0.01 the exact draw is itself near one-hot;
-- ``auto`` (the default): ``all`` up to ``config.PSRL_EXACT_STATES`` (128) states, ``one``
-  beyond, where S^2 A a stage would dominate the episode.
+- ``auto`` (the default): ``all`` where S^2 A <= ``config.PSRL_EXACT_ENTRIES`` (4,096:
+  RiverSwim, the chains to 40 states, the crossroads to depth 20, the lock to horizon 11),
+  ``one`` beyond, where the S^2 A draw would dominate the episode (benchmarks/RESULTS.md,
+  "PSRL's exact posterior").
 
 So the sampler's successor lists are not a prior the method is told: an unvisited pair's
 sample puts almost all its mass on a random state, and the mass elsewhere falls as 1/(n + 1)
@@ -255,7 +257,7 @@ def _host(config, ctx, schedule) -> value_based.Host:
                                    "finite setting acts on the H-step plan (acts = plan)")
     return value_based.Host(prior_params(config, ctx.n_states),
                             PsrlStatic(config.resample_every, config.sweeps, config.acts,
-                                       config.elsewhere_for(ctx.n_states), config.draw),
+                                       config.elsewhere_for(ctx.n_states, ctx.n_actions), config.draw),
                             config.rewards)
 
 
