@@ -2,14 +2,15 @@
 
 Every method's cells come from the last full run that changed them (README.md beside this file
 lists the runs; SOURCES below names them). Writes latest/benchmark.json, .parquet, the figures
-and benchmark.html, as `pgexplore benchmark` would, and prints the README's matrix. Nothing is
+and benchmark.html, as `pgexplore benchmark` would, and prints the README's matrix; with
+`--setting finite`, the finite-horizon matrix's (FINITE_SOURCES) into finite/. Nothing is
 re-run: `pgexplore benchmark --out DIR` re-measures.
 
 Cells measured by different pgexplore versions (a cell without provenance, measured before it
 was recorded, counts as an unknown version) are refused unless --allow-mixed is given; the page
 then marks them.
 
-    python benchmarks/exploration/latest.py [--allow-mixed]
+    python benchmarks/exploration/latest.py [--allow-mixed] [--setting finite]
 """
 
 import sys
@@ -25,6 +26,8 @@ SOURCES = (("2026-12-21-full-every-episode.json", None),
            ("2026-12-21-stochastic-rows.json", None),
            ("2026-12-21-rlsvi.json", None),
            ("2026-12-22-optimistic-npg-growing-step.json", ("optimistic-npg",)))
+FINITE_SOURCES = (("2026-12-25-finite.json", None),
+                  ("2026-12-25-finite-psrl.json", ("psrl",)))
 
 
 def merge(sources, allow_mixed: bool) -> list[dict]:
@@ -48,13 +51,23 @@ def merge(sources, allow_mixed: bool) -> list[dict]:
 
 
 def main(argv: list[str]) -> None:
-    unknown = [a for a in argv if a != "--allow-mixed"]
+    args = list(argv)
+    finite = args[:2] == ["--setting", "finite"] or args[-2:] == ["--setting", "finite"]
+    if finite:
+        i = args.index("--setting")
+        del args[i:i + 2]
+    unknown = [a for a in args if a != "--allow-mixed"]
     if unknown:
-        raise SystemExit(f"unknown argument {unknown[0]!r} (the only option is --allow-mixed)")
-    table = merge(SOURCES, "--allow-mixed" in argv)
-    settings = {"merged_from": [name for name, _ in SOURCES], "runs": 20, "sampling": "start",
+        raise SystemExit(f"unknown argument {unknown[0]!r} (the options are --allow-mixed and "
+                         "--setting finite)")
+    sources = FINITE_SOURCES if finite else SOURCES
+    table = merge(sources, "--allow-mixed" in args)
+    settings = {"merged_from": [name for name, _ in sources], "runs": 20, "sampling": "start",
                 "groups": 2}
-    out = HERE / "latest"
+    if finite:
+        first, _ = read_table(HERE / sources[0][0])
+        settings |= {"setting": "finite", "rows": first["rows"]}
+    out = HERE / ("finite" if finite else "latest")
     out.mkdir(exist_ok=True)
     write_outputs(out, table, settings)
     print(pivot_markdown(table))
