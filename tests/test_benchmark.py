@@ -230,6 +230,32 @@ def test_latest_refuses_mixed_versions_and_the_page_marks_them(tmp_path, monkeyp
     assert page.count("<li>pgexplore 0.1.0") == 1 and "pgexplore 0.1.0: 1 cell " in page
 
 
+def test_latest_merges_the_finite_matrix_with_its_re_measured_column(tmp_path, monkeypatch,
+                                                                     capsys):
+    """``latest.py --setting finite``: the finite page from FINITE_SOURCES, the later file's
+    method winning, the setting and rows kept (the page's H column reads them)."""
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "latest", Path(__file__).parents[1] / "benchmarks" / "exploration" / "latest.py")
+    latest = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(latest)
+    for name, _ in latest.FINITE_SOURCES:
+        shutil.copy(latest.HERE / name, tmp_path / name)
+    monkeypatch.setattr(latest, "HERE", tmp_path)
+    latest.main(["--setting", "finite"])
+    settings, table = read_table(tmp_path / "finite" / "benchmark.json")
+    assert settings["setting"] == "finite" and {r["horizon"] for r in settings["rows"]} == {10, 20, 30}
+    _, column = read_table(tmp_path / latest.FINITE_SOURCES[-1][0])
+    want = {r["mdp"]: r["regret_mean"] for r in column}
+    got = {r["mdp"]: r["regret_mean"] for r in table if r["algorithm"] == "psrl"}
+    assert got == want and "psrl" in capsys.readouterr().out.splitlines()[0]
+    with pytest.raises(SystemExit, match="--setting finite"):
+        latest.main(["--setting", "nope"])
+
+
 def test_the_page_marks_the_rows_with_random_rewards():
     """The stochastic families' rows, and only they, carry the random-rewards mark; their
     MDPs draw Gaussian reward noise and the others none."""

@@ -25,7 +25,8 @@ SOURCES = (("2026-12-21-full-every-episode.json", None),
            ("2026-12-21-psrl.json", None),
            ("2026-12-21-stochastic-rows.json", None),
            ("2026-12-21-rlsvi.json", None),
-           ("2026-12-22-optimistic-npg-growing-step.json", ("optimistic-npg",)))
+           ("2026-12-22-optimistic-npg-growing-step.json", ("optimistic-npg",)),
+           ("2026-12-25-psrl.json", ("psrl",)))
 FINITE_SOURCES = (("2026-12-25-finite.json", None),
                   ("2026-12-25-finite-psrl.json", ("psrl",)))
 

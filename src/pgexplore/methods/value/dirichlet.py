@@ -17,8 +17,8 @@ samplers, the same distribution (``draw``):
   cost is one try per row plus the gathered rows' Gamma draws. In log space: log X_j =
   log(U_j)/c_j, and the test sum_{j != top} X_j / X_top <= expm1(-log X_top) keeps its
   relative precision when the top component is near 1.
-- ``gamma`` (PSRL's default: the benchmark's PSRL cells were drawn with it, and ``johnk``
-  becomes the default only once they are re-measured with it): normalized Gamma(c_j) draws
+- ``gamma`` (optimistic-npg's posterior critic draws with it; PSRL's default until its
+  benchmark cells were re-measured with ``johnk``, 2026-12-25): normalized Gamma(c_j) draws
   (``log_gamma``: Marsaglia and Tsang's method with ``GAMMA_PROPOSALS`` proposals at once),
   in log space so that small concentrations do not underflow.
 
