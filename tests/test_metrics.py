@@ -73,12 +73,13 @@ def test_dense_and_sparse_values_agree():
 
 
 @pytest.mark.parametrize(("spec", "mode"), [("crossroads:depth=5", "dense"),
-                                            ("deepsea:size=6", "sparse")])
+                                            ("crossroads:depth=40", "sparse"),
+                                            ("deepsea:size=6", "levels")])
 def test_metrics_on_a_grid_equal_the_every_episode_metrics_at_the_grid_points(spec, mode):
     """The metrics never change the runs: on a grid of 7 the runs' records are the same, and
     the values at the grid points are the every-episode values, the same bits for the dense
-    way; the sparse way starts its sweeps from the V of the previous grid point, another
-    point than every episode's, so within its tolerance."""
+    and levels ways; the sparse way starts its sweeps from the V of the previous grid point,
+    another point than every episode's, so within its tolerance."""
     base = RunConfig(mdp=spec, sampling="uniform", runs=3, episodes=300, checkpoint_every=100,
                      step_size=100.0)
     p1, s1, c1 = run(base.replace(metrics_every=1))
@@ -90,25 +91,27 @@ def test_metrics_on_a_grid_equal_the_every_episode_metrics_at_the_grid_points(sp
     np.testing.assert_array_equal(c1["ret"], c7["ret"])
     off = np.setdiff1d(np.arange(300), grid)
     assert np.isnan(c7["value"][:, off]).all() and np.isfinite(c7["value"][:, grid]).all()
-    if mode == "dense":
+    if mode in ("dense", "levels"):
         np.testing.assert_array_equal(c1["value"][:, grid], c7["value"][:, grid])
     else:
         np.testing.assert_allclose(c1["value"][:, grid], c7["value"][:, grid], atol=3e-5)
 
 
 @pytest.mark.parametrize(("spec", "mode"), [("crossroads:depth=5", "dense"),
-                                            ("deepsea:size=6", "sparse")])
+                                            ("crossroads:depth=40", "sparse"),
+                                            ("deepsea:size=6", "levels")])
 def test_full_regret_sums_the_error_and_leaves_the_values(spec, mode):
     """``regret = "full"``: the regret is (1.30), the running sum of the recorded error (a
     float64 cumsum of it, computed here), the runs and their values the truncated mode's
-    (the same bits dense; sparse within its tolerance, its sweeps starting from V0 alone)."""
+    (the same bits dense and by levels; sparse within its tolerance, its sweeps starting
+    from V0 alone)."""
     base = RunConfig(mdp=spec, sampling="uniform", runs=3, episodes=200, checkpoint_every=100,
                      step_size=100.0, metrics_every=1)
     pt, st, ct = run(base)
     pf, sf, cf = run(base.replace(regret="full"))
     assert pf.static.metrics == mode and not pf.static.truncated and pt.static.truncated
     np.testing.assert_array_equal(np.asarray(st.own.theta), np.asarray(sf.own.theta))
-    if mode == "dense":
+    if mode in ("dense", "levels"):
         np.testing.assert_array_equal(ct["value"], cf["value"])
     else:
         np.testing.assert_allclose(ct["value"], cf["value"], atol=3e-5)
@@ -172,8 +175,9 @@ def test_the_default_grid_is_bounded_by_points_and_by_cost():
     assert asked.static.metrics == "sparse"
 
 
-def test_sparse_metrics_of_run_i_do_not_depend_on_the_number_of_runs():
-    base = RunConfig(mdp="deepsea:size=6", sampling="uniform", episodes=200, checkpoint_every=100,
+@pytest.mark.parametrize("spec", ["crossroads:depth=40", "deepsea:size=6"])
+def test_sparse_metrics_of_run_i_do_not_depend_on_the_number_of_runs(spec):
+    base = RunConfig(mdp=spec, sampling="uniform", episodes=200, checkpoint_every=100,
                      step_size=100.0, metrics_every=3)
     _, _, c1 = run(base.replace(runs=1))
     _, _, c3 = run(base.replace(runs=3))

@@ -28,7 +28,7 @@ def initial_states(program: Program, runs: int) -> RunState:
     program, about 1 s of a run's start-up)."""
     static = program.static
     one = RunState(static.method.init(static, program.params),
-                   np.zeros(static.n_states if static.metrics == "sparse" else 1, np.float32))
+                   np.zeros(static.n_states if static.metrics in ("sparse", "levels") else 1, np.float32))
     return place(jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], runs, axis=0), one), runs)
 
 

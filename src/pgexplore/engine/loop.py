@@ -14,7 +14,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from pgexplore.engine.metrics import dense_values, sparse_values, stage_values
+from pgexplore.engine.levels import level_values
+from pgexplore.engine.metrics import dense_values, pairwise_sum, sparse_values, stage_values, truncated_values
 from pgexplore.engine.protocol import Params, RunState, Static
 from pgexplore.engine.records import EpisodeView, PackedRecords, pack_records
 from pgexplore.engine.resets import EpisodeNoise, episode_noises
@@ -39,6 +40,13 @@ def episode_metrics(static: Static, params: Params, pi: jax.Array, horizon: jax.
     if static.metrics == "stages":  # the finite setting: pi (R, H, S, A), the error every time
         value = stage_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho)
         return value, params.v_star - value, value[:, None]
+    if static.metrics == "levels":  # an acyclic MDP: V^pi exact in one backward pass
+        V = level_values(params.levels, env.succ, params.prob, env.r, env.gamma, pi)
+        value = pairwise_sum(params.rho * V)
+        trunc = (pairwise_sum(params.rho * truncated_values(env.succ, params.prob, env.r,
+                                                            env.gamma, pi, horizon))
+                 if static.truncated else value)
+        return value, params.v_star - trunc, V
     if static.metrics == "sparse":
         value, trunc, V = sparse_values(env.succ, params.prob, env.r, env.gamma, pi, params.rho,
                                         horizon, V0, static.metric_sweeps, static.truncated)

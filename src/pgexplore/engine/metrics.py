@@ -9,6 +9,8 @@ Two ways, chosen per program (``pgexplore.engine.program.metric_plan``):
   previous grid point's V (a warm start) until MacQueen's bounds on V^pi are within
   ``SWEEP_TOLERANCE`` of their midpoint, which is returned (|V - V^pi| <= 1e-6). Each sweep
   costs S A K; the memory is R (S A K + S) numbers, never a dense S x S matrix.
+- ``levels``: on an acyclic MDP (``engine.levels``), V^pi exactly by one backward pass over
+  its levels (S A K work, L steps) in place of the warm-started sweeps; V_H as ``sparse``.
 Every sum runs in a fixed order (``pairwise_sum``, unrolled rows), so run i's numbers are the
 same bits for any number of runs and under both of XLA's CPU emitters; each run stops its
 own sweeps (a run that converged is frozen while others go on).
@@ -115,6 +117,15 @@ def _sweep(pi: jax.Array, succ: jax.Array, prob: jax.Array, base: jax.Array, gam
     return base + gamma * row_sum(pi * pairwise_sum(prob * nxt))[..., 0]
 
 
+def truncated_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: jax.Array,
+                     pi: jax.Array, horizon: jax.Array) -> jax.Array:
+    """V_H (R, S) of policies pi (R, S, A), the truncated value (5.1): H = ``horizon`` sweeps
+    from 0 on the successor lists (exactly the H-step sum)."""
+    base = (1.0 - gamma) * row_sum(pi * reward)[..., 0]
+    return jax.lax.fori_loop(0, horizon, lambda _, V: _sweep(pi, succ, prob, base, gamma, V),
+                             jnp.zeros_like(base))
+
+
 def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: jax.Array,
                   pi: jax.Array, rho: jax.Array, horizon: jax.Array, V0: jax.Array,
                   max_sweeps: int, truncated: bool = True) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -145,7 +156,7 @@ def sparse_values(succ: jax.Array, prob: jax.Array, reward: jax.Array, gamma: ja
         return new + (c * 0.5 * (lo + hi))[..., None], c * 0.5 * (hi - lo), new
 
     if truncated:
-        V_H = jax.lax.fori_loop(0, horizon, lambda _, V: sweep(V), jnp.zeros_like(base))
+        V_H = truncated_values(succ, prob, reward, gamma, pi, horizon)
         spans = bounds(jnp.stack([V0, V_H]))[1]  # one sweep of both starts (one body to compile)
         start = jnp.where((spans[0] < spans[1])[:, None], V0, V_H)
     else:

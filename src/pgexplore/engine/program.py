@@ -13,6 +13,7 @@ import numpy as np
 
 from pgexplore.engine import registry
 from pgexplore.engine.config import RunConfig, max_memory_bytes
+from pgexplore.engine.levels import acyclic_levels
 from pgexplore.engine.protocol import Context, Params, Static
 from pgexplore.engine.schedule import Schedule, check_discount
 from pgexplore.errors import InvalidArgumentError
@@ -41,7 +42,7 @@ SWEEP_COST = 0.05
 
 @dataclass(frozen=True)
 class MetricPlan:
-    """How a program computes its exact metrics: ``mode`` off | dense | sparse | stages (the
+    """How a program computes its exact metrics: ``mode`` off | dense | sparse | levels | stages (the
     finite setting's H-step values), on every
     ``every``-th episode (and the last), with at most ``sweeps`` warm-started sweeps;
     ``reason`` says why the default turned them off."""
@@ -98,9 +99,11 @@ def metric_sweeps(gamma: float) -> int:
 
 
 def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: float,
-                exact: bool, dense: bool = True) -> MetricPlan:
+                exact: bool, dense: bool = True, acyclic: bool = False) -> MetricPlan:
     """The metric way and grid of a program. ``exact``: V* is known (else metrics are off);
-    ``dense``: the MDP's solver is dense (``exact.solver``: the engine's dense metrics).
+    ``dense``: the MDP's solver is dense (``exact.solver``: the engine's dense metrics);
+    ``acyclic``: its transition graph has no cycle but self-loops, so the sparse way's
+    warm-started sweeps give way to one backward pass over its levels (``engine.levels``).
     The default grid is the coarser of ``METRIC_POINTS`` points and the grid whose modelled
     cost is at most METRIC_SHARE of the episodes' (``EPISODE_OVERHEAD`` and the costs above);
     ``metrics_every`` overrides it."""
@@ -114,6 +117,8 @@ def metric_plan(config: RunConfig, env: EnvTables, schedule: Schedule, gamma: fl
     truncated = config.regret == "truncated"
     if dense:
         mode, cost = "dense", DENSE_COST * S**3 * ((math.log2(max(H, 1)) if truncated else 0) + 2)
+    elif acyclic:
+        mode, cost = "levels", SWEEP_COST * S * A * K * ((H if truncated else 0) + 1)
     else:
         mode, cost = "sparse", SWEEP_COST * S * A * K * ((H if truncated else 0) + sweeps / 4)
     every = config.metrics_every
@@ -151,8 +156,12 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
     method = registry.get(config.algorithm)
     built = method.build(config.options, config, ctx)
     env, g = ctx.env, ctx.gamma
-    plan = metric_plan(config, env, built.schedule, g, exact=exact,
-                       dense=ctx.mdp is not None and solver(ctx.mdp).dense)
+    dense = ctx.mdp is not None and solver(ctx.mdp).dense
+    prob = np.diff(np.asarray(env.succ_cdf), axis=-1, prepend=0.0)
+    levels = (acyclic_levels(env.succ, prob)
+              if exact and config.metrics and not dense and config.setting != "finite" else None)
+    plan = metric_plan(config, env, built.schedule, g, exact=exact, dense=dense,
+                       acyclic=levels is not None)
     schedule = built.schedule.with_metric_grid(plan.every)
     static = Static(method=method, own=built.own_static, n_states=ctx.n_states,
                     n_actions=ctx.n_actions, max_horizon=schedule.max_horizon,
@@ -162,8 +171,9 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
                     setting=config.setting)
     params = Params(
         env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
-        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0) if plan.mode in ("sparse", "stages")
-              else jnp.zeros((1, 1, 1), jnp.float32)),
+        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0)
+              if plan.mode in ("sparse", "levels", "stages") else jnp.zeros((1, 1, 1), jnp.float32)),
+        levels=jnp.asarray(levels if plan.mode == "levels" else np.zeros((0, 1), np.int32)),
         mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         own=built.own_params)
     check_state_memory(config, static, params)

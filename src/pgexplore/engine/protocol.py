@@ -83,7 +83,7 @@ class Static:
     """What fixes the compiled program: the method, its own static choices (``own``) and the
     sizes and metric plan every method shares. sampling: "reset" (mu-reset, mu = start or
     uniform) or "generative" (reset to state n mod S, round robin). metrics: off | dense |
-    sparse (``engine.metrics``); metric_grid: some row skips the metrics (a real branch
+    sparse | levels (``engine.metrics``); metric_grid: some row skips the metrics (a real branch
     on the row's flag); metric_sweeps: the sparse way's cap on warm-started sweeps;
     truncated: the regret term is V* - V_H (5.2), else V* - V (1.30) (no H-step evaluation).
     setting: discounted | finite (``RunConfig.setting``; metrics ``stages`` there: the H-step
@@ -106,7 +106,8 @@ class Params(NamedTuple):
     """Numbers of a run (traced): the MDP's tables, P the dense (S, A, S) kernel of the dense
     metrics, prob the (S, A, K) successor probabilities of the sparse ones ((1, 1, 1)
     placeholders when unused), the reset CDF, rho (the error distribution), v_star = V*(rho),
-    and the method's own numbers ``own``."""
+    the method's own numbers ``own``, and the (L, W) levels of the ``levels`` metrics
+    (``engine.levels.acyclic_levels``; (0, 1) when unused)."""
 
     env: EnvTables
     P: jax.Array
@@ -115,6 +116,7 @@ class Params(NamedTuple):
     rho: jax.Array
     v_star: jax.Array
     own: Any
+    levels: jax.Array
 
 
 class RunState(NamedTuple):
