@@ -20,6 +20,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.sparse as sp
 
 from pgexplore.engine.metrics import pairwise_sum
 from pgexplore.exact.control import transition_graph
@@ -30,11 +31,10 @@ def acyclic_levels(succ: np.ndarray, prob: np.ndarray) -> np.ndarray | None:
     """The states by level, (L, W) int32, level l's states in row l (ascending) and the
     rows padded with S; None if the graph of succ (S, A, K) over the slots with prob > 0
     (``exact.control.transition_graph``) has a cycle other than a self-loop."""
-    graph = transition_graph(np.asarray(succ), np.asarray(prob)).tolil()
-    graph.setdiag(0)
-    graph = graph.tocsr()
-    graph.eliminate_zeros()
+    graph = transition_graph(np.asarray(succ), np.asarray(prob)).tocoo()
     S = graph.shape[0]
+    off = graph.row != graph.col  # self-loops are solved in place, not ordered
+    graph = sp.csr_matrix((graph.data[off], (graph.row[off], graph.col[off])), shape=(S, S))
     out_degree = np.diff(graph.indptr)
     into = graph.tocsc()  # column s': the states with an edge to s'
     rows, frontier, done = [], np.flatnonzero(out_degree == 0), 0

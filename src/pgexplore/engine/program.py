@@ -171,8 +171,8 @@ def _assemble(config: RunConfig, ctx: Context, P, mu_cdf, rho, v_star: float,
                     setting=config.setting)
     params = Params(
         env=env, P=jnp.asarray(P if plan.mode == "dense" else np.zeros((1, 1, 1)), jnp.float32),
-        prob=(jnp.diff(env.succ_cdf, axis=-1, prepend=0.0)
-              if plan.mode in ("sparse", "levels", "stages") else jnp.zeros((1, 1, 1), jnp.float32)),
+        prob=(jnp.asarray(prob) if plan.mode in ("sparse", "levels", "stages")
+              else jnp.zeros((1, 1, 1), jnp.float32)),
         levels=jnp.asarray(levels if plan.mode == "levels" else np.zeros((0, 1), np.int32)),
         mu_cdf=mu_cdf, rho=jnp.asarray(rho, jnp.float32), v_star=jnp.float32(v_star),
         own=built.own_params)
